@@ -1,0 +1,308 @@
+"""Spoken grip commands from audio, with pocketsphinx (the only module that imports it).
+
+The recogniser listens the way a live microphone would deliver sound: 16 kHz mono 16-bit samples in
+chunks of any size. pocketsphinx's endpointer cuts the stream into utterances; each utterance is decoded by
+two searches fed side by side:
+
+* a grammar of the commands (``pick``, ``pick it up``, ``drop``, ``drop it``), which says *which* command
+  was most likely said, and
+* keyword spotting of ``pick`` and ``drop`` against pocketsphinx's phone-loop background model, which says
+  *whether* a command was said at all (its threshold trades missed commands for false ones).
+
+A command is accepted only when both agree; otherwise the utterance is reported as rejected, with what the
+grammar heard. The command is known when the endpointer closes the utterance, so its latency (end of
+speech to command) is the endpointer's trailing window plus the final decode, measured in stream time.
+
+Install with the ``speech`` extra (``pip install 'armcli[speech]'``); the core install does not need it.
+"""
+
+from __future__ import annotations
+
+import collections
+import math
+import os
+import tempfile
+import wave
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .errors import ArmcliError
+
+SAMPLE_RATE_HZ = 16000
+#: Spoken phrases and the grip command each one means.
+COMMAND_PHRASES = {"pick": "pick", "pick it up": "pick", "drop": "drop", "drop it": "drop"}
+_GRAMMAR = ("#JSGF V1.0;\ngrammar grip;\n"
+            "public <command> = pick [it up] | drop [it];\n")
+INSTALL_HINT = "speech recognition needs pocketsphinx: pip install 'armcli[speech]'"
+
+
+class SpeechError(ArmcliError):
+    """Unreadable audio, or the recogniser is not installed."""
+
+
+@dataclass(frozen=True)
+class SpeechSettings:
+    """How the recogniser cuts and judges utterances.
+
+    Attributes
+    ----------
+    keyword_threshold : float
+        Keyword-spotting threshold (a probability ratio; smaller accepts more, e.g. ``1e-20``). Chosen on the
+        tuning half of the speech corpus: ``1e-5`` keeps false commands lowest.
+    endpoint_window_s : float
+        Length of the endpointer's voice-activity window, s; speech ends when the window is mostly silent.
+    endpoint_ratio : float
+        Fraction of the window that must be speech (or silence) to switch state.
+    """
+
+    keyword_threshold: float = 1e-5
+    endpoint_window_s: float = 0.3
+    endpoint_ratio: float = 0.9
+
+    def __post_init__(self):
+        for name in ("keyword_threshold", "endpoint_window_s", "endpoint_ratio"):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+                raise SpeechError(f"speech setting {name} must be a finite number > 0, got {value!r}")
+        if self.endpoint_ratio >= 1:
+            raise SpeechError(f"speech setting endpoint_ratio must be < 1, got {self.endpoint_ratio}")
+
+
+@dataclass(frozen=True)
+class Heard:
+    """One utterance as the recogniser judged it. Times are seconds from the start of the stream.
+
+    Attributes
+    ----------
+    command : str
+        ``pick`` or ``drop``; ``""`` when the utterance was rejected.
+    grammar_text : str
+        What the command grammar heard (it always picks a command phrase, or nothing).
+    keywords : tuple of str
+        Keywords the spotter found in the utterance.
+    start_s, end_s : float
+        Speech start and end as the endpointer placed them.
+    known_s : float
+        When the verdict was available: the end of the chunk in which the endpointer closed the utterance.
+    """
+
+    command: str
+    grammar_text: str
+    keywords: tuple
+    start_s: float
+    end_s: float
+    known_s: float
+
+    @property
+    def latency_s(self) -> float:
+        """End of speech to the verdict, s."""
+        return self.known_s - self.end_s
+
+
+def _pocketsphinx():
+    try:
+        import pocketsphinx
+    except ImportError:
+        raise SpeechError(INSTALL_HINT) from None
+    return pocketsphinx
+
+
+class Recognizer:
+    """The two pocketsphinx searches, built once and reused for every stream.
+
+    Parameters
+    ----------
+    settings : SpeechSettings, optional
+    """
+
+    def __init__(self, settings: SpeechSettings | None = None):
+        ps = _pocketsphinx()
+        self.settings = settings or SpeechSettings()
+        self._ps = ps
+        self._grammar = ps.Decoder(lm=None, jsgf=None, loglevel="FATAL")
+        self._grammar.add_jsgf_string("grip", _GRAMMAR)
+        self._grammar.activate_search("grip")
+        self._spotter = ps.Decoder(lm=None, jsgf=None, loglevel="FATAL")
+        threshold = f"{self.settings.keyword_threshold:g}"
+        # add_kws reads a keyword file only; it is written, read and removed here.
+        with tempfile.TemporaryDirectory() as folder:
+            path = os.path.join(folder, "grip.kws")
+            Path(path).write_text(f"pick /{threshold}/\ndrop /{threshold}/\n", encoding="ascii")
+            self._spotter.add_kws("grip", path)
+        self._spotter.activate_search("grip")
+        # Cepstral mean normalisation adapts across utterances; every stream starts from the model's
+        # initial estimate so that the same audio always gives the same result.
+        self._initial_cmn = [d.get_cmn(False) for d in (self._grammar, self._spotter)]
+
+    def stream(self) -> "SpeechStream":
+        """A new stream that takes chunks of 16 kHz int16 samples."""
+        for decoder, cmn in zip((self._grammar, self._spotter), self._initial_cmn):
+            decoder.reinit_feat()
+            decoder.set_cmn(cmn)
+        return SpeechStream(self)
+
+    def recognize(self, samples: np.ndarray, chunk_s: float = 0.02) -> list[Heard]:
+        """Recognise a whole recording by streaming it in ``chunk_s`` chunks, then closing the stream.
+
+        Parameters
+        ----------
+        samples : numpy.ndarray, shape (n,), int16
+            16 kHz mono audio.
+        """
+        stream = self.stream()
+        step = max(1, int(round(chunk_s * SAMPLE_RATE_HZ)))
+        heard = []
+        for start in range(0, len(samples), step):
+            heard += stream.feed(samples[start:start + step])
+        return heard + stream.close()
+
+
+class SpeechStream:
+    """Utterances from a stream of audio chunks (what a microphone callback would deliver)."""
+
+    #: Audio kept from before the endpointer's speech start, s: the decoders need quiet on both sides.
+    LEAD_IN_S = 0.4
+
+    def __init__(self, recognizer: Recognizer):
+        settings = recognizer.settings
+        self._recognizer = recognizer
+        self._endpointer = recognizer._ps.Endpointer(window=settings.endpoint_window_s,
+                                                     ratio=settings.endpoint_ratio, sample_rate=SAMPLE_RATE_HZ)
+        self._frame = self._endpointer.frame_bytes // 2
+        self._pending = np.zeros(0, np.int16)
+        self._samples_in = 0
+        self._open = False
+        self._start_s = 0.0
+        self._recent: collections.deque = collections.deque(
+            maxlen=max(1, int(self.LEAD_IN_S * SAMPLE_RATE_HZ / self._frame)))
+        self._utterance: list[bytes] = []
+
+    def feed(self, chunk: np.ndarray) -> list[Heard]:
+        """Take the next chunk of int16 samples; returns the utterances that ended in it."""
+        chunk = np.asarray(chunk)
+        if chunk.dtype != np.int16:
+            raise SpeechError(f"audio chunks must be int16 samples, got {chunk.dtype}")
+        self._samples_in += len(chunk)
+        self._pending = np.concatenate([self._pending, chunk.ravel()])
+        heard = []
+        while len(self._pending) >= self._frame:
+            frame, self._pending = self._pending[:self._frame].tobytes(), self._pending[self._frame:]
+            result = self._step(frame)
+            if result is not None:
+                heard.append(result)
+        return heard
+
+    def close(self) -> list[Heard]:
+        """End of the stream: close an utterance still open (its verdict is known now)."""
+        tail = self._pending.tobytes()
+        self._pending = np.zeros(0, np.int16)
+        self._endpointer.end_stream(tail)
+        if not self._open:
+            return []
+        self._utterance.append(tail)
+        return [self._verdict(self._endpointer.speech_end)]
+
+    # -- internals -------------------------------------------------------------------------------------
+    def _now_s(self) -> float:
+        return self._samples_in / SAMPLE_RATE_HZ
+
+    def _step(self, frame: bytes) -> Heard | None:
+        endpointer = self._endpointer
+        was_open = self._open
+        speech = endpointer.process(frame)
+        if not was_open:
+            if speech is None:
+                self._recent.append(frame)
+                return None
+            self._open = True
+            self._start_s = endpointer.speech_start
+            self._utterance = list(self._recent)
+            self._recent.clear()
+        self._utterance.append(frame)
+        if not endpointer.in_speech:
+            return self._verdict(endpointer.speech_end)
+        return None
+
+    def _verdict(self, end_s: float) -> Heard:
+        # The whole utterance is decoded at once so that cepstral mean normalisation is estimated on it
+        # (batch CMN): with live CMN the first words of a stream are judged against the model's initial mean,
+        # and half of the commands are lost. An utterance decodes in about 1% of its length.
+        audio = b"".join(self._utterance)
+        self._utterance = []
+        grammar, spotter = self._recognizer._grammar, self._recognizer._spotter
+        for decoder in (grammar, spotter):
+            decoder.start_utt()
+            decoder.process_raw(audio, full_utt=True)
+            decoder.end_utt()
+        self._open = False
+        text = grammar.hyp().hypstr if grammar.hyp() is not None else ""
+        keywords = tuple(s.word.strip() for s in spotter.seg() or ()) if spotter.hyp() is not None else ()
+        # The grammar's first word names the command (its decoder may end a phrase early: "pick it").
+        said = text.split()[0] if text else ""
+        command = said if said and said in keywords else ""
+        return Heard(command=command, grammar_text=text, keywords=keywords, start_s=float(self._start_s),
+                     end_s=float(end_s), known_s=self._now_s())
+
+
+# --------------------------------------------------------------------------------------------------------
+# WAV files
+# --------------------------------------------------------------------------------------------------------
+
+def read_wav(path: str | os.PathLike) -> np.ndarray:
+    """A WAV file as 16 kHz mono int16 samples (other rates are resampled, stereo is averaged).
+
+    Raises
+    ------
+    SpeechError
+        A missing, unreadable, empty or non-PCM file, named with the reason.
+    """
+    path = Path(path)
+    try:
+        with wave.open(str(path), "rb") as handle:
+            rate, width, channels = handle.getframerate(), handle.getsampwidth(), handle.getnchannels()
+            raw = handle.readframes(handle.getnframes())
+    except FileNotFoundError:
+        raise SpeechError(f"{path}: file not found") from None
+    except IsADirectoryError:
+        raise SpeechError(f"{path}: is a folder, not a WAV file") from None
+    except (wave.Error, EOFError) as exc:
+        raise SpeechError(f"{path}: not a PCM WAV file ({exc})") from None
+    except OSError as exc:
+        raise SpeechError(f"{path}: cannot read: {exc}") from None
+    if width not in (1, 2, 4):
+        raise SpeechError(f"{path}: {8 * width}-bit samples; armcli reads 8, 16 or 32-bit PCM")
+    if not raw:
+        raise SpeechError(f"{path}: no audio samples")
+    kind = {1: np.uint8, 2: "<i2", 4: "<i4"}[width]
+    samples = np.frombuffer(raw[:len(raw) - len(raw) % (width * channels)], kind).astype(np.float64)
+    if width == 1:
+        samples = (samples - 128.0) * 256.0
+    elif width == 4:
+        samples /= 65536.0
+    samples = samples.reshape(-1, channels).mean(axis=1)
+    return to_16k(samples, rate)
+
+
+def to_16k(samples: np.ndarray, rate_hz: int) -> np.ndarray:
+    """Resample float or int samples to 16 kHz int16 (polyphase filter, so no aliasing)."""
+    from scipy.signal import resample_poly
+
+    samples = np.asarray(samples, np.float64)
+    if rate_hz != SAMPLE_RATE_HZ:
+        common = math.gcd(int(rate_hz), SAMPLE_RATE_HZ)
+        samples = resample_poly(samples, SAMPLE_RATE_HZ // common, int(rate_hz) // common)
+    return np.clip(np.round(samples), -32768, 32767).astype(np.int16)
+
+
+def write_wav(path: str | os.PathLike, samples: np.ndarray) -> None:
+    """Write 16 kHz mono int16 samples as a WAV file, atomically."""
+    from .formats import atomic_write
+
+    with atomic_write(path, "wb") as handle:
+        with wave.open(handle, "wb") as out:
+            out.setnchannels(1)
+            out.setsampwidth(2)
+            out.setframerate(SAMPLE_RATE_HZ)
+            out.writeframes(np.asarray(samples, "<i2").tobytes())

@@ -20,6 +20,10 @@ $(VENV)/.installed-test: $(VENV)/.installed
 	@# pyrealsense2 needs libusb from Debian; without it (no root) the RealSense tests are skipped.
 	@dpkg -s libusb-1.0-0 >/dev/null 2>&1 || (apt-get update -qq && apt-get install -y -qq libusb-1.0-0) \
 		>/dev/null 2>&1 || echo "note: could not install libusb-1.0-0; the RealSense tests will be skipped"
+	@# The speech tests and benchmark synthesise their voices with espeak-ng and flite.
+	@(command -v espeak-ng && command -v flite) >/dev/null 2>&1 || (apt-get update -qq && \
+		apt-get install -y -qq espeak-ng flite) >/dev/null 2>&1 || \
+		echo "note: could not install espeak-ng and flite; the speech tests that need voices will be skipped"
 	touch $@
 
 $(VENV)/.installed-bench: $(VENV)/.installed-test
@@ -43,6 +47,7 @@ bench: $(VENV)/.installed-bench
 	$(BIN)/python benchmarks/bench_ik.py
 	$(BIN)/python benchmarks/bench_session.py
 	$(BIN)/python benchmarks/bench_study.py
+	$(BIN)/python benchmarks/bench_speech.py
 
 ## golden: rewrite the golden files of exact-output tests (deliberately)
 golden: $(VENV)/.installed-test

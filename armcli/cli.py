@@ -134,6 +134,10 @@ def session(
     live: Annotated[bool, typer.Option("--live", help="Drive the arm yourself in real time: the keyboard in this "
                                                       "terminal, a joystick, or a RealSense camera; Esc Esc ends "
                                                       "the session.")] = False,
+    speech_audio: Annotated[bool, typer.Option("--speech-audio", help="A scripted depth-interface participant "
+                                                                      "speaks with an espeak-ng voice through "
+                                                                      "the real recogniser (its misses and "
+                                                                      "latency), not a fixed rate.")] = False,
 ) -> None:
     """Run one session (scripted participant, replayed recording, or live) and print its trials."""
     from .sessions_cli import prepare_session, render_session_json, finish_session
@@ -143,6 +147,13 @@ def session(
             raise ArmcliError("--live and --recording exclude each other")
         plan = prepare_session(interface=interface, task=task, trials=trials, participant=participant, seed=seed,
                                time_limit=time_limit, recording=recording, arm=arm, world=world, settings=settings)
+        listener = None
+        if speech_audio:
+            if interface != "depth" or live or recording is not None:
+                raise ArmcliError("--speech-audio is for a scripted participant on the depth interface")
+            from .synth import SyntheticListener
+
+            listener = SyntheticListener(plan.config.participant, plan.config.seed)
     except ArmcliError as exc:
         raise fail(str(exc)) from None
     from .render import TrialProgress, make_console, print_session
@@ -161,7 +172,7 @@ def session(
                            plan.config.rules.trials) as bar:
             try:
                 result = run_session(plan.arm, plan.layout, plan.config, recording=plan.events,
-                                     settings=plan.settings, progress=bar.update)
+                                     settings=plan.settings, progress=bar.update, listener=listener)
             except ArmcliError as exc:
                 raise fail(str(exc)) from None
     try:
@@ -314,6 +325,45 @@ def gesture(
     for row in rows:
         typer.echo(f"{row['t']:8.3f} s  {', '.join(row['gestures']) or 'no hand'}")
     typer.echo(f"commands: {', '.join(f'{c} at {t:.3f} s' for t, c in commands) or 'none'}")
+
+
+@app.command()
+def speech(
+    files: Annotated[list[Path], typer.Argument(help="WAV files (any rate, mono or stereo, 8/16/32-bit PCM).",
+                                                show_default=False)],
+    chunk_ms: Annotated[float, typer.Option("--chunk-ms", help="Stream the audio in chunks of this many ms, "
+                                                                "as a microphone delivers it.")] = 20.0,
+    keyword_threshold: Annotated[float, typer.Option(
+        "--keyword-threshold", help="Keyword-spotting threshold: smaller accepts more commands, and more "
+                                    "false ones.")] = 1e-5,
+    as_json: JsonOption = False,
+) -> None:
+    """Recognise the spoken grip commands ("pick", "pick it up", "drop", "drop it") in WAV files."""
+    from .speech import Recognizer, SpeechSettings, read_wav
+
+    try:
+        if not (chunk_ms > 0 and chunk_ms < float("inf")):
+            raise ArmcliError(f"--chunk-ms must be a finite number > 0, got {chunk_ms}")
+        audio = [(path, read_wav(path)) for path in files]
+        recognizer = Recognizer(SpeechSettings(keyword_threshold=keyword_threshold))
+        results = [(path, recognizer.recognize(samples, chunk_s=chunk_ms / 1000.0)) for path, samples in audio]
+    except ArmcliError as exc:
+        raise fail(str(exc)) from None
+    if as_json:
+        typer.echo(json.dumps([{"file": str(path), "utterances": [
+            {"command": h.command, "heard": h.grammar_text, "keywords": list(h.keywords),
+             "confidence": round(h.confidence, 4), "start_s": round(h.start_s, 3), "end_s": round(h.end_s, 3),
+             "known_s": round(h.known_s, 3), "latency_s": round(h.latency_s, 3)} for h in heard]}
+            for path, heard in results]))
+        return
+    for path, heard in results:
+        if not heard:
+            typer.echo(f"{path}: no speech")
+        for h in heard:
+            verdict = (f"{h.command} (confidence {h.confidence:.2f})" if h.command
+                       else "rejected (no command keyword)")
+            typer.echo(f"{path}: {h.start_s:.2f}-{h.end_s:.2f} s  grammar heard {h.grammar_text or 'nothing'!r}"
+                       f"  -> {verdict}, known at {h.known_s:.2f} s ({h.latency_s:.2f} s after speech)")
 
 
 @app.command("import")

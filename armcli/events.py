@@ -57,6 +57,16 @@ class Speech(NamedTuple):
     type = "speech"
 
 
+class SpeechAudio(NamedTuple):
+    """Something said, as audio: ``audio`` names a 16 kHz (or any-rate PCM) WAV file beside the recording,
+    starting at ``t``. A session runs the recogniser on it; each accepted command becomes a :class:`Speech`
+    event at ``t`` plus the recogniser's time to know it (end of speech plus the endpointer's wait)."""
+
+    t: float
+    audio: str
+    type = "speech_audio"
+
+
 class Gesture(NamedTuple):
     """A recognised hand gesture: ``thumbs_up``, ``thumbs_down``, ``open_hand``, ``fist``, ``unknown``."""
 
@@ -73,6 +83,6 @@ class HandLandmarks(NamedTuple):
     type = "hand_landmarks"
 
 
-InputEvent = Union[KeyDown, KeyUp, JoyAxis, JoyButton, HandSample, Speech, Gesture, HandLandmarks]
-EVENT_TYPES = {cls.type: cls for cls in (KeyDown, KeyUp, JoyAxis, JoyButton, HandSample, Speech, Gesture,
-                                         HandLandmarks)}
+InputEvent = Union[KeyDown, KeyUp, JoyAxis, JoyButton, HandSample, Speech, SpeechAudio, Gesture, HandLandmarks]
+EVENT_TYPES = {cls.type: cls for cls in (KeyDown, KeyUp, JoyAxis, JoyButton, HandSample, Speech, SpeechAudio,
+                                         Gesture, HandLandmarks)}

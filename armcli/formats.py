@@ -221,6 +221,7 @@ _EVENT_FIELDS = {
     "joy_button": {"button": int, "pressed": bool},
     "hand": {"x": float, "y": float, "z": float},
     "speech": {"token": str},
+    "speech_audio": {"audio": str},
     "gesture": {"name": str},
     "camera": {"yaw_rad": float, "pitch_rad": float, "distance_m": float},
     "hand_landmarks": {"landmarks": list},

@@ -112,6 +112,10 @@ def draw_participant(participant: str, rng: np.random.Generator) -> ParticipantP
     )
 
 
+#: The longer way of saying each grip command.
+SPOKEN_LONG = {"pick": "pick it up", "drop": "drop it"}
+
+
 class ScriptedParticipant:
     """Closes the loop: observations in, timestamped device events out.
 
@@ -127,11 +131,16 @@ class ScriptedParticipant:
         The participant's own noise.
     dt_s : float
         The simulation tick, s.
+    listener : callable, optional
+        Speech through a real recogniser: ``listener(phrase)`` returns the ``(seconds after starting to
+        speak, command)`` pairs it accepts. Without it, speech is heard with the participant's fixed
+        misrecognition rate and latency.
     """
 
     def __init__(self, params: ParticipantParams, interface: str, arm: ArmSpec, layout: WorldLayout,
-                 rules: TaskRules, settings, rng: np.random.Generator, dt_s: float) -> None:
+                 rules: TaskRules, settings, rng: np.random.Generator, dt_s: float, listener=None) -> None:
         self.p = params
+        self.listener = listener
         self.interface = interface
         self.arm = arm
         self.layout = layout
@@ -367,6 +376,13 @@ class ScriptedParticipant:
         elif self.interface == "joystick":
             self._emit(when, JoyButton, 4, True)
             self._emit(when + 0.1, JoyButton, 4, False)
+        elif self.p.grip_mode == "speech" and self.listener is not None:
+            phrase = action if self.rng.random() < 0.5 else SPOKEN_LONG[action]
+            heard = self.listener(phrase)
+            for delay, command in heard:
+                self._emit(when + delay, Speech, command)
+            # Not understood (or understood late): they wait, see nothing happen, and say it again.
+            self.grip_wait_until = when + max((d for d, _ in heard), default=1.0) + 0.5
         elif self.p.grip_mode == "speech":
             heard = action
             if self.rng.random() < self.p.misrecognition:

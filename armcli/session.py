@@ -103,7 +103,8 @@ def recording_header(arm: ArmSpec, layout: WorldLayout, config: SessionConfig, p
 
 def run_session(arm: ArmSpec, layout: WorldLayout, config: SessionConfig, recording: list | None = None,
                 params=None, settings=None, progress: Callable[[int, int], None] | None = None,
-                source=None, observer: Callable | None = None) -> SessionResult:
+                source=None, observer: Callable | None = None,
+                listener: Callable | None = None) -> SessionResult:
     """Run one session of ``config.rules.trials`` trials.
 
     Parameters
@@ -123,6 +124,8 @@ def run_session(arm: ArmSpec, layout: WorldLayout, config: SessionConfig, record
     observer : callable, optional
         Called as ``observer(t, trial, controller, world)`` after every tick (a live display, pacing); a
         true return value ends the session there, keeping the trials completed so far.
+    listener : callable, optional
+        A scripted participant's speech goes through this recogniser (see :class:`ScriptedParticipant`).
     """
     dt = config.dt_s
     rules = config.rules
@@ -133,7 +136,7 @@ def run_session(arm: ArmSpec, layout: WorldLayout, config: SessionConfig, record
     elif recording is None:
         params = params or draw_participant(config.participant, participant_rng(config.seed, config.participant, 2))
         source = ScriptedParticipant(params, config.interface, arm, layout, rules, interface.settings,
-                                     participant_rng(config.seed, config.participant, 3), dt)
+                                     participant_rng(config.seed, config.participant, 3), dt, listener)
     else:
         source = RecordedSource(recording)
         params = None

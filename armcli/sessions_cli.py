@@ -43,6 +43,12 @@ def prepare_session(*, interface, task, trials, participant, seed, time_limit, r
         recording = None
     if recording is not None:
         header, events = read_recording(recording, interface)
+        from .events import SpeechAudio
+
+        if any(isinstance(e, SpeechAudio) for e in events):
+            from .speech import resolve_speech_audio
+
+            events = resolve_speech_audio(events, Path(recording).parent, str(recording))
         recorded_arm = arm_from_mapping(header["arm"], f"{recording}:1: header 'arm'")
         recorded_world = layout_from_mapping(header["world"], f"{recording}:1: header 'world'")
         for name, given, recorded in (("--task", task, header["task"]), ("--trials", trials, header["trials"]),

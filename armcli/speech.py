@@ -49,19 +49,31 @@ class SpeechSettings:
     Attributes
     ----------
     keyword_threshold : float
-        Keyword-spotting threshold (a probability ratio; smaller accepts more, e.g. ``1e-20``). Chosen on the
-        tuning half of the speech corpus: ``1e-5`` keeps false commands lowest.
+        Keyword-spotting threshold (a probability ratio; smaller lets more candidate keywords through to the
+        two checks below).
+    min_keyword_prob : float
+        0-1: the spotter's posterior for the keyword must reach this.
+    min_grammar_score : float
+        0-1: the command grammar's normalised path score must reach this (other words score lower).
     endpoint_window_s : float
         Length of the endpointer's voice-activity window, s; speech ends when the window is mostly silent.
     endpoint_ratio : float
-        Fraction of the window that must be speech (or silence) to switch state.
+        Fraction of the window that must be speech (or silence) to switch state; 0.9 misses a short "pick"
+        in noise.
+    vad_mode : int
+        Voice-activity detector aggressiveness, 0-3 (3 lets the least noise through).
     """
 
-    keyword_threshold: float = 1e-5
+    keyword_threshold: float = 1e-30
+    min_keyword_prob: float = 0.85
+    min_grammar_score: float = 0.8
     endpoint_window_s: float = 0.3
-    endpoint_ratio: float = 0.9
+    endpoint_ratio: float = 0.5
+    vad_mode: int = 3
 
     def __post_init__(self):
+        if self.vad_mode not in (0, 1, 2, 3):
+            raise SpeechError(f"speech setting vad_mode must be 0, 1, 2 or 3, got {self.vad_mode!r}")
         for name in ("keyword_threshold", "endpoint_window_s", "endpoint_ratio"):
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
@@ -82,6 +94,10 @@ class Heard:
         What the command grammar heard (it always picks a command phrase, or nothing).
     keywords : tuple of str
         Keywords the spotter found in the utterance.
+    grammar_score : float
+        0-1: the grammar search's normalised path score.
+    confidence : float
+        0-1: the spotter's posterior for the keyword of the grammar's command (0 when not spotted).
     start_s, end_s : float
         Speech start and end as the endpointer placed them.
     known_s : float
@@ -90,7 +106,9 @@ class Heard:
 
     command: str
     grammar_text: str
+    grammar_score: float
     keywords: tuple
+    confidence: float
     start_s: float
     end_s: float
     known_s: float
@@ -169,7 +187,8 @@ class SpeechStream:
         settings = recognizer.settings
         self._recognizer = recognizer
         self._endpointer = recognizer._ps.Endpointer(window=settings.endpoint_window_s,
-                                                     ratio=settings.endpoint_ratio, sample_rate=SAMPLE_RATE_HZ)
+                                                     ratio=settings.endpoint_ratio, vad_mode=settings.vad_mode,
+                                                     sample_rate=SAMPLE_RATE_HZ)
         self._frame = self._endpointer.frame_bytes // 2
         self._pending = np.zeros(0, np.int16)
         self._samples_in = 0
@@ -178,6 +197,11 @@ class SpeechStream:
         self._recent: collections.deque = collections.deque(
             maxlen=max(1, int(self.LEAD_IN_S * SAMPLE_RATE_HZ / self._frame)))
         self._utterance: list[bytes] = []
+
+    @property
+    def frame_s(self) -> float:
+        """The endpointer's frame, s: a verdict comes at the end of the chunk that completes a frame."""
+        return self._frame / SAMPLE_RATE_HZ
 
     def feed(self, chunk: np.ndarray) -> list[Heard]:
         """Take the next chunk of int16 samples; returns the utterances that ended in it."""
@@ -237,12 +261,16 @@ class SpeechStream:
             decoder.process_raw(audio, full_utt=True)
             decoder.end_utt()
         self._open = False
-        text = grammar.hyp().hypstr if grammar.hyp() is not None else ""
-        keywords = tuple(s.word.strip() for s in spotter.seg() or ()) if spotter.hyp() is not None else ()
+        best = grammar.hyp()
+        text, score = (best.hypstr, float(best.score)) if best is not None else ("", 0.0)
+        spotted = [(seg.word.strip(), seg.prob) for seg in spotter.seg() or ()] if spotter.hyp() is not None else []
         # The grammar's first word names the command (its decoder may end a phrase early: "pick it").
         said = text.split()[0] if text else ""
-        command = said if said and said in keywords else ""
-        return Heard(command=command, grammar_text=text, keywords=keywords, start_s=float(self._start_s),
+        settings = self._recognizer.settings
+        agreeing = max((prob for word, prob in spotted if word == said), default=0.0)
+        accepted = agreeing >= settings.min_keyword_prob and score >= settings.min_grammar_score
+        return Heard(command=said if accepted and agreeing > 0 else "", grammar_text=text,
+                     grammar_score=score, keywords=tuple(w for w, _ in spotted), confidence=float(agreeing), start_s=float(self._start_s),
                      end_s=float(end_s), known_s=self._now_s())
 
 
@@ -306,3 +334,41 @@ def write_wav(path: str | os.PathLike, samples: np.ndarray) -> None:
             out.setsampwidth(2)
             out.setframerate(SAMPLE_RATE_HZ)
             out.writeframes(np.asarray(samples, "<i2").tobytes())
+
+
+# --------------------------------------------------------------------------------------------------------
+# Recordings whose speech is audio
+# --------------------------------------------------------------------------------------------------------
+
+def resolve_speech_audio(events: list, folder: str | os.PathLike, source: str,
+                         recognizer: Recognizer | None = None) -> list:
+    """Replace every ``speech_audio`` event by the commands the recogniser accepts in its WAV file.
+
+    Each accepted command becomes ``Speech(t + known_s, command)``: the recogniser's latency is part of the
+    simulated time. Rejected utterances give no event. Events come back in time order.
+
+    Parameters
+    ----------
+    events : list of input events
+    folder : path
+        Where the WAV paths are relative to (the recording's folder).
+    source : str
+        The recording's name, for error messages.
+    """
+    from .events import Speech, SpeechAudio
+
+    if not any(isinstance(e, SpeechAudio) for e in events):
+        return events
+    recognizer = recognizer or Recognizer()
+    resolved = []
+    for event in events:
+        if not isinstance(event, SpeechAudio):
+            resolved.append(event)
+            continue
+        wav = Path(folder) / event.audio
+        try:
+            samples = read_wav(wav)
+        except SpeechError as exc:
+            raise SpeechError(f"{source}: speech_audio at t={event.t:g} s: {exc}") from None
+        resolved += [Speech(event.t + h.known_s, h.command) for h in recognizer.recognize(samples) if h.command]
+    return sorted(resolved, key=lambda e: e.t)

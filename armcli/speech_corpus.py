@@ -14,8 +14,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .speech import COMMAND_PHRASES, SAMPLE_RATE_HZ, to_16k
-from .synth import Voice, available, synthesize
+from .speech import COMMAND_PHRASES, SAMPLE_RATE_HZ
+from .synth import Voice, available, place_speech, synthesize
 
 OTHER_WORDS = ("stop", "kick", "shop", "hello robot", "top", "chop", "lick", "tick", "rock", "block", "trip",
                "quick", "pink", "drip", "crop", "go", "left", "right", "move it", "grab it", "okay", "wait",
@@ -85,22 +85,6 @@ def clip_audio(clip: Clip) -> np.ndarray:
         return noise(clip.text, clip.snr_db, rng)
     speech = synthesize(clip.text, Voice(clip.engine, clip.voice, clip.rate, clip.pitch)).astype(np.float64)
     return place_speech(speech, clip.warp, clip.snr_db, rng)
-
-
-def place_speech(speech: np.ndarray, warp: float, snr_db: float | None, rng: np.random.Generator) -> np.ndarray:
-    """Warp, trim, level and pad speech, then add white noise at ``snr_db`` (60 dB when ``None``)."""
-    speech = np.asarray(speech, np.float64)
-    if warp != 1.0:
-        speech = to_16k(speech, int(round(SAMPLE_RATE_HZ * warp / 50)) * 50).astype(np.float64)
-    loud = np.flatnonzero(np.abs(speech) > 0.01 * np.abs(speech).max())
-    if len(loud):
-        speech = speech[loud[0]:loud[-1] + 1]
-    speech *= rng.uniform(4000, 20000) / max(np.abs(speech).max(), 1.0)
-    audio = np.concatenate([np.zeros(int(0.4 * SAMPLE_RATE_HZ)), speech, np.zeros(int(0.8 * SAMPLE_RATE_HZ))])
-    power = np.mean(speech ** 2) if len(speech) else 1.0
-    hiss = rng.standard_normal(len(audio))
-    hiss *= np.sqrt(power / 10 ** ((60.0 if snr_db is None else snr_db) / 10) / np.mean(hiss ** 2))
-    return np.clip(np.round(audio + hiss), -32768, 32767).astype(np.int16)
 
 
 def noise(kind: str, rms: float, rng: np.random.Generator, seconds: float = 2.0) -> np.ndarray:

@@ -16,9 +16,11 @@ from pathlib import Path
 import numpy as np
 
 from .errors import ArmcliError
-from .speech import to_16k
+from .speech import SAMPLE_RATE_HZ, Recognizer, to_16k
 
 PROGRAMS = {"espeak": "espeak-ng", "flite": "flite"}
+#: Quiet before the speech in a made clip, s.
+LEAD_IN_S = 0.4
 
 
 class SynthError(ArmcliError):
@@ -86,3 +88,55 @@ def synthesize(text: str, voice: Voice) -> np.ndarray:
         rate = handle.getframerate()
         samples = np.frombuffer(handle.readframes(handle.getnframes()), "<i2")
     return to_16k(samples, rate)
+
+
+def place_speech(speech: np.ndarray, warp: float, snr_db: float | None, rng: np.random.Generator) -> np.ndarray:
+    """Warp, trim, level and pad speech (``LEAD_IN_S`` before, 0.8 s after), then add white noise at
+    ``snr_db`` (60 dB when ``None``)."""
+    speech = np.asarray(speech, np.float64)
+    if warp != 1.0:
+        speech = to_16k(speech, int(round(SAMPLE_RATE_HZ * warp / 50)) * 50).astype(np.float64)
+    loud = np.flatnonzero(np.abs(speech) > 0.01 * np.abs(speech).max())
+    if len(loud):
+        speech = speech[loud[0]:loud[-1] + 1]
+    speech *= rng.uniform(4000, 20000) / max(np.abs(speech).max(), 1.0)
+    audio = np.concatenate([np.zeros(int(LEAD_IN_S * SAMPLE_RATE_HZ)), speech, np.zeros(int(0.8 * SAMPLE_RATE_HZ))])
+    power = np.mean(speech ** 2) if len(speech) else 1.0
+    hiss = rng.standard_normal(len(audio))
+    hiss *= np.sqrt(power / 10 ** ((60.0 if snr_db is None else snr_db) / 10) / np.mean(hiss ** 2))
+    return np.clip(np.round(audio + hiss), -32768, 32767).astype(np.int16)
+
+
+#: Voices a scripted participant may get: espeak-ng's US and British English variants.
+PARTICIPANT_VOICES = ("en-us", "en-us+m3", "en-us+f2", "en-us+m7", "en-us+f4", "en-gb-x-rp", "en-us+klatt",
+                      "en-us-nyc+m2", "en-us+f1", "en-us+m5")
+
+
+class SyntheticListener:
+    """A scripted participant's voice (espeak-ng) heard through the real recogniser.
+
+    The voice, its rate and pitch, and the room's signal-to-noise ratio derive from the participant id and
+    the seed. Calling it with a phrase returns ``[(seconds after starting to speak, command), ...]`` for the
+    commands the recogniser accepts.
+    """
+
+    def __init__(self, participant: str, seed: int, recognizer: Recognizer | None = None):
+        import zlib
+
+        rng = np.random.default_rng([seed, zlib.crc32(participant.encode("utf-8")), 7])
+        self.voice = Voice("espeak", PARTICIPANT_VOICES[int(rng.integers(len(PARTICIPANT_VOICES)))],
+                           float(rng.uniform(0.8, 1.2)), int(rng.integers(25, 75)))
+        self.snr_db = float(rng.uniform(15, 35))
+        self._seed = int(rng.integers(2**31))
+        self._recognizer = recognizer or Recognizer()
+        self._said = 0
+
+    def __call__(self, phrase: str) -> list:
+        import dataclasses
+
+        # Every time they speak it comes out a little different: rate within 5%, fresh room noise.
+        self._said += 1
+        rng = np.random.default_rng([self._seed, self._said])
+        voice = dataclasses.replace(self.voice, rate=self.voice.rate * float(rng.uniform(0.95, 1.05)))
+        audio = place_speech(synthesize(phrase, voice), 1.0, self.snr_db, rng)
+        return [(h.known_s - LEAD_IN_S, h.command) for h in self._recognizer.recognize(audio) if h.command]

@@ -1,0 +1,346 @@
+"""Speech: WAV reading, the streamed recogniser, speech audio in recordings, the CLI, synthetic voices."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import shutil
+import wave
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from armcli import speech_corpus, synth
+from armcli.cli import app
+from armcli.events import HandSample, Speech, SpeechAudio
+from armcli.formats import read_recording, write_recording
+from armcli.speech import SAMPLE_RATE_HZ, SpeechError, SpeechSettings, read_wav, to_16k, write_wav
+from armcli.synth import Voice, place_speech, synthesize
+
+needs_pocketsphinx = pytest.mark.skipif(not __import__("importlib").util.find_spec("pocketsphinx"),
+                                        reason="the speech extra (pocketsphinx) is not installed")
+needs_flite = pytest.mark.skipif(shutil.which("flite") is None, reason="flite is not installed")
+needs_espeak = pytest.mark.skipif(shutil.which("espeak-ng") is None, reason="espeak-ng is not installed")
+
+
+@pytest.fixture(scope="module")
+def recognizer():
+    pytest.importorskip("pocketsphinx", reason="the speech extra (pocketsphinx) is not installed")
+    from armcli.speech import Recognizer
+
+    return Recognizer()
+
+
+def spoken(text: str, engine: str = "flite", voice: str = "slt") -> np.ndarray:
+    return place_speech(synthesize(text, Voice(engine, voice)), 1.0, None, np.random.default_rng(0))
+
+
+def write_pcm(path, samples, rate, width=2, channels=1):
+    with wave.open(str(path), "wb") as out:
+        out.setnchannels(channels)
+        out.setsampwidth(width)
+        out.setframerate(rate)
+        out.writeframes(samples.tobytes())
+
+
+# -- WAV files -----------------------------------------------------------------------------------------------
+
+def test_wav_round_trip_and_resampling(tmp_path):
+    tone = (8000 * np.sin(2 * np.pi * 440 * np.arange(SAMPLE_RATE_HZ) / SAMPLE_RATE_HZ)).astype(np.int16)
+    write_wav(tmp_path / "a.wav", tone)
+    assert np.array_equal(read_wav(tmp_path / "a.wav"), tone)
+    slow = (8000 * np.sin(2 * np.pi * 440 * np.arange(22050) / 22050)).astype("<i2")
+    write_pcm(tmp_path / "b.wav", slow, 22050)
+    back = read_wav(tmp_path / "b.wav")
+    assert len(back) == SAMPLE_RATE_HZ
+    # Still a 440 Hz tone of the same level after the polyphase resampling.
+    spectrum = np.abs(np.fft.rfft(back))
+    assert abs(np.argmax(spectrum) - 440) <= 1
+    assert abs(np.sqrt(np.mean(back[1000:-1000].astype(float) ** 2)) - 8000 / np.sqrt(2)) < 100
+
+
+def test_wav_stereo_8_and_32_bit(tmp_path):
+    left = np.full(1600, 1000, "<i2")
+    write_pcm(tmp_path / "s.wav", np.stack([left, -left], 1).ravel(), SAMPLE_RATE_HZ, channels=2)
+    assert np.all(read_wav(tmp_path / "s.wav") == 0)
+    write_pcm(tmp_path / "u8.wav", np.full(1600, 192, np.uint8), SAMPLE_RATE_HZ, width=1)
+    assert np.all(read_wav(tmp_path / "u8.wav") == 64 * 256)
+    write_pcm(tmp_path / "i32.wav", np.full(1600, 1000 * 65536, "<i4"), SAMPLE_RATE_HZ, width=4)
+    assert np.all(read_wav(tmp_path / "i32.wav") == 1000)
+
+
+@pytest.mark.parametrize("make, message", [
+    (lambda p: None, "file not found"),
+    (lambda p: p.write_bytes(b"RIFF not really a wave file"), "not a PCM WAV file"),
+    (lambda p: write_pcm(p, np.zeros(0, "<i2"), SAMPLE_RATE_HZ), "no audio samples"),
+    (lambda p: p.mkdir(), "is a folder"),
+])
+def test_bad_wav_files_name_the_file(tmp_path, make, message):
+    path = tmp_path / "x.wav"
+    make(path)
+    with pytest.raises(SpeechError, match=message) as info:
+        read_wav(path)
+    assert str(path) in str(info.value)
+
+
+def test_to_16k_keeps_16k_audio_and_clips():
+    assert np.array_equal(to_16k(np.array([1.0, -2.0, 40000.0]), SAMPLE_RATE_HZ), [1, -2, 32767])
+
+
+@pytest.mark.parametrize("field, value", [("keyword_threshold", 0.0), ("endpoint_ratio", 1.5),
+                                          ("endpoint_window_s", float("nan")), ("vad_mode", 7)])
+def test_bad_speech_settings(field, value):
+    with pytest.raises(SpeechError, match=field):
+        SpeechSettings(**{field: value})
+
+
+# -- the recogniser ------------------------------------------------------------------------------------------
+
+@needs_flite
+@pytest.mark.parametrize("phrase, command", [("pick", "pick"), ("pick it up", "pick"), ("drop", "drop"),
+                                             ("drop it", "drop")])
+@pytest.mark.parametrize("voice", ["slt", "rms"])
+def test_clean_commands_are_recognised(recognizer, phrase, command, voice):
+    heard = recognizer.recognize(spoken(phrase, voice=voice))
+    assert [h.command for h in heard] == [command]
+    h = heard[0]
+    assert 0.1 < h.start_s < h.end_s < h.known_s and 0 < h.latency_s <= 0.5
+    assert 0 < h.confidence <= 1 and h.grammar_text.split()[0] == command
+
+
+@needs_flite
+@pytest.mark.parametrize("phrase", ["hello robot", "stop", "shop", "okay"])
+def test_other_words_are_rejected(recognizer, phrase):
+    heard = recognizer.recognize(spoken(phrase, voice="rms"))
+    assert heard and all(h.command == "" for h in heard)
+
+
+@needs_pocketsphinx
+@pytest.mark.parametrize("kind", speech_corpus.NOISES)
+def test_noise_alone_gives_no_command(recognizer, kind):
+    for level in (100.0, 3000.0, 12000.0):
+        audio = speech_corpus.noise(kind, level, np.random.default_rng(3))
+        assert not [h for h in recognizer.recognize(audio) if h.command]
+
+
+@needs_pocketsphinx
+def test_silence_gives_nothing(recognizer):
+    assert recognizer.recognize(np.zeros(2 * SAMPLE_RATE_HZ, np.int16)) == []
+
+
+@needs_flite
+def test_streaming_in_any_chunk_size_gives_the_same_verdict(recognizer):
+    audio = np.concatenate([spoken("drop it"), spoken("hello robot"), spoken("pick", voice="rms")])
+    frame_s = recognizer.stream().frame_s
+    whole = recognizer.recognize(audio, chunk_s=frame_s)
+    assert [h.command for h in whole] == ["drop", "", "pick"]
+    for chunk_s in (0.01, 0.02, 0.037, 0.5, len(audio) / SAMPLE_RATE_HZ):
+        again = recognizer.recognize(audio, chunk_s=chunk_s)
+        assert [(h.command, h.grammar_text, h.start_s, h.end_s) for h in again] == \
+            [(h.command, h.grammar_text, h.start_s, h.end_s) for h in whole]
+        # The verdict comes at the end of the chunk in which the endpointer closed the utterance.
+        assert all(0 <= a.known_s - b.known_s < chunk_s + 1e-9 for a, b in zip(again, whole))
+
+
+@needs_flite
+def test_a_stream_ended_mid_utterance_still_gives_its_verdict(recognizer):
+    audio = spoken("drop it")
+    cut = audio[: int(len(audio) - 0.75 * SAMPLE_RATE_HZ)]   # the stream stops right after the speech
+    stream = recognizer.stream()
+    assert stream.feed(cut) == []
+    heard = stream.close()
+    assert [h.command for h in heard] == ["drop"] and heard[0].known_s == pytest.approx(len(cut) / SAMPLE_RATE_HZ)
+
+
+@needs_pocketsphinx
+def test_chunks_must_be_int16(recognizer):
+    with pytest.raises(SpeechError, match="int16"):
+        recognizer.stream().feed(np.zeros(160))
+
+
+def test_missing_pocketsphinx_is_a_hint(monkeypatch):
+    import builtins
+
+    from armcli import speech
+
+    real_import = builtins.__import__
+
+    def no_pocketsphinx(name, *args, **kwargs):
+        if name == "pocketsphinx":
+            raise ImportError(name)
+        return real_import(name, *args, **kwargs)
+
+    monkeypatch.setattr(builtins, "__import__", no_pocketsphinx)
+    with pytest.raises(SpeechError, match=r"pip install 'armcli\[speech\]'"):
+        speech.Recognizer()
+
+
+# -- recordings whose speech is audio ------------------------------------------------------------------------
+
+def recording_with_audio(tmp_path, wav_name="say.wav"):
+    from armcli.formats import arm_to_mapping, load_arm, load_world
+    from armcli.layout import layout_to_mapping
+
+    header = {"format": "armcli.recording", "version": 1, "interface": "depth", "task": 1, "trials": 1,
+              "time_limit_s": 5.0, "seed": 0, "participant": "P01", "dt_s": 1 / 60,
+              "arm": arm_to_mapping(load_arm()), "world": layout_to_mapping(load_world())}
+    events = [HandSample(0.0, 0.0, 0.05, 0.75), SpeechAudio(1.0, wav_name)]
+    path = tmp_path / "rec.jsonl"
+    write_recording(path, header, events)
+    return path
+
+
+def test_speech_audio_events_round_trip(tmp_path):
+    path = recording_with_audio(tmp_path)
+    _, events = read_recording(path)
+    assert events[1] == SpeechAudio(1.0, "say.wav")
+
+
+@needs_flite
+def test_a_session_runs_the_recogniser_on_speech_audio(tmp_path, recognizer):
+    from armcli.speech import resolve_speech_audio
+
+    write_wav(tmp_path / "say.wav", spoken("pick it up"))
+    path = recording_with_audio(tmp_path)
+    _, events = read_recording(path)
+    resolved = resolve_speech_audio(events, tmp_path, str(path), recognizer)
+    expected_t = 1.0 + recognizer.recognize(spoken("pick it up"))[0].known_s
+    assert resolved == [HandSample(0.0, 0.0, 0.05, 0.75), Speech(expected_t, "pick")]
+    # Through the CLI the session sees the command at that time and saves it in its own recording.
+    saved = tmp_path / "saved.jsonl"
+    result = CliRunner().invoke(app, ["session", "--interface", "depth", "--recording", str(path),
+                                      "--save-recording", str(saved), "--json"])
+    assert result.exit_code == 0, result.output
+    assert Speech(expected_t, "pick") in read_recording(saved)[1]
+
+
+def test_missing_speech_audio_is_one_line(tmp_path):
+    pytest.importorskip("pocketsphinx")
+    path = recording_with_audio(tmp_path, "gone.wav")
+    result = CliRunner().invoke(app, ["session", "--interface", "depth", "--recording", str(path)])
+    assert result.exit_code == 2
+    assert f"{path}: speech_audio at t=1 s: {tmp_path / 'gone.wav'}: file not found" in result.output
+    assert "Traceback" not in result.output
+
+
+# -- scripted participants that speak ------------------------------------------------------------------------
+
+def speaking_session(listener):
+    from armcli.formats import load_arm, load_world
+    from armcli.participants import draw_participant
+    from armcli.session import SessionConfig, participant_rng, run_session
+    from armcli.tasks import TaskRules
+
+    config = SessionConfig("depth", TaskRules(1, 3, 30.0), "P01", 4)
+    params = dataclasses.replace(draw_participant("P01", participant_rng(4, "P01", 2)), grip_mode="speech")
+    return run_session(load_arm(), load_world(), config, params=params, listener=listener)
+
+
+def test_participants_speak_through_the_listener():
+    said = []
+
+    def listener(phrase):
+        said.append(phrase)
+        return [(0.5, {"pick": "pick", "pick it up": "pick", "drop": "drop", "drop it": "drop"}[phrase])]
+
+    result = speaking_session(listener)
+    speech = [e for e in result.events if isinstance(e, Speech)]
+    assert said and set(said) <= {"pick", "pick it up"} and len(speech) == len(said)
+    assert sum(r.success for r in result.trials) == 3
+
+
+def test_participants_say_it_again_when_not_understood():
+    calls = []
+
+    def deaf(phrase):
+        calls.append(phrase)
+        return []
+
+    result = speaking_session(deaf)
+    assert not any(r.success for r in result.trials)
+    assert not [e for e in result.events if isinstance(e, Speech)]
+    assert len(calls) >= 3 * 3   # not understood, they say it again (and again) in every trial
+
+
+@needs_espeak
+def test_synthetic_listener_is_repeatable():
+    pytest.importorskip("pocketsphinx")
+    first = synth.SyntheticListener("P01", 0)
+    again = synth.SyntheticListener("P01", 0)
+    assert first.voice == again.voice
+    heard = [first("drop it") for _ in range(3)]
+    assert heard == [again("drop it") for _ in range(3)]
+    assert all(0 < delay < 2.0 and command == "drop" for said in heard for delay, command in said)
+
+
+# -- synthesis and the corpus --------------------------------------------------------------------------------
+
+def test_missing_synthesiser_names_the_package(monkeypatch):
+    monkeypatch.setattr(synth.shutil, "which", lambda name: None)
+    with pytest.raises(synth.SynthError, match=r"espeak-ng is not installed \(Debian: apt install espeak-ng\)"):
+        synthesize("pick", Voice("espeak", "en-us"))
+
+
+@needs_espeak
+def test_espeak_voice_rate_and_pitch_change_the_audio():
+    base = synthesize("pick it up", Voice("espeak", "en-us"))
+    assert base.dtype == np.int16 and 0.3 < len(base) / SAMPLE_RATE_HZ < 2.0
+    assert len(synthesize("pick it up", Voice("espeak", "en-us", rate=0.75))) > 1.2 * len(base)
+    assert not np.array_equal(synthesize("pick it up", Voice("espeak", "en-us", pitch=80)), base)
+
+
+def test_corpus_halves_are_disjoint_in_voices_and_held_out_words():
+    clips = speech_corpus.corpus_clips()
+    tune = {(c.engine, c.voice) for c in clips if c.half == "tune"}
+    held = {(c.engine, c.voice) for c in clips if c.half == "held"}
+    assert tune and held and not tune & held
+    tune_words = {c.text for c in clips if c.half == "tune" and c.kind == "other"}
+    assert not tune_words & set(speech_corpus.HELD_OUT_WORDS)
+    assert {c.text for c in clips if c.half == "held"} >= set(speech_corpus.HELD_OUT_WORDS)
+    assert len({c.name for c in clips}) == len(clips)
+    assert clips == speech_corpus.corpus_clips()   # the same seeds every time
+
+
+def test_noise_has_the_asked_level():
+    for kind in speech_corpus.NOISES:
+        sound = speech_corpus.noise(kind, 1000.0, np.random.default_rng(1)).astype(float)
+        assert np.sqrt(np.mean(sound ** 2)) == pytest.approx(1000.0, rel=0.01)
+    with pytest.raises(ValueError, match="unknown noise"):
+        speech_corpus.noise("purple", 1.0, np.random.default_rng(1))
+
+
+def test_placed_speech_has_the_asked_snr():
+    tone = 10000 * np.sin(np.arange(8000) / 5.0)
+    clip = place_speech(tone, 1.0, 20.0, np.random.default_rng(2)).astype(float)
+    lead = clip[: int(0.4 * SAMPLE_RATE_HZ)]
+    speech_power = np.mean(clip[int(0.4 * SAMPLE_RATE_HZ):int(0.4 * SAMPLE_RATE_HZ) + 8000] ** 2)
+    assert 10 * np.log10(speech_power / np.mean(lead ** 2)) == pytest.approx(20.0, abs=0.5)
+
+
+# -- the CLI -------------------------------------------------------------------------------------------------
+
+@needs_flite
+def test_speech_command_prints_what_it_heard(tmp_path):
+    pytest.importorskip("pocketsphinx")
+    write_wav(tmp_path / "drop.wav", spoken("drop it"))
+    write_wav(tmp_path / "hello.wav", spoken("hello robot", voice="rms"))
+    write_wav(tmp_path / "quiet.wav", np.zeros(SAMPLE_RATE_HZ, np.int16))
+    runner = CliRunner()
+    result = runner.invoke(app, ["speech", str(tmp_path / "drop.wav"), str(tmp_path / "hello.wav"),
+                                 str(tmp_path / "quiet.wav")])
+    assert result.exit_code == 0, result.output
+    lines = result.output.splitlines()
+    assert "-> drop (confidence 0." in lines[0] and "s after speech)" in lines[0]
+    assert "rejected" in lines[1] and lines[2].endswith("quiet.wav: no speech")
+    data = json.loads(runner.invoke(app, ["speech", "--json", str(tmp_path / "drop.wav")]).output)
+    [utterance] = data[0]["utterances"]
+    assert utterance["command"] == "drop" and utterance["latency_s"] <= 0.5
+
+
+def test_speech_command_bad_input_is_one_line(tmp_path):
+    result = CliRunner().invoke(app, ["speech", str(tmp_path / "none.wav")])
+    assert result.exit_code == 2 and result.output.strip() == f"Error: {tmp_path / 'none.wav'}: file not found"
+    write_wav(tmp_path / "a.wav", np.zeros(160, np.int16))
+    result = CliRunner().invoke(app, ["speech", "--chunk-ms", "nan", str(tmp_path / "a.wav")])
+    assert result.exit_code == 2 and "--chunk-ms" in result.output

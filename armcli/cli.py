@@ -327,43 +327,64 @@ def gesture(
     typer.echo(f"commands: {', '.join(f'{c} at {t:.3f} s' for t, c in commands) or 'none'}")
 
 
+def _heard_line(name: str, h) -> str:
+    verdict = f"{h.command} (confidence {h.confidence:.2f})" if h.command else "rejected"
+    return (f"{name}: {h.start_s:.2f}-{h.end_s:.2f} s  grammar heard {h.grammar_text or 'nothing'!r}"
+            f"  -> {verdict}, known at {h.known_s:.2f} s ({h.latency_s:.2f} s after speech)")
+
+
+def _heard_json(h) -> dict:
+    return {"command": h.command, "heard": h.grammar_text, "grammar_score": round(h.grammar_score, 4),
+            "keywords": list(h.keywords), "confidence": round(h.confidence, 4), "start_s": round(h.start_s, 3),
+            "end_s": round(h.end_s, 3), "known_s": round(h.known_s, 3), "latency_s": round(h.latency_s, 3)}
+
+
 @app.command()
 def speech(
-    files: Annotated[list[Path], typer.Argument(help="WAV files (any rate, mono or stereo, 8/16/32-bit PCM).",
-                                                show_default=False)],
+    files: Annotated[Optional[list[Path]], typer.Argument(
+        help="WAV files (any rate, mono or stereo, 8/16/32-bit PCM).", show_default=False)] = None,
+    mic: Annotated[bool, typer.Option("--mic", help="Listen to the microphone until Ctrl-C (needs PortAudio).")]
+    = False,
     chunk_ms: Annotated[float, typer.Option("--chunk-ms", help="Stream the audio in chunks of this many ms, "
                                                                 "as a microphone delivers it.")] = 20.0,
     keyword_threshold: Annotated[float, typer.Option(
-        "--keyword-threshold", help="Keyword-spotting threshold: smaller accepts more commands, and more "
-                                    "false ones.")] = 1e-5,
+        "--keyword-threshold", help="Keyword-spotting threshold: smaller lets more candidates through.")] = 1e-30,
+    min_confidence: Annotated[float, typer.Option(
+        "--min-confidence", help="The keyword posterior a command needs (0-1): lower accepts more commands, "
+                                 "and more false ones.")] = 0.85,
     as_json: JsonOption = False,
 ) -> None:
-    """Recognise the spoken grip commands ("pick", "pick it up", "drop", "drop it") in WAV files."""
+    """Recognise the spoken grip commands ("pick", "pick it up", "drop", "drop it") in WAV files or live."""
     from .speech import Recognizer, SpeechSettings, read_wav
 
     try:
-        if not (chunk_ms > 0 and chunk_ms < float("inf")):
+        if not (0 < chunk_ms < float("inf")):
             raise ArmcliError(f"--chunk-ms must be a finite number > 0, got {chunk_ms}")
-        audio = [(path, read_wav(path)) for path in files]
-        recognizer = Recognizer(SpeechSettings(keyword_threshold=keyword_threshold))
+        if bool(files) == mic:
+            raise ArmcliError("give WAV files or --mic (one of the two)")
+        audio = [(path, read_wav(path)) for path in files or ()]
+        recognizer = Recognizer(SpeechSettings(keyword_threshold=keyword_threshold,
+                                               min_keyword_prob=min_confidence))
+        if mic:
+            from .microphone import listen
+
+            heard = listen(recognizer.stream(), block_s=chunk_ms / 1000.0)
+            typer.echo("listening; Ctrl-C to stop", err=True)
+            for h in heard:
+                typer.echo(json.dumps(_heard_json(h)) if as_json else _heard_line("mic", h))
+            return
         results = [(path, recognizer.recognize(samples, chunk_s=chunk_ms / 1000.0)) for path, samples in audio]
     except ArmcliError as exc:
         raise fail(str(exc)) from None
     if as_json:
-        typer.echo(json.dumps([{"file": str(path), "utterances": [
-            {"command": h.command, "heard": h.grammar_text, "keywords": list(h.keywords),
-             "confidence": round(h.confidence, 4), "start_s": round(h.start_s, 3), "end_s": round(h.end_s, 3),
-             "known_s": round(h.known_s, 3), "latency_s": round(h.latency_s, 3)} for h in heard]}
-            for path, heard in results]))
+        typer.echo(json.dumps([{"file": str(path), "utterances": [_heard_json(h) for h in heard]}
+                               for path, heard in results]))
         return
     for path, heard in results:
         if not heard:
             typer.echo(f"{path}: no speech")
         for h in heard:
-            verdict = (f"{h.command} (confidence {h.confidence:.2f})" if h.command
-                       else "rejected (no command keyword)")
-            typer.echo(f"{path}: {h.start_s:.2f}-{h.end_s:.2f} s  grammar heard {h.grammar_text or 'nothing'!r}"
-                       f"  -> {verdict}, known at {h.known_s:.2f} s ({h.latency_s:.2f} s after speech)")
+            typer.echo(_heard_line(str(path), h))
 
 
 @app.command("import")

@@ -80,6 +80,14 @@ class SpeechSettings:
                 raise SpeechError(f"speech setting {name} must be a finite number > 0, got {value!r}")
         if self.endpoint_ratio >= 1:
             raise SpeechError(f"speech setting endpoint_ratio must be < 1, got {self.endpoint_ratio}")
+        for name in ("min_keyword_prob", "min_grammar_score"):
+            if not 0 <= getattr(self, name) <= 1:
+                raise SpeechError(f"speech setting {name} must be within 0-1, got {getattr(self, name)!r}")
+
+    def accepts(self, keyword_prob: float, grammar_score: float) -> bool:
+        """Whether an utterance whose grammar command was spotted with ``keyword_prob`` (0 if not at all)
+        and whose grammar path scored ``grammar_score`` is a command."""
+        return 0 < keyword_prob and keyword_prob >= self.min_keyword_prob and grammar_score >= self.min_grammar_score
 
 
 @dataclass(frozen=True)
@@ -222,11 +230,13 @@ class SpeechStream:
         """End of the stream: close an utterance still open (its verdict is known now)."""
         tail = self._pending.tobytes()
         self._pending = np.zeros(0, np.int16)
-        self._endpointer.end_stream(tail)
         if not self._open:
             return []
-        self._utterance.append(tail)
-        return [self._verdict(self._endpointer.speech_end)]
+        if tail:  # (end_stream fails on an empty frame)
+            self._endpointer.end_stream(tail)
+            self._utterance.append(tail)
+            return [self._verdict(self._endpointer.speech_end)]
+        return [self._verdict(self._now_s())]
 
     # -- internals -------------------------------------------------------------------------------------
     def _now_s(self) -> float:
@@ -266,10 +276,9 @@ class SpeechStream:
         spotted = [(seg.word.strip(), seg.prob) for seg in spotter.seg() or ()] if spotter.hyp() is not None else []
         # The grammar's first word names the command (its decoder may end a phrase early: "pick it").
         said = text.split()[0] if text else ""
-        settings = self._recognizer.settings
         agreeing = max((prob for word, prob in spotted if word == said), default=0.0)
-        accepted = agreeing >= settings.min_keyword_prob and score >= settings.min_grammar_score
-        return Heard(command=said if accepted and agreeing > 0 else "", grammar_text=text,
+        accepted = self._recognizer.settings.accepts(agreeing, score)
+        return Heard(command=said if accepted else "", grammar_text=text,
                      grammar_score=score, keywords=tuple(w for w, _ in spotted), confidence=float(agreeing), start_s=float(self._start_s),
                      end_s=float(end_s), known_s=self._now_s())
 

@@ -1,15 +1,18 @@
 """Speech benchmark: the grip-command recogniser on the synthetic corpus (armcli.speech_corpus).
 
-The keyword threshold is chosen on the tuning half (lowest false-command rate, then most commands); the
-targets are judged on the held-out half (other voices, and other words the tuning half never says):
+Targets, on the held-out half (voices never used for tuning, and other words the tuning half never says):
 >= 90% of commands recognised, <= 2% false commands on other words, none on noise, the command known within
-0.5 s of the end of speech. Audio is streamed in 20 ms chunks, as a microphone delivers it.
+0.5 s of the end of speech. They are judged with armcli's default settings; the tuning half also shows the
+trade-off of the acceptance thresholds, and the held-out figures of the best setting the tuning half allows
+(<= 2% false, no noise) are printed beside. Audio is streamed in 20 ms chunks, as a microphone delivers it.
 
-Run with ``make bench`` (needs espeak-ng and flite: ``apt install espeak-ng flite``).
+Run with ``make bench`` (voices from espeak-ng and flite: ``apt install espeak-ng flite``).
 """
 
 from __future__ import annotations
 
+import dataclasses
+import itertools
 import sys
 import time
 
@@ -19,35 +22,34 @@ from checks import print_checks
 from armcli.speech import Recognizer, SpeechSettings
 from armcli.speech_corpus import clip_audio, corpus_clips, engines_available
 
-THRESHOLDS = (1e-5, 1e-10, 1e-15, 1e-20)
+KEYWORD_PROBS = (0.80, 0.83, 0.85, 0.86, 0.87, 0.88)
+GRAMMAR_SCORES = (0.0, 0.78, 0.80, 0.82)
 
 
-def score(recognizer, clips, audio):
-    """Per (engine, kind): [right, total]; latencies of recognised commands; decode seconds."""
-    table, latencies, wall = {}, [], 0.0
+def verdicts(heard, settings):
+    """The commands each clip gives under ``settings`` (the utterances were judged with no thresholds)."""
+    return {name: [h.grammar_text.split()[0] for h in utterances
+                   if h.grammar_text and settings.accepts(h.confidence, h.grammar_score)]
+            for name, utterances in heard.items()}
+
+
+def score(clips, said):
+    """Per (engine, kind): [right, total]."""
+    table = {}
     for clip in clips:
-        start = time.perf_counter()
-        heard = recognizer.recognize(audio[clip.name])
-        wall += time.perf_counter() - start
-        commands = [h for h in heard if h.command]
-        if clip.kind == "command":
-            right = len(commands) == 1 and commands[0].command == clip.label
-            if right:
-                latencies.append(commands[0].latency_s)
-        else:
-            right = not commands
+        right = said[clip.name] == [clip.label] if clip.kind == "command" else not said[clip.name]
         for key in ((clip.engine, clip.kind), ("all", clip.kind)):
             cell = table.setdefault(key, [0, 0])
             cell[0] += right
             cell[1] += 1
-    return table, latencies, wall
+    return table
 
 
 def rates(table, engine="all"):
     command = table.get((engine, "command"), [0, 1])
     other = table.get((engine, "other"), [0, 1])
     noise = table.get((engine, "noise"), [0, 0])
-    return (command[0] / command[1], 1 - other[0] / other[1], noise[1] - noise[0], command, other, noise)
+    return command[0] / command[1], 1 - other[0] / other[1], noise[1] - noise[0], command, other, noise
 
 
 def main() -> int:
@@ -61,38 +63,52 @@ def main() -> int:
     seconds = sum(len(a) for a in audio.values()) / 16000
     print(f"speech corpus: {len(clips)} clips, {seconds:.0f} s of audio from {', '.join(engines)}, "
           f"made in {time.perf_counter() - start:.1f} s")
+    default = SpeechSettings()
+    open_settings = dataclasses.replace(default, min_keyword_prob=0.0, min_grammar_score=0.0)
+    recognizer = Recognizer(open_settings)
+    start = time.perf_counter()
+    heard = {clip.name: recognizer.recognize(audio[clip.name]) for clip in clips}
+    wall = time.perf_counter() - start
     tune = [c for c in clips if c.half == "tune"]
     held = [c for c in clips if c.half == "held"]
 
-    print("\ntuning half: keyword threshold vs. commands recognised / false commands on other words / on noise")
-    choices = []
-    for threshold in THRESHOLDS:
-        table, _, _ = score(Recognizer(SpeechSettings(keyword_threshold=threshold)), tune, audio)
-        hit, false, noise, *_ = rates(table)
-        print(f"  {threshold:>7g}  {hit:6.1%}  {false:6.1%}  {noise}")
-        choices.append((false + (noise > 0), -hit, threshold))
-    chosen = min(choices)[2]
+    print("\ntuning half: min keyword posterior, min grammar score -> commands recognised, false commands on "
+          "other words, on noise")
+    allowed = []
+    for prob, grammar in itertools.product(KEYWORD_PROBS, GRAMMAR_SCORES):
+        settings = dataclasses.replace(default, min_keyword_prob=prob, min_grammar_score=grammar)
+        hit, false, noise, *_ = rates(score(tune, verdicts(heard, settings)))
+        mark = "  (default)" if settings == default else ""
+        print(f"  {prob:.2f} {grammar:.2f}  {hit:6.1%} {false:6.1%} {noise:3}{mark}")
+        if false <= 0.02 and noise == 0:
+            allowed.append((hit, -false, settings))
 
-    recognizer = Recognizer(SpeechSettings(keyword_threshold=chosen))
-    table, latencies, wall = score(recognizer, held, audio)
-    print(f"\nheld-out half, keyword threshold {chosen:g} (chosen on the tuning half)")
-    print(f"{'engine':8} {'commands':>14} {'false on others':>16} {'false on noise':>15}")
-    for engine in engines + ("all",):
-        hit, false, noise, command, other, noises = rates(table, engine)
-        print(f"{engine:8} {command[0]:>5}/{command[1]:<3} {hit:5.1%} {other[1] - other[0]:>5}/{other[1]:<3} "
-              f"{false:5.1%} {noise:>7}/{noises[1]}")
-    held_seconds = sum(len(audio[c.name]) for c in held) / 16000
-    p95 = float(np.percentile(latencies, 95)) if latencies else float("nan")
+    def held_out(settings, title):
+        table = score(held, verdicts(heard, settings))
+        print(f"\nheld-out half, {title} (min keyword posterior {settings.min_keyword_prob:.2f}, "
+              f"min grammar score {settings.min_grammar_score:.2f})")
+        print(f"{'engine':8} {'commands':>14} {'false on others':>16} {'false on noise':>15}")
+        for engine in engines + ("all",):
+            hit, false, noise, command, other, noises = rates(table, engine)
+            print(f"{engine:8} {command[0]:>5}/{command[1]:<3} {hit:5.1%} {other[1] - other[0]:>5}/{other[1]:<3} "
+                  f"{false:5.1%} {noise:>7}/{noises[1]}")
+        return table
+
+    if allowed:
+        held_out(max(allowed, key=lambda a: a[:2])[2], "the best setting with <= 2% false on the tuning half")
+    table = held_out(default, "armcli's default settings")
+    latencies = [h.latency_s for c in held for h in heard[c.name] if c.kind == "command"
+                 and h.grammar_text and default.accepts(h.confidence, h.grammar_score)]
+    worst = max(latencies, default=float("nan"))
     print(f"latency, end of speech to command: median {np.median(latencies) if latencies else float('nan'):.2f} s, "
-          f"p95 {p95:.2f} s, max {max(latencies, default=float('nan')):.2f} s")
-    print(f"decoding: {held_seconds / wall:.0f}x real time on one core")
+          f"max {worst:.2f} s")
+    print(f"decoding: {seconds / wall:.0f}x real time on one core (endpointer, two searches)")
     hit, false, noise, *_ = rates(table)
     print_checks([
         (f"held-out commands recognised {hit:.1%} >= 90%", hit >= 0.90),
         (f"held-out false commands on other words {false:.1%} <= 2%", false <= 0.02),
         (f"held-out false commands on noise {noise} == 0", noise == 0),
-        (f"command known within {max(latencies, default=float('nan')):.2f} s of the end of speech <= 0.5 s",
-         bool(latencies) and max(latencies) <= 0.5),
+        (f"command known within {worst:.2f} s of the end of speech <= 0.5 s", bool(latencies) and worst <= 0.5),
     ])
     return 0
 

@@ -153,6 +153,15 @@ def test_a_stream_ended_mid_utterance_still_gives_its_verdict(recognizer):
     assert [h.command for h in heard] == ["drop"] and heard[0].known_s == pytest.approx(len(cut) / SAMPLE_RATE_HZ)
 
 
+@needs_flite
+@pytest.mark.parametrize("extra_samples", [0, 1])
+def test_a_stream_ending_on_a_frame_boundary_is_fine(recognizer, extra_samples):
+    audio = spoken("drop it")
+    frame = int(round(recognizer.stream().frame_s * SAMPLE_RATE_HZ))
+    cut = audio[: (len(audio) - int(0.75 * SAMPLE_RATE_HZ)) // frame * frame + extra_samples]
+    assert [h.command for h in recognizer.recognize(cut)] == ["drop"]
+
+
 @needs_pocketsphinx
 def test_chunks_must_be_int16(recognizer):
     with pytest.raises(SpeechError, match="int16"):
@@ -344,3 +353,68 @@ def test_speech_command_bad_input_is_one_line(tmp_path):
     write_wav(tmp_path / "a.wav", np.zeros(160, np.int16))
     result = CliRunner().invoke(app, ["speech", "--chunk-ms", "nan", str(tmp_path / "a.wav")])
     assert result.exit_code == 2 and "--chunk-ms" in result.output
+
+
+# -- the microphone ------------------------------------------------------------------------------------------
+
+class FakeSoundDevice:
+    """Stands in for sounddevice: its input stream plays ``audio`` to the callback from another thread."""
+
+    class PortAudioError(Exception):
+        pass
+
+    def __init__(self, audio=None):
+        self.audio = audio
+        self.done = False
+
+    def RawInputStream(self, samplerate, channels, dtype, device, blocksize, callback):  # noqa: N802
+        if self.audio is None:
+            raise self.PortAudioError("Error querying device -1")
+        assert (samplerate, channels, dtype) == (SAMPLE_RATE_HZ, 1, "int16")
+        fake = self
+
+        class Stream:
+            def __enter__(self):
+                import threading
+
+                def play():
+                    for start in range(0, len(fake.audio), blocksize):
+                        callback(fake.audio[start:start + blocksize].tobytes(), blocksize, None, None)
+                    fake.done = True
+
+                self.thread = threading.Thread(target=play)
+                self.thread.start()
+                return self
+
+            def __exit__(self, *exc):
+                self.thread.join()
+
+        return Stream()
+
+
+@needs_flite
+def test_the_microphone_streams_blocks_to_the_recogniser(monkeypatch, recognizer):
+    from armcli import microphone
+
+    audio = np.concatenate([spoken("pick it up"), spoken("hello robot", voice="rms")])
+    fake = FakeSoundDevice(audio)
+    monkeypatch.setitem(__import__("sys").modules, "sounddevice", fake)
+    heard = list(microphone.listen(recognizer.stream(), stop=lambda: fake.done))
+    # Stopping keeps what the device had delivered: the same verdicts as the whole file.
+    assert [h.command for h in heard] == ["pick", ""]
+    assert [(h.command, h.start_s) for h in heard] == [(h.command, h.start_s) for h in recognizer.recognize(audio)]
+
+
+def test_no_microphone_is_one_line(monkeypatch):
+    pytest.importorskip("pocketsphinx")
+    monkeypatch.setitem(__import__("sys").modules, "sounddevice", FakeSoundDevice(None))
+    result = CliRunner().invoke(app, ["speech", "--mic"])
+    assert result.exit_code == 2
+    assert result.output.strip() == "Error: no microphone: Error querying device -1"
+
+
+def test_missing_portaudio_is_a_hint(monkeypatch):
+    pytest.importorskip("pocketsphinx")
+    monkeypatch.setitem(__import__("sys").modules, "sounddevice", None)   # import fails
+    result = CliRunner().invoke(app, ["speech", "--mic"])
+    assert result.exit_code == 2 and "apt install libportaudio2" in result.output

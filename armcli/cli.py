@@ -347,11 +347,9 @@ def speech(
     = False,
     chunk_ms: Annotated[float, typer.Option("--chunk-ms", help="Stream the audio in chunks of this many ms, "
                                                                 "as a microphone delivers it.")] = 20.0,
-    keyword_threshold: Annotated[float, typer.Option(
-        "--keyword-threshold", help="Keyword-spotting threshold: smaller lets more candidates through.")] = 1e-30,
-    min_confidence: Annotated[float, typer.Option(
+    min_confidence: Annotated[Optional[float], typer.Option(
         "--min-confidence", help="The keyword posterior a command needs (0-1): lower accepts more commands, "
-                                 "and more false ones.")] = 0.85,
+                                 "and more false ones. Default 0.83.", show_default=False)] = None,
     as_json: JsonOption = False,
 ) -> None:
     """Recognise the spoken grip commands ("pick", "pick it up", "drop", "drop it") in WAV files or live."""
@@ -363,8 +361,8 @@ def speech(
         if bool(files) == mic:
             raise ArmcliError("give WAV files or --mic (one of the two)")
         audio = [(path, read_wav(path)) for path in files or ()]
-        recognizer = Recognizer(SpeechSettings(keyword_threshold=keyword_threshold,
-                                               min_keyword_prob=min_confidence))
+        settings = SpeechSettings() if min_confidence is None else SpeechSettings(min_keyword_prob=min_confidence)
+        recognizer = Recognizer(settings)
         if mic:
             from .microphone import listen
 

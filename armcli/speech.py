@@ -4,7 +4,9 @@ The recogniser listens the way a live microphone would deliver sound: 16 kHz mon
 chunks of any size. pocketsphinx's endpointer cuts the stream into utterances; each utterance is decoded by
 two searches fed side by side:
 
-* a grammar of the commands (``pick``, ``pick it up``, ``drop``, ``drop it``), which says *which* command
+* a grammar of the commands (``pick``, ``pick it up``, ``drop``, ``drop it``) and of their competitors:
+  every dictionary word one phone away from ``pick`` or ``drop`` (``kick``, ``tick``, ``pink``, ``crop``,
+  ``drip``, ...), so that a near miss has a better path than a command; it says *which* command (if any)
   was most likely said, and
 * keyword spotting of ``pick`` and ``drop`` against pocketsphinx's phone-loop background model, which says
   *whether* a command was said at all (its threshold trades missed commands for false ones).
@@ -33,8 +35,7 @@ from .errors import ArmcliError
 SAMPLE_RATE_HZ = 16000
 #: Spoken phrases and the grip command each one means.
 COMMAND_PHRASES = {"pick": "pick", "pick it up": "pick", "drop": "drop", "drop it": "drop"}
-_GRAMMAR = ("#JSGF V1.0;\ngrammar grip;\n"
-            "public <command> = pick [it up] | drop [it];\n")
+COMMAND_WORDS = ("pick", "drop")
 INSTALL_HINT = "speech recognition needs pocketsphinx: pip install 'armcli[speech]'"
 
 
@@ -52,9 +53,11 @@ class SpeechSettings:
         Keyword-spotting threshold (a probability ratio; smaller lets more candidate keywords through to the
         two checks below).
     min_keyword_prob : float
-        0-1: the spotter's posterior for the keyword must reach this.
+        0-1: the spotter's posterior for the keyword must reach this. 0.83 has the most commands at the
+        fewest false ones on the tuning half of the speech corpus (see ``benchmarks/bench_speech.py``).
     min_grammar_score : float
-        0-1: the command grammar's normalised path score must reach this (other words score lower).
+        0-1: the command grammar's normalised path score must reach this. Off by default: it costs more
+        commands (longer phrases score lower) than it saves false ones.
     endpoint_window_s : float
         Length of the endpointer's voice-activity window, s; speech ends when the window is mostly silent.
     endpoint_ratio : float
@@ -65,8 +68,8 @@ class SpeechSettings:
     """
 
     keyword_threshold: float = 1e-30
-    min_keyword_prob: float = 0.85
-    min_grammar_score: float = 0.8
+    min_keyword_prob: float = 0.83
+    min_grammar_score: float = 0.0
     endpoint_window_s: float = 0.3
     endpoint_ratio: float = 0.5
     vad_mode: int = 3
@@ -135,6 +138,41 @@ def _pocketsphinx():
     return pocketsphinx
 
 
+def _one_phone_apart(a: tuple, b: tuple) -> bool:
+    """Whether one substitution, insertion or deletion turns phone sequence ``a`` into ``b``."""
+    if len(a) == len(b):
+        return sum(x != y for x, y in zip(a, b)) == 1
+    if abs(len(a) - len(b)) != 1:
+        return False
+    short, long = (a, b) if len(a) < len(b) else (b, a)
+    i = next((k for k, (x, y) in enumerate(zip(short, long)) if x != y), len(short))
+    return short[i:] == long[i + 1:]
+
+
+def competitor_words(dictionary: str | os.PathLike) -> list[str]:
+    """Dictionary words one phone (substituted, added or dropped) away from a command word, sorted.
+
+    A command followed by one more phone (``picht``, ``picky``, ``dropper``, the inflections ``picks`` and
+    ``dropped``) is not a competitor: a command's release burst fits it too well, and clean commands are lost.
+    Rare words and names stay: they soak up near misses that common words do not.
+    """
+    pronunciations: dict[str, list[tuple]] = {}
+    for line in Path(dictionary).read_text(encoding="utf-8").splitlines():
+        word, *phones = line.split()
+        pronunciations.setdefault(word.split("(")[0], []).append(tuple(phones))
+    commands = [p for word in COMMAND_WORDS for p in pronunciations[word]]
+    return sorted(word for word, prons in pronunciations.items()
+                  if word.isalpha() and len(word) > 1 and word not in COMMAND_WORDS
+                  and any(_one_phone_apart(p, c) and p[:len(c)] != c for p in prons for c in commands))
+
+
+def grip_grammar(competitors: list[str]) -> str:
+    """The JSGF grammar: a command phrase, or one competitor word."""
+    return ("#JSGF V1.0;\ngrammar grip;\npublic <utterance> = <command> | <other>;\n"
+            "<command> = pick [it up] | drop [it];\n"
+            f"<other> = {' | '.join(competitors)};\n")
+
+
 class Recognizer:
     """The two pocketsphinx searches, built once and reused for every stream.
 
@@ -148,7 +186,9 @@ class Recognizer:
         self.settings = settings or SpeechSettings()
         self._ps = ps
         self._grammar = ps.Decoder(lm=None, jsgf=None, loglevel="FATAL")
-        self._grammar.add_jsgf_string("grip", _GRAMMAR)
+        model = Path(ps.get_model_path()) / "en-us"
+        competitors = competitor_words(model / "cmudict-en-us.dict")
+        self._grammar.add_jsgf_string("grip", grip_grammar(competitors))
         self._grammar.activate_search("grip")
         self._spotter = ps.Decoder(lm=None, jsgf=None, loglevel="FATAL")
         threshold = f"{self.settings.keyword_threshold:g}"
@@ -274,8 +314,9 @@ class SpeechStream:
         best = grammar.hyp()
         text, score = (best.hypstr, float(best.score)) if best is not None else ("", 0.0)
         spotted = [(seg.word.strip(), seg.prob) for seg in spotter.seg() or ()] if spotter.hyp() is not None else []
-        # The grammar's first word names the command (its decoder may end a phrase early: "pick it").
-        said = text.split()[0] if text else ""
+        # The grammar's first word names the command (its decoder may end a phrase early: "pick it"), unless
+        # a competitor won.
+        said = text.split()[0] if text and text.split()[0] in COMMAND_WORDS else ""
         agreeing = max((prob for word, prob in spotted if word == said), default=0.0)
         accepted = self._recognizer.settings.accepts(agreeing, score)
         return Heard(command=said if accepted else "", grammar_text=text,

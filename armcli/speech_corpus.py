@@ -57,7 +57,7 @@ def corpus_clips(engines=("espeak", "flite")) -> list[Clip]:
         half = "tune" if index % 2 == 0 else "held"
         rng = np.random.default_rng([index, len(engine)])
         words = OTHER_WORDS + (HELD_OUT_WORDS if half == "held" else ())
-        takes = 2 if engine == "flite" else 1   # flite has fewer voices: two takes of each
+        takes = 4 if engine == "flite" else 3   # each voice says everything several times, differently
         for take in range(takes):
             for text in list(COMMAND_PHRASES) + list(words):
                 rate, pitch = float(rng.uniform(0.75, 1.25)), int(rng.integers(20, 80))

@@ -97,6 +97,30 @@ def test_bad_speech_settings(field, value):
 
 # -- the recogniser ------------------------------------------------------------------------------------------
 
+@pytest.mark.parametrize("a, b, apart", [
+    ("P IH K", "K IH K", True), ("P IH K", "P IH", True), ("D R AA P", "D AA P", True),
+    ("P IH K", "P IH K S", True), ("P IH K", "P IH K", False), ("P IH K", "K IH T", False),
+    ("D R AA P", "D R AA P T S", False), ("P IH K", "S P IH K", True)])
+def test_one_phone_apart(a, b, apart):
+    from armcli.speech import _one_phone_apart
+
+    assert _one_phone_apart(tuple(a.split()), tuple(b.split())) is apart
+    assert _one_phone_apart(tuple(b.split()), tuple(a.split())) is apart
+
+
+def test_competitors_are_near_misses_but_not_the_command_plus_a_sound(tmp_path):
+    from armcli.speech import competitor_words, grip_grammar
+
+    dictionary = tmp_path / "dict"
+    dictionary.write_text("\n".join([
+        "pick P IH K", "drop D R AA P", "kick K IH K", "tick T IH K", "crop K R AA P", "drip D R IH P",
+        "picks P IH K S", "dropped D R AA P T", "picht P IH K T", "prop P R AA P", "rock R AA K",
+        "sick S IH K", "sick(2) S IY K", "o'pick OW P IH K", "hello HH AH L OW"]) + "\n")
+    words = competitor_words(dictionary)
+    assert words == ["crop", "drip", "kick", "prop", "sick", "tick"]
+    assert "<other> = crop | drip | kick | prop | sick | tick;" in grip_grammar(words)
+
+
 @needs_flite
 @pytest.mark.parametrize("phrase, command", [("pick", "pick"), ("pick it up", "pick"), ("drop", "drop"),
                                              ("drop it", "drop")])

@@ -382,6 +382,19 @@ def read_recording(path: str | os.PathLike, interface: str | None = None) -> tup
     return header, events
 
 
+def read_replay(path: str | os.PathLike, interface: str | None = None) -> tuple[dict, list]:
+    """:func:`read_recording`, then every ``speech_audio`` event recognised (see
+    :func:`armcli.speech.resolve_speech_audio`): the events a session replays."""
+    from .events import SpeechAudio
+
+    header, events = read_recording(path, interface)
+    if any(isinstance(e, SpeechAudio) for e in events):
+        from .speech import resolve_speech_audio
+
+        events = resolve_speech_audio(events, Path(path).parent, str(path))
+    return header, events
+
+
 # ------------------------------------------------------------------------------------------------------
 # Trial tables
 # ------------------------------------------------------------------------------------------------------

@@ -10,7 +10,7 @@ from pathlib import Path
 
 from .errors import ArmcliError
 from .formats import (arm_from_mapping, arm_to_mapping, load_arm, load_interface_settings, load_world,
-                      read_recording, write_recording, write_session)
+                      read_replay, write_recording, write_session)
 from .interfaces import INTERFACES
 from .layout import layout_from_mapping, layout_to_mapping
 from .session import DEFAULT_DT_S, SessionConfig
@@ -42,13 +42,7 @@ def prepare_session(*, interface, task, trials, participant, seed, time_limit, r
         events = hand_samples(recording)
         recording = None
     if recording is not None:
-        header, events = read_recording(recording, interface)
-        from .events import SpeechAudio
-
-        if any(isinstance(e, SpeechAudio) for e in events):
-            from .speech import resolve_speech_audio
-
-            events = resolve_speech_audio(events, Path(recording).parent, str(recording))
+        header, events = read_replay(recording, interface)
         recorded_arm = arm_from_mapping(header["arm"], f"{recording}:1: header 'arm'")
         recorded_world = layout_from_mapping(header["world"], f"{recording}:1: header 'world'")
         for name, given, recorded in (("--task", task, header["task"]), ("--trials", trials, header["trials"]),

@@ -22,7 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from .errors import ArmcliError, FormatError
-from .formats import atomic_folder, atomic_write, load_arm, load_world, read_recording, read_toml, write_session
+from .formats import atomic_folder, atomic_write, load_arm, load_world, read_replay, read_toml, write_session
 from .interfaces import INTERFACES
 from .participants import ParticipantParams, draw_participant
 from .tasks import TASKS, TRIAL_FIELDS
@@ -95,6 +95,7 @@ class StudySpec:
     population: dict = field(default_factory=dict)
     counterbalance: str = "latin"
     recordings: tuple[RecordedSession, ...] = ()
+    speech_audio: bool = False
 
     def orders(self) -> dict[str, list[str]]:
         """Each participant's interface order (balanced Latin square rows in turn, or the listed order)."""
@@ -170,9 +171,13 @@ def load_study(folder: str | os.PathLike) -> StudySpec:
     people = data.get("participants")
     if not isinstance(people, dict):
         raise bad("participants", "missing or not a table")
-    extra = sorted(set(people) - {"count", "seed", "prefix", "population"})
+    extra = sorted(set(people) - {"count", "seed", "prefix", "population", "speech_audio"})
     if extra:
-        raise bad(f"participants.{extra[0]}", "unknown key (expected: count, seed, prefix, population)")
+        raise bad(f"participants.{extra[0]}", "unknown key (expected: count, seed, prefix, population, "
+                                              "speech_audio)")
+    speech_audio = people.get("speech_audio", False)
+    if not isinstance(speech_audio, bool):
+        raise bad("participants.speech_audio", f"must be true or false, got {speech_audio!r}")
     count, seed, prefix = people.get("count"), people.get("seed", 0), people.get("prefix", "P")
     if isinstance(count, bool) or not isinstance(count, int) or count < 1:
         raise bad("participants.count", f"must be a whole number >= 1, got {count!r}")
@@ -208,7 +213,7 @@ def load_study(folder: str | os.PathLike) -> StudySpec:
         world_path=(folder / data["world"]) if "world" in data else None,
         interfaces=tuple(interfaces), tasks=tuple(tasks), trials=trials, time_limit_s=float(limit),
         participants=participants, seed=seed, population=population, counterbalance=counterbalance,
-        recordings=tuple(recordings),
+        recordings=tuple(recordings), speech_audio=speech_audio,
     )
 
 
@@ -274,6 +279,7 @@ class SessionJob:
     world_path: str | None
     params: dict | None
     recording: str | None
+    voice_seed: int | None = None   # speak through the recogniser with this voice (depth, scripted)
 
 
 def plan_runs(spec: StudySpec, force: bool = False) -> list[SessionJob]:
@@ -294,6 +300,7 @@ def plan_runs(spec: StudySpec, force: bool = False) -> list[SessionJob]:
             world_path=None if spec.world_path is None else str(spec.world_path),
             params=None if recording else participant_params(spec, participant).as_dict(),
             recording=None if recording is None else str(recording),
+            voice_seed=spec.seed if spec.speech_audio and interface == "depth" and not recording else None,
         ))
     return jobs
 
@@ -307,14 +314,19 @@ def run_job(job: SessionJob) -> str:
     config = SessionConfig(job.interface, TaskRules(job.task, job.trials, job.time_limit_s), job.participant, job.seed)
     events = None
     if job.recording is not None:
-        header, events = read_recording(job.recording, job.interface)
+        header, events = read_replay(job.recording, job.interface)
         if header["task"] != job.task or header["trials"] != job.trials:
             raise StudyError(f"{job.recording}: recorded task {header['task']} with {header['trials']} trials; "
                              f"the study wants task {job.task} with {job.trials}")
         config = SessionConfig(job.interface, TaskRules(job.task, job.trials, header["time_limit_s"]),
                                job.participant, header["seed"], header["dt_s"])
     params = None if job.params is None else ParticipantParams(**job.params)
-    result = run_session(arm, layout, config, recording=events, params=params)
+    listener = None
+    if job.voice_seed is not None:
+        from .synth import SyntheticListener
+
+        listener = SyntheticListener(job.participant, job.voice_seed)
+    result = run_session(arm, layout, config, recording=events, params=params, listener=listener)
     target = Path(job.folder)
     with atomic_folder(target) as staging:
         write_session(staging, result, compress=True)

@@ -6,6 +6,7 @@ import dataclasses
 import json
 import shutil
 import wave
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -442,3 +443,42 @@ def test_missing_portaudio_is_a_hint(monkeypatch):
     monkeypatch.setitem(__import__("sys").modules, "sounddevice", None)   # import fails
     result = CliRunner().invoke(app, ["speech", "--mic"])
     assert result.exit_code == 2 and "apt install libportaudio2" in result.output
+
+
+# -- studies -------------------------------------------------------------------------------------------------
+
+def test_recordings_with_speech_audio_must_be_recognised_first():
+    from armcli.session import RecordedSource
+
+    with pytest.raises(Exception, match="must be recognised"):
+        RecordedSource([SpeechAudio(0.0, "a.wav")])
+
+
+@needs_espeak
+def test_a_study_can_make_its_participants_speak(tmp_path):
+    pytest.importorskip("pocketsphinx")
+    from armcli.study import load_study, plan_runs, run_job
+
+    (tmp_path / "study.toml").write_text(
+        'format_version = 1\nname = "talk"\ninterfaces = ["depth"]\ntasks = [1]\ntrials = 1\n'
+        'time_limit_s = 60.0\ncounterbalance = "none"\n'
+        '[participants]\ncount = 1\nseed = 6\nspeech_audio = true\n'
+        '[participants.population]\nmisrecognition = { uniform = [0.99, 0.999] }\n')
+    spec = load_study(tmp_path)
+    [job] = plan_runs(spec)
+    assert job.voice_seed == 6
+    # The fixed-rate model would miss nearly every word at this misrecognition rate; through the recogniser
+    # only its own misses count: this participant's "pick" is heard and the object grabbed.
+    folder = run_job(dataclasses.replace(job, params={**job.params, "grip_mode": "speech"}))
+    _, events = read_recording(Path(folder) / "events.jsonl.gz")
+    assert [e.token for e in events if isinstance(e, Speech)] == ["pick"]
+    assert "True" in (Path(folder) / "trials.csv").read_text().splitlines()[1].split(",")
+
+
+def test_study_speech_audio_must_be_true_or_false(tmp_path):
+    from armcli.study import StudyError, load_study
+
+    (tmp_path / "study.toml").write_text('format_version = 1\nname = "x"\n[participants]\ncount = 1\n'
+                                         'speech_audio = "yes"\n')
+    with pytest.raises(StudyError, match="participants.speech_audio"):
+        load_study(tmp_path)

@@ -130,7 +130,8 @@ def run_session(arm: ArmSpec, layout: WorldLayout, config: SessionConfig, record
         Called as ``observer(t, trial, controller, world)`` after every tick (a live display, pacing); a
         true return value ends the session there, keeping the trials completed so far.
     listener : callable, optional
-        A scripted participant's speech goes through this recogniser (see :class:`ScriptedParticipant`).
+        A scripted participant's speech goes through this recogniser (see :class:`ScriptedParticipant`);
+        its ``description()``, if it has one, goes into the recording's header as ``speech_listener``.
     """
     dt = config.dt_s
     rules = config.rules
@@ -211,4 +212,6 @@ def run_session(arm: ArmSpec, layout: WorldLayout, config: SessionConfig, record
         if stopped:
             break
     header = recording_header(arm, layout, config, params)
+    if listener is not None and hasattr(listener, "description"):
+        header["speech_listener"] = listener.description()   # which voice spoke through the recogniser
     return SessionResult(config, records, delivered, header, tick * dt, camera_log)

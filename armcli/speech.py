@@ -1,8 +1,8 @@
 """Spoken grip commands from audio, with pocketsphinx (the only module that imports it).
 
 The recogniser listens the way a live microphone would deliver sound: 16 kHz mono 16-bit samples in
-chunks of any size. pocketsphinx's endpointer cuts the stream into utterances; each utterance is decoded by
-two searches fed side by side:
+chunks of any size. pocketsphinx's endpointer cuts the stream into utterances; when one ends it is decoded
+(whole, with 0.4 s of the quiet before it) by two searches:
 
 * a grammar of the commands (``pick``, ``pick it up``, ``drop``, ``drop it``) and of their competitors:
   every dictionary word one phone away from ``pick`` or ``drop`` (``kick``, ``tick``, ``pink``, ``crop``,
@@ -13,7 +13,8 @@ two searches fed side by side:
 
 A command is accepted only when both agree; otherwise the utterance is reported as rejected, with what the
 grammar heard. The command is known when the endpointer closes the utterance, so its latency (end of
-speech to command) is the endpointer's trailing window plus the final decode, measured in stream time.
+speech to command) is the endpointer's trailing window, measured in stream time; the decode itself takes
+about 2% of the utterance's length on one core.
 
 Install with the ``speech`` extra (``pip install 'armcli[speech]'``); the core install does not need it.
 """
@@ -90,7 +91,8 @@ class SpeechSettings:
     def accepts(self, keyword_prob: float, grammar_score: float) -> bool:
         """Whether an utterance whose grammar command was spotted with ``keyword_prob`` (0 if not at all)
         and whose grammar path scored ``grammar_score`` is a command."""
-        return 0 < keyword_prob and keyword_prob >= self.min_keyword_prob and grammar_score >= self.min_grammar_score
+        return (0 < keyword_prob and keyword_prob >= self.min_keyword_prob
+                and grammar_score >= self.min_grammar_score)
 
 
 @dataclass(frozen=True)
@@ -102,7 +104,7 @@ class Heard:
     command : str
         ``pick`` or ``drop``; ``""`` when the utterance was rejected.
     grammar_text : str
-        What the command grammar heard (it always picks a command phrase, or nothing).
+        What the grammar heard: a command phrase (or the start of one), a competitor word, or nothing.
     keywords : tuple of str
         Keywords the spotter found in the utterance.
     grammar_score : float
@@ -198,8 +200,8 @@ class Recognizer:
             Path(path).write_text(f"pick /{threshold}/\ndrop /{threshold}/\n", encoding="ascii")
             self._spotter.add_kws("grip", path)
         self._spotter.activate_search("grip")
-        # Cepstral mean normalisation adapts across utterances; every stream starts from the model's
-        # initial estimate so that the same audio always gives the same result.
+        # The front end keeps state between utterances (a decoder's first utterance comes out differently);
+        # every stream starts from the same state, so the same audio always gives the same result.
         self._initial_cmn = [d.get_cmn(False) for d in (self._grammar, self._spotter)]
 
     def stream(self) -> "SpeechStream":
@@ -302,7 +304,7 @@ class SpeechStream:
     def _verdict(self, end_s: float) -> Heard:
         # The whole utterance is decoded at once so that cepstral mean normalisation is estimated on it
         # (batch CMN): with live CMN the first words of a stream are judged against the model's initial mean,
-        # and half of the commands are lost. An utterance decodes in about 1% of its length.
+        # and half of the commands are lost.
         audio = b"".join(self._utterance)
         self._utterance = []
         grammar, spotter = self._recognizer._grammar, self._recognizer._spotter
@@ -313,15 +315,15 @@ class SpeechStream:
         self._open = False
         best = grammar.hyp()
         text, score = (best.hypstr, float(best.score)) if best is not None else ("", 0.0)
-        spotted = [(seg.word.strip(), seg.prob) for seg in spotter.seg() or ()] if spotter.hyp() is not None else []
+        spotted = [(seg.word.strip(), seg.prob) for seg in spotter.seg() or ()] if spotter.hyp() else []
         # The grammar's first word names the command (its decoder may end a phrase early: "pick it"), unless
         # a competitor won.
         said = text.split()[0] if text and text.split()[0] in COMMAND_WORDS else ""
         agreeing = max((prob for word, prob in spotted if word == said), default=0.0)
         accepted = self._recognizer.settings.accepts(agreeing, score)
-        return Heard(command=said if accepted else "", grammar_text=text,
-                     grammar_score=score, keywords=tuple(w for w, _ in spotted), confidence=float(agreeing), start_s=float(self._start_s),
-                     end_s=float(end_s), known_s=self._now_s())
+        return Heard(command=said if accepted else "", grammar_text=text, grammar_score=score,
+                     keywords=tuple(w for w, _ in spotted), confidence=float(agreeing),
+                     start_s=float(self._start_s), end_s=float(end_s), known_s=self._now_s())
 
 
 # --------------------------------------------------------------------------------------------------------

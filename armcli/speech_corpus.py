@@ -26,6 +26,7 @@ ESPEAK_VOICES = ("en-us", "en-us+m3", "en-us+f2", "en-us+m7", "en-us+f4", "en-gb
                  "en-us-nyc+m2")
 FLITE_VOICES = ("kal16", "awb", "rms", "slt")
 NOISES = ("white", "pink", "brown", "hum", "bursts")
+NOISE_LEVELS = (100.0, 1000.0, 3000.0, 10000.0)   # rms, int16 units (speech peaks at 4000-20000)
 SNRS_DB = (None, 30.0, 20.0, 12.0)
 
 
@@ -45,6 +46,7 @@ class Clip:
     warp: float        # vocal-tract scale: the audio is resampled as if recorded at rate * warp
     snr_db: float | None
     seed: int
+    noise_rms: float = 0.0   # a noise clip's level (int16 units)
 
 
 def corpus_clips(engines=("espeak", "flite")) -> list[Clip]:
@@ -67,9 +69,9 @@ def corpus_clips(engines=("espeak", "flite")) -> list[Clip]:
                                   COMMAND_PHRASES.get(text, ""), engine, voice, round(rate, 3), pitch,
                                   round(warp, 3), snr, int(rng.integers(2**31))))
         for noise in NOISES:
-            for level in (100.0, 3000.0):
+            for level in NOISE_LEVELS:
                 clips.append(Clip(f"{engine}-{voice}-noise-{noise}-{int(level)}", half, "noise", noise, "",
-                                  engine, voice, 0.0, 0, 1.0, level, int(rng.integers(2**31))))
+                                  engine, voice, 0.0, 0, 1.0, None, int(rng.integers(2**31)), level))
     return clips
 
 
@@ -82,7 +84,7 @@ def clip_audio(clip: Clip) -> np.ndarray:
     """Make the clip's 16 kHz int16 audio."""
     rng = np.random.default_rng(clip.seed)
     if clip.kind == "noise":
-        return noise(clip.text, clip.snr_db, rng)
+        return noise(clip.text, clip.noise_rms, rng)
     speech = synthesize(clip.text, Voice(clip.engine, clip.voice, clip.rate, clip.pitch)).astype(np.float64)
     return place_speech(speech, clip.warp, clip.snr_db, rng)
 

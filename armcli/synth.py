@@ -131,6 +131,14 @@ class SyntheticListener:
         self._recognizer = recognizer or Recognizer()
         self._said = 0
 
+    def description(self) -> dict:
+        """The voice, the room's SNR and the recogniser's settings, for a recording's header."""
+        import dataclasses
+
+        return {"engine": self.voice.engine, "voice": self.voice.name, "rate": self.voice.rate,
+                "pitch": self.voice.pitch, "snr_db": self.snr_db,
+                "recognizer": dataclasses.asdict(self._recognizer.settings)}
+
     def __call__(self, phrase: str) -> list:
         import dataclasses
 

@@ -472,6 +472,8 @@ def test_a_study_can_make_its_participants_speak(tmp_path):
     folder = run_job(dataclasses.replace(job, params={**job.params, "grip_mode": "speech"}))
     _, events = read_recording(Path(folder) / "events.jsonl.gz")
     assert [e.token for e in events if isinstance(e, Speech)] == ["pick"]
+    header, _ = read_recording(Path(folder) / "events.jsonl.gz")
+    assert header["speech_listener"]["engine"] == "espeak" and header["speech_listener"]["recognizer"]
     assert "True" in (Path(folder) / "trials.csv").read_text().splitlines()[1].split(",")
 
 

@@ -164,7 +164,7 @@ def session(
         try:
             from .live import run_live
 
-            result, lost = run_live(plan)
+            result, lost, _ = run_live(plan)
         except ArmcliError as exc:
             raise fail(str(exc)) from None
     else:
@@ -254,18 +254,31 @@ def record(
     time_limit: TimeLimitOption = 60.0,
     arm: ArmOption = None,
     world: WorldOption = None,
+    mic: Annotated[bool, typer.Option("--mic", help="Depth interface: spoken commands from the microphone go "
+                                                    "through the recogniser; the audio is saved beside the "
+                                                    "recording as OUT.wav.")] = False,
 ) -> None:
     """Run a live session and write its recording (replay it with armcli session --recording)."""
     from .formats import write_recording
     from .sessions_cli import prepare_session
 
     try:
+        if mic and interface != "depth":
+            raise ArmcliError("--mic works the depth interface's gripper; use --interface depth")
         plan = prepare_session(interface=interface, task=task, trials=trials, participant=participant, seed=seed,
                                time_limit=time_limit, recording=None, arm=arm, world=world, settings=None)
         from .live import run_live
 
-        result, lost = run_live(plan)
-        write_recording(out, result.header, result.events, result.camera)
+        result, lost, audio = run_live(plan, microphone=mic)
+        header = result.header
+        if audio is not None:
+            from .speech import write_wav
+
+            wav = out.with_name(out.name.split(".")[0] + ".wav")
+            write_wav(wav, audio)
+            # For listening again or re-analysis; replay uses the recognised speech events themselves.
+            header = {**header, "microphone_audio": wav.name}
+        write_recording(out, header, result.events, result.camera)
     except ArmcliError as exc:
         raise fail(str(exc)) from None
     if lost is not None:

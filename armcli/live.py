@@ -86,9 +86,11 @@ def stdin_fd() -> int:
     return sys.stdin.fileno()
 
 
-def run_live(plan):
+def run_live(plan, microphone: bool = False):
     """A live session in this terminal: the keyboard, a joystick or a depth camera drives the arm; the
-    terminal shows the scene, and Esc Esc ends the session. Returns (result, device lost at or None)."""
+    terminal shows the scene, and Esc Esc ends the session. With ``microphone`` (depth interface) spoken
+    commands go through the recogniser too. Returns (result, device lost at or None, the microphone's
+    audio or None)."""
     from .render import LiveScreen
     from .session import run_session
 
@@ -104,6 +106,11 @@ def run_live(plan):
             from .realsense import CameraSource
 
             device = CameraSource()
+        if microphone:
+            from .microphone import SpokenCommands
+            from .speech import Recognizer
+
+            device = SpokenCommands(device, Recognizer())
         source = keys if device is keys else WithQuitKeys(device, keys)
         try:
             with LiveScreen(plan.arm, plan.layout, plan.config.rules.trials) as screen:
@@ -113,7 +120,8 @@ def run_live(plan):
         finally:
             if hasattr(device, "close"):
                 device.close()
-    return result, getattr(device, "lost_at", None)
+    audio = device.audio() if hasattr(device, "audio") else None
+    return result, getattr(device, "lost_at", None), audio
 
 
 class WithQuitKeys:

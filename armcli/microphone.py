@@ -12,6 +12,7 @@ from typing import Callable, Iterator
 
 import numpy as np
 
+from .events import Speech
 from .speech import SAMPLE_RATE_HZ, Heard, SpeechError, SpeechStream
 
 HINT = ("the microphone needs sounddevice and PortAudio: pip install 'armcli[speech]' and "
@@ -50,6 +51,65 @@ def listen(stream: SpeechStream, block_s: float = 0.02, device=None,
     except (sd.PortAudioError, ValueError) as exc:
         raise SpeechError(f"no microphone: {exc}") from None
     return _utterances(source, blocks, stream, stop)
+
+
+class SpokenCommands:
+    """A live session's event source with a microphone added: the device's events, plus a ``Speech`` event
+    for each command the recogniser accepts, at the session time it was known.
+
+    The session time of stream time 0 is the time of the first ``events_until`` call (when the microphone
+    opens). Everything heard is kept, so that :meth:`audio` can be saved beside the recording.
+    """
+
+    def __init__(self, device, recognizer, block_s: float = 0.02, input_device=None) -> None:
+        self.device = device
+        self._sd = _sounddevice()
+        self._stream = recognizer.stream()
+        self._blocks: queue.Queue = queue.Queue()
+        self._kept: list[bytes] = []
+        self.started_t: float | None = None
+        try:
+            self._input = self._sd.RawInputStream(
+                samplerate=SAMPLE_RATE_HZ, channels=1, dtype="int16", device=input_device,
+                blocksize=int(round(block_s * SAMPLE_RATE_HZ)), callback=self._arrived)
+        except (self._sd.PortAudioError, ValueError) as exc:
+            raise SpeechError(f"no microphone: {exc}") from None
+        self.lost_at = None
+
+    def _arrived(self, data, frames, time_info, status):  # PortAudio's thread: hand the block over
+        self._blocks.put(bytes(data))
+
+    def wants_observation(self, t: float) -> bool:
+        return self.device.wants_observation(t)
+
+    def events_until(self, t: float, observation=None) -> list:
+        if self.started_t is None:
+            self.started_t = t
+            self._input.__enter__()
+        events = list(self.device.events_until(t, observation))
+        self.lost_at = getattr(self.device, "lost_at", None)
+        while not self._blocks.empty():
+            block = self._blocks.get()
+            self._kept.append(block)
+            for heard in self._stream.feed(np.frombuffer(block, np.int16)):
+                if heard.command:
+                    # Known at stream time known_s; delivered now at the latest (events cannot go back).
+                    events.append(Speech(max(t, self.started_t + heard.known_s), heard.command))
+        return sorted(events, key=lambda e: e.t)
+
+    def audio(self) -> np.ndarray:
+        """Everything the microphone delivered, 16 kHz int16."""
+        while not self._blocks.empty():
+            self._kept.append(self._blocks.get())
+        return np.frombuffer(b"".join(self._kept), np.int16)
+
+    def close(self) -> None:
+        if self.started_t is not None:
+            self._input.__exit__(None, None, None)
+        else:
+            self._input.close()
+        if hasattr(self.device, "close"):
+            self.device.close()
 
 
 def _utterances(source, blocks: queue.Queue, stream: SpeechStream, stop) -> Iterator[Heard]:

@@ -484,3 +484,51 @@ def test_study_speech_audio_must_be_true_or_false(tmp_path):
                                          'speech_audio = "yes"\n')
     with pytest.raises(StudyError, match="participants.speech_audio"):
         load_study(tmp_path)
+
+
+@needs_flite
+def test_a_live_depth_session_hears_the_microphone(tmp_path, monkeypatch):
+    """armcli record --mic: a stand-in camera holds the hand still, the stand-in microphone says "pick it
+    up"; the recording gets the recognised command and the audio is saved beside it."""
+    import contextlib
+    import os
+    import sys
+
+    pytest.importorskip("pocketsphinx")
+    import armcli.live
+    import armcli.realsense
+
+    class StillCamera:
+        def __init__(self):
+            self.lost_at = None
+
+        def wants_observation(self, t):
+            return False
+
+        def events_until(self, t, observation=None):
+            if t >= 2.5:
+                self.lost_at = t
+                return []
+            return [HandSample(t, 0.0, 0.05, 0.75)]
+
+    said = spoken("pick it up")
+    monkeypatch.setitem(sys.modules, "sounddevice", FakeSoundDevice(said))
+    read_end, write_end = os.pipe()
+    monkeypatch.setattr(armcli.live, "cbreak", lambda fd: contextlib.nullcontext())
+    monkeypatch.setattr(armcli.live, "stdin_fd", lambda: read_end)
+    monkeypatch.setattr(armcli.realsense, "CameraSource", StillCamera)
+    out = tmp_path / "talk.jsonl"
+    result = CliRunner().invoke(app, ["record", "-i", "depth", "--mic", "--trials", "1", "--out", str(out)])
+    os.close(read_end)
+    os.close(write_end)
+    assert result.exit_code == 2 and "went away at" in result.output, result.output
+    header, events = read_recording(out, "depth")
+    [command] = [e for e in events if isinstance(e, Speech)]
+    assert command.token == "pick" and 1.0 < command.t < 2.5
+    assert header["microphone_audio"] == "talk.wav"
+    assert np.array_equal(read_wav(tmp_path / "talk.wav"), said)
+
+
+def test_mic_is_for_the_depth_interface():
+    result = CliRunner().invoke(app, ["record", "-i", "keyboard", "--mic", "--out", "x.jsonl"])
+    assert result.exit_code == 2 and "--interface depth" in result.output

@@ -274,7 +274,8 @@ def record(
         if audio is not None:
             from .speech import write_wav
 
-            wav = out.with_name(out.name.split(".")[0] + ".wav")
+            stem = out.name.removesuffix(".gz").removesuffix(".jsonl")
+            wav = out.with_name(stem + ".wav")
             write_wav(wav, audio)
             # For listening again or re-analysis; replay uses the recognised speech events themselves.
             header = {**header, "microphone_audio": wav.name}

@@ -106,11 +106,15 @@ def run_live(plan, microphone: bool = False):
             from .realsense import CameraSource
 
             device = CameraSource()
-        if microphone:
-            from .microphone import SpokenCommands
-            from .speech import Recognizer
+            if microphone:
+                from .microphone import SpokenCommands
+                from .speech import Recognizer
 
-            device = SpokenCommands(device, Recognizer())
+                try:
+                    device = SpokenCommands(device, Recognizer())
+                except ArmcliError:
+                    device.close()
+                    raise
         source = keys if device is keys else WithQuitKeys(device, keys)
         try:
             with LiveScreen(plan.arm, plan.layout, plan.config.rules.trials) as screen:

@@ -532,3 +532,33 @@ def test_a_live_depth_session_hears_the_microphone(tmp_path, monkeypatch):
 def test_mic_is_for_the_depth_interface():
     result = CliRunner().invoke(app, ["record", "-i", "keyboard", "--mic", "--out", "x.jsonl"])
     assert result.exit_code == 2 and "--interface depth" in result.output
+
+
+def test_record_with_no_microphone_closes_the_camera_and_says_so(tmp_path, monkeypatch):
+    import contextlib
+    import os
+    import sys
+
+    pytest.importorskip("pocketsphinx")
+    import armcli.live
+    import armcli.realsense
+
+    closed = []
+
+    class Camera:
+        lost_at = None
+
+        def close(self):
+            closed.append(True)
+
+    monkeypatch.setitem(sys.modules, "sounddevice", FakeSoundDevice(None))
+    read_end, write_end = os.pipe()
+    monkeypatch.setattr(armcli.live, "cbreak", lambda fd: contextlib.nullcontext())
+    monkeypatch.setattr(armcli.live, "stdin_fd", lambda: read_end)
+    monkeypatch.setattr(armcli.realsense, "CameraSource", Camera)
+    out = tmp_path / "talk.jsonl"
+    result = CliRunner().invoke(app, ["record", "-i", "depth", "--mic", "--out", str(out)])
+    os.close(read_end)
+    os.close(write_end)
+    assert result.exit_code == 2 and result.output.strip() == "Error: no microphone: Error querying device -1"
+    assert closed and not out.exists()

@@ -66,6 +66,10 @@ class SpeechSettings:
         in noise.
     vad_mode : int
         Voice-activity detector aggressiveness, 0-3 (3 lets the least noise through).
+    silence_prob : float
+        0-1: the decoders' probability of a silence between words (pocketsphinx's ``silprob``, 0.005 by
+        default). 0.1 lets a pause or a stop's closure be silence rather than a word: on the tuning half,
+        false commands 3.5% -> 1.9% at the same commands recognised.
     """
 
     keyword_threshold: float = 1e-30
@@ -74,6 +78,7 @@ class SpeechSettings:
     endpoint_window_s: float = 0.3
     endpoint_ratio: float = 0.5
     vad_mode: int = 3
+    silence_prob: float = 0.1
 
     def __post_init__(self):
         if self.vad_mode not in (0, 1, 2, 3):
@@ -84,7 +89,7 @@ class SpeechSettings:
                 raise SpeechError(f"speech setting {name} must be a finite number > 0, got {value!r}")
         if self.endpoint_ratio >= 1:
             raise SpeechError(f"speech setting endpoint_ratio must be < 1, got {self.endpoint_ratio}")
-        for name in ("min_keyword_prob", "min_grammar_score"):
+        for name in ("min_keyword_prob", "min_grammar_score", "silence_prob"):
             if not 0 <= getattr(self, name) <= 1:
                 raise SpeechError(f"speech setting {name} must be within 0-1, got {getattr(self, name)!r}")
 
@@ -187,12 +192,13 @@ class Recognizer:
         ps = _pocketsphinx()
         self.settings = settings or SpeechSettings()
         self._ps = ps
-        self._grammar = ps.Decoder(lm=None, jsgf=None, loglevel="FATAL")
+        options = dict(lm=None, jsgf=None, loglevel="FATAL", silprob=self.settings.silence_prob)
+        self._grammar = ps.Decoder(**options)
         model = Path(ps.get_model_path()) / "en-us"
         competitors = competitor_words(model / "cmudict-en-us.dict")
         self._grammar.add_jsgf_string("grip", grip_grammar(competitors))
         self._grammar.activate_search("grip")
-        self._spotter = ps.Decoder(lm=None, jsgf=None, loglevel="FATAL")
+        self._spotter = ps.Decoder(**options)
         threshold = f"{self.settings.keyword_threshold:g}"
         # add_kws reads a keyword file only; it is written, read and removed here.
         with tempfile.TemporaryDirectory() as folder:

@@ -5,11 +5,13 @@ Both are Debian packages (``apt install espeak-ng flite``); armcli never needs t
 
 from __future__ import annotations
 
+import dataclasses
 import io
 import shutil
 import subprocess
 import tempfile
 import wave
+import zlib
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -94,12 +96,13 @@ def place_speech(speech: np.ndarray, warp: float, snr_db: float | None, rng: np.
     """Warp, trim, level and pad speech (``LEAD_IN_S`` before, 0.8 s after), then add white noise at
     ``snr_db`` (60 dB when ``None``)."""
     speech = np.asarray(speech, np.float64)
-    if warp != 1.0:
+    if not np.any(speech):
+        speech = np.zeros(0)
+    elif warp != 1.0:
         speech = to_16k(speech, int(round(SAMPLE_RATE_HZ * warp / 50)) * 50).astype(np.float64)
-    loud = np.flatnonzero(np.abs(speech) > 0.01 * np.abs(speech).max())
-    if len(loud):
-        speech = speech[loud[0]:loud[-1] + 1]
-    speech *= rng.uniform(4000, 20000) / max(np.abs(speech).max(), 1.0)
+    if len(speech):
+        loud = np.flatnonzero(np.abs(speech) > 0.01 * np.abs(speech).max())
+        speech = speech[loud[0]:loud[-1] + 1] * rng.uniform(4000, 20000) / np.abs(speech).max()
     audio = np.concatenate([np.zeros(int(LEAD_IN_S * SAMPLE_RATE_HZ)), speech, np.zeros(int(0.8 * SAMPLE_RATE_HZ))])
     power = np.mean(speech ** 2) if len(speech) else 1.0
     hiss = rng.standard_normal(len(audio))
@@ -121,8 +124,6 @@ class SyntheticListener:
     """
 
     def __init__(self, participant: str, seed: int, recognizer: Recognizer | None = None):
-        import zlib
-
         rng = np.random.default_rng([seed, zlib.crc32(participant.encode("utf-8")), 7])
         self.voice = Voice("espeak", PARTICIPANT_VOICES[int(rng.integers(len(PARTICIPANT_VOICES)))],
                            float(rng.uniform(0.8, 1.2)), int(rng.integers(25, 75)))
@@ -133,15 +134,11 @@ class SyntheticListener:
 
     def description(self) -> dict:
         """The voice, the room's SNR and the recogniser's settings, for a recording's header."""
-        import dataclasses
-
         return {"engine": self.voice.engine, "voice": self.voice.name, "rate": self.voice.rate,
                 "pitch": self.voice.pitch, "snr_db": self.snr_db,
                 "recognizer": dataclasses.asdict(self._recognizer.settings)}
 
     def __call__(self, phrase: str) -> list:
-        import dataclasses
-
         # Every time they speak it comes out a little different: rate within 5%, fresh room noise.
         self._said += 1
         rng = np.random.default_rng([self._seed, self._said])

@@ -385,14 +385,10 @@ def read_recording(path: str | os.PathLike, interface: str | None = None) -> tup
 def read_replay(path: str | os.PathLike, interface: str | None = None) -> tuple[dict, list]:
     """:func:`read_recording`, then every ``speech_audio`` event recognised (see
     :func:`armcli.speech.resolve_speech_audio`): the events a session replays."""
-    from .events import SpeechAudio
+    from .speech import resolve_speech_audio   # numpy only; pocketsphinx loads if there is audio
 
     header, events = read_recording(path, interface)
-    if any(isinstance(e, SpeechAudio) for e in events):
-        from .speech import resolve_speech_audio
-
-        events = resolve_speech_audio(events, Path(path).parent, str(path))
-    return header, events
+    return header, resolve_speech_audio(events, Path(path).parent, str(path))
 
 
 # ------------------------------------------------------------------------------------------------------

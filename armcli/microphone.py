@@ -27,6 +27,22 @@ def _sounddevice():
     return sounddevice
 
 
+def _open_input(block_s: float, device) -> tuple:
+    """An (unstarted) 16 kHz int16 mono input stream whose blocks land in the returned queue."""
+    sd = _sounddevice()
+    blocks: queue.Queue = queue.Queue()
+
+    def arrived(data, frames, time_info, status):  # PortAudio's thread: hand the block over, nothing else
+        blocks.put(bytes(data))
+
+    try:
+        source = sd.RawInputStream(samplerate=SAMPLE_RATE_HZ, channels=1, dtype="int16", device=device,
+                                   blocksize=int(round(block_s * SAMPLE_RATE_HZ)), callback=arrived)
+    except (sd.PortAudioError, ValueError) as exc:
+        raise SpeechError(f"no microphone: {exc}") from None
+    return source, blocks
+
+
 def listen(stream: SpeechStream, block_s: float = 0.02, device=None,
            stop: Callable[[], bool] = lambda: False) -> Iterator[Heard]:
     """Open the default (or the given) input device; iterate the result for each utterance judged.
@@ -39,17 +55,7 @@ def listen(stream: SpeechStream, block_s: float = 0.02, device=None,
     SpeechError
         No sounddevice/PortAudio (with the install hint), or no input device, named.
     """
-    sd = _sounddevice()
-    blocks: queue.Queue = queue.Queue()
-
-    def arrived(data, frames, time_info, status):  # PortAudio's thread: hand the block over, nothing else
-        blocks.put(bytes(data))
-
-    try:
-        source = sd.RawInputStream(samplerate=SAMPLE_RATE_HZ, channels=1, dtype="int16", device=device,
-                                   blocksize=int(round(block_s * SAMPLE_RATE_HZ)), callback=arrived)
-    except (sd.PortAudioError, ValueError) as exc:
-        raise SpeechError(f"no microphone: {exc}") from None
+    source, blocks = _open_input(block_s, device)
     return _utterances(source, blocks, stream, stop)
 
 
@@ -63,21 +69,11 @@ class SpokenCommands:
 
     def __init__(self, device, recognizer, block_s: float = 0.02, input_device=None) -> None:
         self.device = device
-        self._sd = _sounddevice()
+        self._input, self._blocks = _open_input(block_s, input_device)
         self._stream = recognizer.stream()
-        self._blocks: queue.Queue = queue.Queue()
         self._kept: list[bytes] = []
         self.started_t: float | None = None
-        try:
-            self._input = self._sd.RawInputStream(
-                samplerate=SAMPLE_RATE_HZ, channels=1, dtype="int16", device=input_device,
-                blocksize=int(round(block_s * SAMPLE_RATE_HZ)), callback=self._arrived)
-        except (self._sd.PortAudioError, ValueError) as exc:
-            raise SpeechError(f"no microphone: {exc}") from None
         self.lost_at = None
-
-    def _arrived(self, data, frames, time_info, status):  # PortAudio's thread: hand the block over
-        self._blocks.put(bytes(data))
 
     def wants_observation(self, t: float) -> bool:
         return self.device.wants_observation(t)

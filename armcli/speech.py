@@ -137,6 +137,13 @@ class Heard:
         return self.known_s - self.end_s
 
 
+def command_word(grammar_text: str) -> str:
+    """The command the grammar's text names (its first word, which may start a phrase cut short: "pick
+    it"), or ``""`` when a competitor won or nothing was heard."""
+    first = grammar_text.split()[0] if grammar_text else ""
+    return first if first in COMMAND_WORDS else ""
+
+
 def _pocketsphinx():
     try:
         import pocketsphinx
@@ -322,9 +329,7 @@ class SpeechStream:
         best = grammar.hyp()
         text, score = (best.hypstr, float(best.score)) if best is not None else ("", 0.0)
         spotted = [(seg.word.strip(), seg.prob) for seg in spotter.seg() or ()] if spotter.hyp() else []
-        # The grammar's first word names the command (its decoder may end a phrase early: "pick it"), unless
-        # a competitor won.
-        said = text.split()[0] if text and text.split()[0] in COMMAND_WORDS else ""
+        said = command_word(text)
         agreeing = max((prob for word, prob in spotted if word == said), default=0.0)
         accepted = self._recognizer.settings.accepts(agreeing, score)
         return Heard(command=said if accepted else "", grammar_text=text, grammar_score=score,
@@ -346,9 +351,7 @@ def read_wav(path: str | os.PathLike) -> np.ndarray:
     """
     path = Path(path)
     try:
-        with wave.open(str(path), "rb") as handle:
-            rate, width, channels = handle.getframerate(), handle.getsampwidth(), handle.getnchannels()
-            raw = handle.readframes(handle.getnframes())
+        return decode_wav(str(path))
     except FileNotFoundError:
         raise SpeechError(f"{path}: file not found") from None
     except IsADirectoryError:
@@ -357,10 +360,23 @@ def read_wav(path: str | os.PathLike) -> np.ndarray:
         raise SpeechError(f"{path}: not a PCM WAV file ({exc})") from None
     except OSError as exc:
         raise SpeechError(f"{path}: cannot read: {exc}") from None
+    except ValueError as exc:
+        raise SpeechError(f"{path}: {exc}") from None
+
+
+def decode_wav(source) -> np.ndarray:
+    """PCM WAV data (a path or a binary file object) as 16 kHz mono int16 samples.
+
+    Raises ``wave.Error``/``OSError`` from reading, ``ValueError`` for an unsupported sample width or no
+    samples.
+    """
+    with wave.open(source, "rb") as handle:
+        rate, width, channels = handle.getframerate(), handle.getsampwidth(), handle.getnchannels()
+        raw = handle.readframes(handle.getnframes())
     if width not in (1, 2, 4):
-        raise SpeechError(f"{path}: {8 * width}-bit samples; armcli reads 8, 16 or 32-bit PCM")
+        raise ValueError(f"{8 * width}-bit samples; armcli reads 8, 16 or 32-bit PCM")
     if not raw:
-        raise SpeechError(f"{path}: no audio samples")
+        raise ValueError("no audio samples")
     kind = {1: np.uint8, 2: "<i2", 4: "<i4"}[width]
     samples = np.frombuffer(raw[:len(raw) - len(raw) % (width * channels)], kind).astype(np.float64)
     if width == 1:

@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from .errors import ArmcliError
-from .speech import SAMPLE_RATE_HZ, Recognizer, to_16k
+from .speech import SAMPLE_RATE_HZ, Recognizer, decode_wav, to_16k
 
 PROGRAMS = {"espeak": "espeak-ng", "flite": "flite"}
 #: Quiet before the speech in a made clip, s.
@@ -86,10 +86,10 @@ def synthesize(text: str, voice: Voice) -> np.ndarray:
         raise SynthError(f"{program} failed for voice {voice.name!r}: {message[-1] if message else exc}") from None
     except subprocess.TimeoutExpired:
         raise SynthError(f"{program} did not finish within 60 s") from None
-    with wave.open(io.BytesIO(data)) as handle:
-        rate = handle.getframerate()
-        samples = np.frombuffer(handle.readframes(handle.getnframes()), "<i2")
-    return to_16k(samples, rate)
+    try:
+        return decode_wav(io.BytesIO(data))
+    except (wave.Error, EOFError, ValueError) as exc:
+        raise SynthError(f"{program} gave no usable audio for {text!r}: {exc}") from None
 
 
 def place_speech(speech: np.ndarray, warp: float, snr_db: float | None, rng: np.random.Generator) -> np.ndarray:

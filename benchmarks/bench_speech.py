@@ -19,7 +19,7 @@ import time
 import numpy as np
 from checks import print_checks
 
-from armcli.speech import Recognizer, SpeechSettings
+from armcli.speech import Recognizer, SpeechSettings, command_word
 from armcli.speech_corpus import clip_audio, corpus_clips, engines_available
 
 KEYWORD_PROBS = (0.80, 0.83, 0.85, 0.86, 0.87, 0.88)
@@ -28,8 +28,8 @@ GRAMMAR_SCORES = (0.0, 0.78, 0.80, 0.82)
 
 def verdicts(heard, settings):
     """The commands each clip gives under ``settings`` (the utterances were judged with no thresholds)."""
-    return {name: [h.grammar_text.split()[0] for h in utterances
-                   if h.grammar_text and settings.accepts(h.confidence, h.grammar_score)]
+    return {name: [command_word(h.grammar_text) for h in utterances
+                   if settings.accepts(h.confidence, h.grammar_score)]
             for name, utterances in heard.items()}
 
 

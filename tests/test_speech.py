@@ -486,17 +486,32 @@ def test_study_speech_audio_must_be_true_or_false(tmp_path):
         load_study(tmp_path)
 
 
-@needs_flite
-def test_a_live_depth_session_hears_the_microphone(tmp_path, monkeypatch):
-    """armcli record --mic: a stand-in camera holds the hand still, the stand-in microphone says "pick it
-    up"; the recording gets the recognised command and the audio is saved beside it."""
+def record_live(monkeypatch, camera, microphone, args):
+    """``armcli record ARGS`` with a stand-in camera class and microphone, and an empty terminal."""
     import contextlib
     import os
     import sys
 
-    pytest.importorskip("pocketsphinx")
     import armcli.live
     import armcli.realsense
+
+    monkeypatch.setitem(sys.modules, "sounddevice", microphone)
+    read_end, write_end = os.pipe()
+    monkeypatch.setattr(armcli.live, "cbreak", lambda fd: contextlib.nullcontext())
+    monkeypatch.setattr(armcli.live, "stdin_fd", lambda: read_end)
+    monkeypatch.setattr(armcli.realsense, "CameraSource", camera)
+    try:
+        return CliRunner().invoke(app, ["record", *args])
+    finally:
+        os.close(read_end)
+        os.close(write_end)
+
+
+@needs_flite
+def test_a_live_depth_session_hears_the_microphone(tmp_path, monkeypatch):
+    """armcli record --mic: a stand-in camera holds the hand still, the stand-in microphone says "pick it
+    up"; the recording gets the recognised command and the audio is saved beside it."""
+    pytest.importorskip("pocketsphinx")
 
     class StillCamera:
         def __init__(self):
@@ -512,15 +527,9 @@ def test_a_live_depth_session_hears_the_microphone(tmp_path, monkeypatch):
             return [HandSample(t, 0.0, 0.05, 0.75)]
 
     said = spoken("pick it up")
-    monkeypatch.setitem(sys.modules, "sounddevice", FakeSoundDevice(said))
-    read_end, write_end = os.pipe()
-    monkeypatch.setattr(armcli.live, "cbreak", lambda fd: contextlib.nullcontext())
-    monkeypatch.setattr(armcli.live, "stdin_fd", lambda: read_end)
-    monkeypatch.setattr(armcli.realsense, "CameraSource", StillCamera)
     out = tmp_path / "talk.jsonl"
-    result = CliRunner().invoke(app, ["record", "-i", "depth", "--mic", "--trials", "1", "--out", str(out)])
-    os.close(read_end)
-    os.close(write_end)
+    result = record_live(monkeypatch, StillCamera, FakeSoundDevice(said),
+                         ["-i", "depth", "--mic", "--trials", "1", "--out", str(out)])
     assert result.exit_code == 2 and "went away at" in result.output, result.output
     header, events = read_recording(out, "depth")
     [command] = [e for e in events if isinstance(e, Speech)]
@@ -535,14 +544,7 @@ def test_mic_is_for_the_depth_interface():
 
 
 def test_record_with_no_microphone_closes_the_camera_and_says_so(tmp_path, monkeypatch):
-    import contextlib
-    import os
-    import sys
-
     pytest.importorskip("pocketsphinx")
-    import armcli.live
-    import armcli.realsense
-
     closed = []
 
     class Camera:
@@ -551,14 +553,7 @@ def test_record_with_no_microphone_closes_the_camera_and_says_so(tmp_path, monke
         def close(self):
             closed.append(True)
 
-    monkeypatch.setitem(sys.modules, "sounddevice", FakeSoundDevice(None))
-    read_end, write_end = os.pipe()
-    monkeypatch.setattr(armcli.live, "cbreak", lambda fd: contextlib.nullcontext())
-    monkeypatch.setattr(armcli.live, "stdin_fd", lambda: read_end)
-    monkeypatch.setattr(armcli.realsense, "CameraSource", Camera)
     out = tmp_path / "talk.jsonl"
-    result = CliRunner().invoke(app, ["record", "-i", "depth", "--mic", "--out", str(out)])
-    os.close(read_end)
-    os.close(write_end)
+    result = record_live(monkeypatch, Camera, FakeSoundDevice(None), ["-i", "depth", "--mic", "--out", str(out)])
     assert result.exit_code == 2 and result.output.strip() == "Error: no microphone: Error querying device -1"
     assert closed and not out.exists()

@@ -6,7 +6,7 @@ BIN := $(VENV)/bin
 PIP := $(BIN)/python -m pip --disable-pip-version-check --quiet
 DEPS := pyproject.toml constraints.txt
 
-.PHONY: demo test bench golden clean
+.PHONY: demo test bench golden speech-model clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -48,6 +48,10 @@ bench: $(VENV)/.installed-bench
 	$(BIN)/python benchmarks/bench_session.py
 	$(BIN)/python benchmarks/bench_study.py
 	$(BIN)/python benchmarks/bench_speech.py
+
+## speech-model: retrain the grip-command verifier on synthetic voices (about 35 min on 2 cores)
+speech-model: $(VENV)/.installed-test
+	$(BIN)/python -m armcli.speech_training armcli/models/grip_verifier.npz --workers 2
 
 ## golden: rewrite the golden files of exact-output tests (deliberately)
 golden: $(VENV)/.installed-test

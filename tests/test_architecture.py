@@ -9,7 +9,8 @@ from pathlib import Path
 PACKAGE = Path(__file__).resolve().parent.parent / "armcli"
 OWNERS = {"typer": {"cli"}, "rich": {"render"}, "pymunk": {"world"}, "matplotlib": {"report"},
           "pygame": {"joystick_live"}, "pyrealsense2": {"realsense"}, "mediapipe": {"vision"}, "cv2": {"vision"},
-          "pocketsphinx": {"speech"}, "sounddevice": {"microphone"}}
+          "pocketsphinx": {"speech"}, "sounddevice": {"microphone"}, "onnxruntime": {"verifier"},
+          "sklearn": {"speech_training"}, "openwakeword": set()}
 PURE = {"kinematics", "tasks", "stats", "interfaces", "participants", "gestures", "control", "layout", "events"}
 IMPURE = {"time", "datetime", "logging", "subprocess", "socket", "tomllib", "shutil", "tempfile"}
 

@@ -1,0 +1,164 @@
+"""The grip-command verifier: signal preparation, the weights file, the embedding network, the shipped model."""
+
+from __future__ import annotations
+
+import importlib.util
+
+import numpy as np
+import pytest
+
+from armcli import verifier
+from armcli.verifier import (CLASSES, EMBEDDING_SHAPE, VerifierError, VerifierWeights, denoise, read_weights,
+                             speech_window, write_weights)
+
+EMBEDDING_INSTALLED = all(importlib.util.find_spec(m) for m in ("onnxruntime", "openwakeword"))
+needs_embedding = pytest.mark.skipif(not EMBEDDING_INSTALLED, reason="onnxruntime and openwakeword are not installed")
+RATE = verifier.SAMPLE_RATE_HZ
+
+
+def tiny_weights(hidden=4, seed=0) -> VerifierWeights:
+    rng = np.random.default_rng(seed)
+    n = int(np.prod(EMBEDDING_SHAPE))
+    return VerifierWeights(mean=rng.normal(size=n), scale=rng.uniform(0.5, 2, n),
+                           hidden_w=rng.normal(size=(n, hidden)) / 30, hidden_b=rng.normal(size=hidden),
+                           out_w=rng.normal(size=(hidden, 3)), out_b=rng.normal(size=3), description="tiny")
+
+
+# -- signal preparation -------------------------------------------------------------------------------------
+
+def test_denoise_takes_out_stationary_noise_and_keeps_a_tone():
+    rng = np.random.default_rng(1)
+    t = np.arange(2 * RATE) / RATE
+    tone = np.where((t > 0.8) & (t < 1.2), 8000 * np.sin(2 * np.pi * 500 * t), 0.0)
+    hiss = 300 * rng.standard_normal(len(t))
+    cleaned = denoise(tone + hiss)
+    out = cleaned.astype(float)
+    quiet = slice(0, int(0.6 * RATE))
+    assert np.sqrt(np.mean(out[quiet] ** 2)) < 0.5 * np.sqrt(np.mean(hiss[quiet] ** 2))   # -6 dB or better
+    loud = slice(int(0.85 * RATE), int(1.15 * RATE))
+    assert np.sqrt(np.mean(out[loud] ** 2)) == pytest.approx(8000 / np.sqrt(2), rel=0.05)
+    assert cleaned.dtype == np.float32 and len(cleaned) == len(t)
+
+
+def test_denoise_leaves_very_short_audio_alone():
+    assert np.array_equal(denoise(np.arange(100)), np.arange(100, dtype=np.float32))
+
+
+@pytest.mark.parametrize("at_s, length_s", [(0.3, 3.0), (2.5, 3.0), (0.5, 1.0)])
+def test_the_window_is_centred_on_the_speech(at_s, length_s):
+    x = np.full(int(length_s * RATE), 5.0, np.float32)
+    burst = slice(int(at_s * RATE), int((at_s + 0.2) * RATE))
+    x[burst] = 10000
+    window = speech_window(x)
+    assert len(window) == int(verifier.WINDOW_S * RATE)
+    loud = np.flatnonzero(window > 1000)
+    assert len(loud) == burst.stop - burst.start
+    assert (loud[0] + loud[-1]) / 2 == pytest.approx(len(window) / 2, abs=160)
+    assert np.all(window[window <= 1000] == 5.0)   # padded with the quiet the utterance has
+
+
+def test_an_empty_utterance_gives_a_silent_window():
+    assert not np.any(speech_window(np.zeros(10)))
+
+
+@pytest.mark.parametrize("frames", [1, 7, 9, 10, 11])
+def test_utterances_shorter_than_the_padding_search_still_give_a_window(frames):
+    x = np.full(frames * 160, 3.0, np.float32)
+    x[:80] = 9000
+    window = speech_window(x)
+    assert len(window) == int(verifier.WINDOW_S * RATE) and np.count_nonzero(window == 9000) >= 80
+
+
+# -- the weights file ---------------------------------------------------------------------------------------
+
+def test_weights_round_trip_and_probabilities(tmp_path):
+    weights = tiny_weights()
+    write_weights(tmp_path / "w.npz", weights)
+    back = read_weights(tmp_path / "w.npz")
+    assert back.description == "tiny" and back.hidden_w.shape == (1056, 4)
+    embeddings = np.random.default_rng(2).normal(size=(5,) + EMBEDDING_SHAPE)
+    p = back.probabilities(embeddings)
+    assert p.shape == (5, 3) and np.allclose(p.sum(axis=1), 1)
+    # The same arithmetic written out: standardise, ReLU layer, softmax.
+    flat = embeddings.reshape(5, -1)
+    hidden = np.maximum((flat - weights.mean) / weights.scale @ weights.hidden_w + weights.hidden_b, 0)
+    logits = hidden @ weights.out_w + weights.out_b
+    expected = np.exp(logits) / np.exp(logits).sum(axis=1, keepdims=True)
+    assert np.allclose(p, expected, atol=1e-4)   # (the file keeps float32)
+    assert np.allclose(back.probabilities(embeddings[0]), p[0])
+
+
+def _save(path, **fields):
+    base = {"format": np.array(verifier.WEIGHTS_FORMAT), "version": np.array(verifier.WEIGHTS_VERSION)}
+    w = tiny_weights()
+    base.update({name: getattr(w, name) for name in ("mean", "scale", "hidden_w", "hidden_b", "out_w", "out_b")})
+    base.update(fields)
+    np.savez(path, **{k: v for k, v in base.items() if v is not None})
+
+
+@pytest.mark.parametrize("fields, message", [
+    ({"format": np.array("something")}, "not a verifier weights file"),
+    ({"version": np.array(7)}, "weights version 7 is not 1"),
+    ({"out_b": None}, "field 'out_b' is missing"),
+    ({"hidden_b": np.zeros(5)}, r"field 'hidden_b' has shape \(5,\), expected \(4,\)"),
+    ({"mean": np.zeros(10)}, "field 'mean' has shape"),
+    ({"out_w": np.full((4, 3), np.nan)}, "field 'out_w' has non-finite values"),
+    ({"scale": np.zeros(1056)}, "field 'scale' must be > 0"),
+])
+def test_bad_weights_files_name_the_file_and_field(tmp_path, fields, message):
+    path = tmp_path / "w.npz"
+    _save(path, **fields)
+    with pytest.raises(VerifierError, match=message) as info:
+        read_weights(path)
+    assert str(path) in str(info.value)
+
+
+def test_missing_or_garbled_weights_file(tmp_path):
+    with pytest.raises(VerifierError, match="file not found"):
+        read_weights(tmp_path / "none.npz")
+    (tmp_path / "bad.npz").write_bytes(b"not a zip")
+    with pytest.raises(VerifierError, match="not a verifier weights file"):
+        read_weights(tmp_path / "bad.npz")
+
+
+def test_the_shipped_weights_are_valid():
+    weights = read_weights()
+    assert weights.hidden_w.shape[0] == 1056 and "armcli.speech_training" in weights.description
+
+
+# -- the embedding network ----------------------------------------------------------------------------------
+
+def test_missing_openwakeword_is_a_hint(monkeypatch):
+    monkeypatch.setattr(verifier.importlib.util, "find_spec", lambda name: None)
+    with pytest.raises(VerifierError, match=r"pip install 'armcli\[speech\]'"):
+        verifier.embedding_model_paths()
+
+
+def test_an_openwakeword_without_models_is_named(monkeypatch, tmp_path):
+    class Spec:
+        submodule_search_locations = [str(tmp_path)]
+
+    monkeypatch.setattr(verifier.importlib.util, "find_spec", lambda name: Spec())
+    with pytest.raises(VerifierError, match="melspectrogram.onnx, embedding_model.onnx missing"):
+        verifier.embedding_model_paths()
+
+
+def test_missing_onnxruntime_is_a_hint(monkeypatch):
+    monkeypatch.setitem(__import__("sys").modules, "onnxruntime", None)
+    with pytest.raises(VerifierError, match="onnxruntime"):
+        verifier.Embedder()
+
+
+@needs_embedding
+def test_embeddings_have_their_shape_and_repeat():
+    embedder = verifier.Embedder()
+    window = speech_window(np.random.default_rng(3).normal(0, 300, 2 * RATE))
+    first = embedder(window)
+    assert first.shape == EMBEDDING_SHAPE and np.all(np.isfinite(first))
+    assert np.array_equal(first, embedder(window))
+
+
+@needs_embedding
+def test_the_verifier_gives_probabilities_of_the_three_classes():
+    p = verifier.CommandVerifier()(np.random.default_rng(4).normal(0, 300, 2 * RATE).astype(np.int16))
+    assert p.shape == (len(CLASSES),) and p.sum() == pytest.approx(1) and p.argmax() == 0   # noise: no command

@@ -342,15 +342,17 @@ def gesture(
 
 
 def _heard_line(name: str, h) -> str:
-    verdict = f"{h.command} (confidence {h.confidence:.2f})" if h.command else "rejected"
+    verdict = h.command if h.command else f"rejected (no command {h.other_prob:.2f})"
     return (f"{name}: {h.start_s:.2f}-{h.end_s:.2f} s  grammar heard {h.grammar_text or 'nothing'!r}"
-            f"  -> {verdict}, known at {h.known_s:.2f} s ({h.latency_s:.2f} s after speech)")
+            f"  {h.candidate} {h.confidence:.2f} -> {verdict}, known at {h.known_s:.2f} s "
+            f"({h.latency_s:.2f} s after speech)")
 
 
 def _heard_json(h) -> dict:
-    return {"command": h.command, "heard": h.grammar_text, "grammar_score": round(h.grammar_score, 4),
-            "keywords": list(h.keywords), "confidence": round(h.confidence, 4), "start_s": round(h.start_s, 3),
-            "end_s": round(h.end_s, 3), "known_s": round(h.known_s, 3), "latency_s": round(h.latency_s, 3)}
+    return {"command": h.command, "candidate": h.candidate, "confidence": round(h.confidence, 4),
+            "no_command_prob": round(h.other_prob, 4), "heard": h.grammar_text,
+            "grammar_score": round(h.grammar_score, 4), "start_s": round(h.start_s, 3), "end_s": round(h.end_s, 3),
+            "known_s": round(h.known_s, 3), "latency_s": round(h.latency_s, 3)}
 
 
 @app.command()
@@ -362,8 +364,8 @@ def speech(
     chunk_ms: Annotated[float, typer.Option("--chunk-ms", help="Stream the audio in chunks of this many ms, "
                                                                 "as a microphone delivers it.")] = 20.0,
     min_confidence: Annotated[Optional[float], typer.Option(
-        "--min-confidence", help="The keyword posterior a command needs (0-1): lower accepts more commands, "
-                                 "and more false ones. Default 0.83.", show_default=False)] = None,
+        "--min-confidence", help="The verifier's probability a command needs (0-1): lower accepts more "
+                                 "commands, and more false ones. Default 0.98.", show_default=False)] = None,
     as_json: JsonOption = False,
 ) -> None:
     """Recognise the spoken grip commands ("pick", "pick it up", "drop", "drop it") in WAV files or live."""
@@ -375,7 +377,7 @@ def speech(
         if bool(files) == mic:
             raise ArmcliError("give WAV files or --mic (one of the two)")
         audio = [(path, read_wav(path)) for path in files or ()]
-        settings = SpeechSettings() if min_confidence is None else SpeechSettings(min_keyword_prob=min_confidence)
+        settings = SpeechSettings() if min_confidence is None else SpeechSettings(min_confidence=min_confidence)
         recognizer = Recognizer(settings)
         if mic:
             from .microphone import listen

@@ -1,20 +1,22 @@
 """Spoken grip commands from audio, with pocketsphinx (the only module that imports it).
 
 The recogniser listens the way a live microphone would deliver sound: 16 kHz mono 16-bit samples in
-chunks of any size. pocketsphinx's endpointer cuts the stream into utterances; when one ends it is decoded
-(whole, with 0.4 s of the quiet before it) by two searches:
+chunks of any size. pocketsphinx's endpointer cuts the stream into utterances; when one ends, the whole
+utterance, with 0.4 s of the quiet before it, is judged twice:
 
-* a grammar of the commands (``pick``, ``pick it up``, ``drop``, ``drop it``) and of their competitors:
-  every dictionary word one phone away from ``pick`` or ``drop`` (``kick``, ``tick``, ``pink``, ``crop``,
-  ``drip``, ...), so that a near miss has a better path than a command; it says *which* command (if any)
-  was most likely said, and
-* keyword spotting of ``pick`` and ``drop`` against pocketsphinx's phone-loop background model, which says
-  *whether* a command was said at all (its threshold trades missed commands for false ones).
+* the command verifier (:mod:`armcli.verifier`: speech embeddings and a perceptron trained on synthetic
+  voices) gives the probabilities of "pick", "drop" and anything else; a command is accepted when its
+  probability reaches ``min_confidence`` (0.98) and beats "anything else";
+* pocketsphinx decodes it with a grammar of the command phrases (``pick``, ``pick it up``, ``drop``,
+  ``drop it``) and of their competitors (every dictionary word one phone away from ``pick`` or ``drop``:
+  ``kick``, ``tick``, ``pink``, ``crop``, ...), which says what it heard; that is reported beside the
+  verdict, for whoever reads the transcript. (Judging by the grammar, with keyword spotting as the
+  confidence, recognised 45% of the held-out corpus's commands with 2.8% false ones; the verifier's figures
+  are in the README.)
 
-A command is accepted only when both agree; otherwise the utterance is reported as rejected, with what the
-grammar heard. The command is known when the endpointer closes the utterance, so its latency (end of
-speech to command) is the endpointer's trailing window, measured in stream time; the decode itself takes
-about 2% of the utterance's length on one core.
+The command is known when the endpointer closes the utterance, so its latency (end of speech to command)
+is the endpointer's trailing window, measured in stream time; the whole recogniser runs about 40 times
+faster than real time on one core.
 
 Install with the ``speech`` extra (``pip install 'armcli[speech]'``); the core install does not need it.
 """
@@ -24,7 +26,6 @@ from __future__ import annotations
 import collections
 import math
 import os
-import tempfile
 import wave
 from dataclasses import dataclass
 from pathlib import Path
@@ -50,15 +51,10 @@ class SpeechSettings:
 
     Attributes
     ----------
-    keyword_threshold : float
-        Keyword-spotting threshold (a probability ratio; smaller lets more candidate keywords through to the
-        two checks below).
-    min_keyword_prob : float
-        0-1: the spotter's posterior for the keyword must reach this. 0.83 has the most commands at the
-        fewest false ones on the tuning half of the speech corpus (see ``benchmarks/bench_speech.py``).
-    min_grammar_score : float
-        0-1: the command grammar's normalised path score must reach this. Off by default: it costs more
-        commands (longer phrases score lower) than it saves false ones.
+    min_confidence : float
+        0-1: the verifier's probability of a command must reach this (and beat "anything else"). 0.98 has
+        the most commands with at most 2% false ones on the tuning half of the speech corpus (see
+        ``benchmarks/bench_speech.py``).
     endpoint_window_s : float
         Length of the endpointer's voice-activity window, s; speech ends when the window is mostly silent.
     endpoint_ratio : float
@@ -67,14 +63,11 @@ class SpeechSettings:
     vad_mode : int
         Voice-activity detector aggressiveness, 0-3 (3 lets the least noise through).
     silence_prob : float
-        0-1: the decoders' probability of a silence between words (pocketsphinx's ``silprob``, 0.005 by
-        default). 0.1 lets a pause or a stop's closure be silence rather than a word: on the tuning half,
-        false commands 3.5% -> 1.9% at the same commands recognised.
+        0-1: the grammar decoder's probability of a silence between words (pocketsphinx's ``silprob``,
+        0.005 by default); 0.1 lets a pause or a stop's closure be silence rather than a word.
     """
 
-    keyword_threshold: float = 1e-30
-    min_keyword_prob: float = 0.83
-    min_grammar_score: float = 0.0
+    min_confidence: float = 0.98
     endpoint_window_s: float = 0.3
     endpoint_ratio: float = 0.5
     vad_mode: int = 3
@@ -83,21 +76,21 @@ class SpeechSettings:
     def __post_init__(self):
         if self.vad_mode not in (0, 1, 2, 3):
             raise SpeechError(f"speech setting vad_mode must be 0, 1, 2 or 3, got {self.vad_mode!r}")
-        for name in ("keyword_threshold", "endpoint_window_s", "endpoint_ratio"):
+        for name in ("endpoint_window_s", "endpoint_ratio"):
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
                 raise SpeechError(f"speech setting {name} must be a finite number > 0, got {value!r}")
         if self.endpoint_ratio >= 1:
             raise SpeechError(f"speech setting endpoint_ratio must be < 1, got {self.endpoint_ratio}")
-        for name in ("min_keyword_prob", "min_grammar_score", "silence_prob"):
-            if not 0 <= getattr(self, name) <= 1:
-                raise SpeechError(f"speech setting {name} must be within 0-1, got {getattr(self, name)!r}")
+        for name in ("min_confidence", "silence_prob"):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and 0 <= value <= 1):
+                raise SpeechError(f"speech setting {name} must be within 0-1, got {value!r}")
 
-    def accepts(self, keyword_prob: float, grammar_score: float) -> bool:
-        """Whether an utterance whose grammar command was spotted with ``keyword_prob`` (0 if not at all)
-        and whose grammar path scored ``grammar_score`` is a command."""
-        return (0 < keyword_prob and keyword_prob >= self.min_keyword_prob
-                and grammar_score >= self.min_grammar_score)
+    def accepts(self, command_prob: float, other_prob: float) -> bool:
+        """Whether an utterance whose likelier command has probability ``command_prob`` (and "anything
+        else" ``other_prob``) is that command."""
+        return command_prob >= self.min_confidence and command_prob > other_prob
 
 
 @dataclass(frozen=True)
@@ -108,14 +101,17 @@ class Heard:
     ----------
     command : str
         ``pick`` or ``drop``; ``""`` when the utterance was rejected.
+    candidate : str
+        The likelier of the two commands by the verifier (what ``command`` would be if accepted).
+    confidence : float
+        0-1: the verifier's probability of ``candidate``.
+    other_prob : float
+        0-1: the verifier's probability that the utterance is no command.
     grammar_text : str
-        What the grammar heard: a command phrase (or the start of one), a competitor word, or nothing.
-    keywords : tuple of str
-        Keywords the spotter found in the utterance.
+        What pocketsphinx's grammar heard: a command phrase (or the start of one), a competitor word, or
+        nothing.
     grammar_score : float
         0-1: the grammar search's normalised path score.
-    confidence : float
-        0-1: the spotter's posterior for the keyword of the grammar's command (0 when not spotted).
     start_s, end_s : float
         Speech start and end as the endpointer placed them.
     known_s : float
@@ -123,10 +119,11 @@ class Heard:
     """
 
     command: str
+    candidate: str
+    confidence: float
+    other_prob: float
     grammar_text: str
     grammar_score: float
-    keywords: tuple
-    confidence: float
     start_s: float
     end_s: float
     known_s: float
@@ -180,6 +177,11 @@ def competitor_words(dictionary: str | os.PathLike) -> list[str]:
                   and any(_one_phone_apart(p, c) and p[:len(c)] != c for p in prons for c in commands))
 
 
+def dictionary_path() -> Path:
+    """pocketsphinx's US-English pronunciation dictionary."""
+    return Path(_pocketsphinx().get_model_path()) / "en-us" / "cmudict-en-us.dict"
+
+
 def grip_grammar(competitors: list[str]) -> str:
     """The JSGF grammar: a command phrase, or one competitor word."""
     return ("#JSGF V1.0;\ngrammar grip;\npublic <utterance> = <command> | <other>;\n"
@@ -187,71 +189,39 @@ def grip_grammar(competitors: list[str]) -> str:
             f"<other> = {' | '.join(competitors)};\n")
 
 
-class Recognizer:
-    """The two pocketsphinx searches, built once and reused for every stream.
+@dataclass(frozen=True)
+class Utterance:
+    """Audio the endpointer cut from a stream: the speech with the quiet before it.
+
+    Attributes
+    ----------
+    samples : numpy.ndarray, shape (n,), int16
+    start_s, end_s, known_s : float
+        As in :class:`Heard`.
+    """
+
+    samples: np.ndarray
+    start_s: float
+    end_s: float
+    known_s: float
+
+
+class UtteranceCutter:
+    """pocketsphinx's endpointer over a stream of chunks: each ``feed`` returns the utterances that ended.
 
     Parameters
     ----------
     settings : SpeechSettings, optional
     """
 
-    def __init__(self, settings: SpeechSettings | None = None):
-        ps = _pocketsphinx()
-        self.settings = settings or SpeechSettings()
-        self._ps = ps
-        options = dict(lm=None, jsgf=None, loglevel="FATAL", silprob=self.settings.silence_prob)
-        self._grammar = ps.Decoder(**options)
-        model = Path(ps.get_model_path()) / "en-us"
-        competitors = competitor_words(model / "cmudict-en-us.dict")
-        self._grammar.add_jsgf_string("grip", grip_grammar(competitors))
-        self._grammar.activate_search("grip")
-        self._spotter = ps.Decoder(**options)
-        threshold = f"{self.settings.keyword_threshold:g}"
-        # add_kws reads a keyword file only; it is written, read and removed here.
-        with tempfile.TemporaryDirectory() as folder:
-            path = os.path.join(folder, "grip.kws")
-            Path(path).write_text(f"pick /{threshold}/\ndrop /{threshold}/\n", encoding="ascii")
-            self._spotter.add_kws("grip", path)
-        self._spotter.activate_search("grip")
-        # The front end keeps state between utterances (a decoder's first utterance comes out differently);
-        # every stream starts from the same state, so the same audio always gives the same result.
-        self._initial_cmn = [d.get_cmn(False) for d in (self._grammar, self._spotter)]
-
-    def stream(self) -> "SpeechStream":
-        """A new stream that takes chunks of 16 kHz int16 samples."""
-        for decoder, cmn in zip((self._grammar, self._spotter), self._initial_cmn):
-            decoder.reinit_feat()
-            decoder.set_cmn(cmn)
-        return SpeechStream(self)
-
-    def recognize(self, samples: np.ndarray, chunk_s: float = 0.02) -> list[Heard]:
-        """Recognise a whole recording by streaming it in ``chunk_s`` chunks, then closing the stream.
-
-        Parameters
-        ----------
-        samples : numpy.ndarray, shape (n,), int16
-            16 kHz mono audio.
-        """
-        stream = self.stream()
-        step = max(1, int(round(chunk_s * SAMPLE_RATE_HZ)))
-        heard = []
-        for start in range(0, len(samples), step):
-            heard += stream.feed(samples[start:start + step])
-        return heard + stream.close()
-
-
-class SpeechStream:
-    """Utterances from a stream of audio chunks (what a microphone callback would deliver)."""
-
-    #: Audio kept from before the endpointer's speech start, s: the decoders need quiet on both sides.
+    #: Audio kept from before the endpointer's speech start, s: the judges need quiet before the speech.
     LEAD_IN_S = 0.4
 
-    def __init__(self, recognizer: Recognizer):
-        settings = recognizer.settings
-        self._recognizer = recognizer
-        self._endpointer = recognizer._ps.Endpointer(window=settings.endpoint_window_s,
-                                                     ratio=settings.endpoint_ratio, vad_mode=settings.vad_mode,
-                                                     sample_rate=SAMPLE_RATE_HZ)
+    def __init__(self, settings: SpeechSettings | None = None):
+        settings = settings or SpeechSettings()
+        self._endpointer = _pocketsphinx().Endpointer(window=settings.endpoint_window_s,
+                                                      ratio=settings.endpoint_ratio, vad_mode=settings.vad_mode,
+                                                      sample_rate=SAMPLE_RATE_HZ)
         self._frame = self._endpointer.frame_bytes // 2
         self._pending = np.zeros(0, np.int16)
         self._samples_in = 0
@@ -266,23 +236,23 @@ class SpeechStream:
         """The endpointer's frame, s: a verdict comes at the end of the chunk that completes a frame."""
         return self._frame / SAMPLE_RATE_HZ
 
-    def feed(self, chunk: np.ndarray) -> list[Heard]:
+    def feed(self, chunk: np.ndarray) -> list[Utterance]:
         """Take the next chunk of int16 samples; returns the utterances that ended in it."""
         chunk = np.asarray(chunk)
         if chunk.dtype != np.int16:
             raise SpeechError(f"audio chunks must be int16 samples, got {chunk.dtype}")
         self._samples_in += len(chunk)
         self._pending = np.concatenate([self._pending, chunk.ravel()])
-        heard = []
+        ended = []
         while len(self._pending) >= self._frame:
             frame, self._pending = self._pending[:self._frame].tobytes(), self._pending[self._frame:]
-            result = self._step(frame)
-            if result is not None:
-                heard.append(result)
-        return heard
+            utterance = self._step(frame)
+            if utterance is not None:
+                ended.append(utterance)
+        return ended
 
-    def close(self) -> list[Heard]:
-        """End of the stream: close an utterance still open (its verdict is known now)."""
+    def close(self) -> list[Utterance]:
+        """End of the stream: close an utterance still open (it is known now)."""
         tail = self._pending.tobytes()
         self._pending = np.zeros(0, np.int16)
         if not self._open:
@@ -290,14 +260,13 @@ class SpeechStream:
         if tail:  # (end_stream fails on an empty frame)
             self._endpointer.end_stream(tail)
             self._utterance.append(tail)
-            return [self._verdict(self._endpointer.speech_end)]
-        return [self._verdict(self._now_s())]
+            return [self._cut(self._endpointer.speech_end)]
+        return [self._cut(self._now_s())]
 
-    # -- internals -------------------------------------------------------------------------------------
     def _now_s(self) -> float:
         return self._samples_in / SAMPLE_RATE_HZ
 
-    def _step(self, frame: bytes) -> Heard | None:
+    def _step(self, frame: bytes) -> Utterance | None:
         endpointer = self._endpointer
         was_open = self._open
         speech = endpointer.process(frame)
@@ -311,30 +280,117 @@ class SpeechStream:
             self._recent.clear()
         self._utterance.append(frame)
         if not endpointer.in_speech:
-            return self._verdict(endpointer.speech_end)
+            return self._cut(endpointer.speech_end)
         return None
 
-    def _verdict(self, end_s: float) -> Heard:
-        # The whole utterance is decoded at once so that cepstral mean normalisation is estimated on it
-        # (batch CMN): with live CMN the first words of a stream are judged against the model's initial mean,
-        # and half of the commands are lost.
-        audio = b"".join(self._utterance)
+    def _cut(self, end_s: float) -> Utterance:
+        samples = np.frombuffer(b"".join(self._utterance), np.int16)
         self._utterance = []
-        grammar, spotter = self._recognizer._grammar, self._recognizer._spotter
-        for decoder in (grammar, spotter):
-            decoder.start_utt()
-            decoder.process_raw(audio, full_utt=True)
-            decoder.end_utt()
         self._open = False
+        return Utterance(samples, float(self._start_s), float(end_s), self._now_s())
+
+
+def cut_utterances(samples: np.ndarray, settings: SpeechSettings | None = None,
+                   chunk_s: float = 0.02) -> list[Utterance]:
+    """The utterances in a whole recording, streamed in ``chunk_s`` chunks.
+
+    Parameters
+    ----------
+    samples : numpy.ndarray, shape (n,), int16
+        16 kHz mono audio.
+    """
+    cutter = UtteranceCutter(settings)
+    step = max(1, int(round(chunk_s * SAMPLE_RATE_HZ)))
+    cut = []
+    for start in range(0, len(samples), step):
+        cut += cutter.feed(samples[start:start + step])
+    return cut + cutter.close()
+
+
+class Recognizer:
+    """The verifier and the grammar search, built once and reused for every stream.
+
+    Parameters
+    ----------
+    settings : SpeechSettings, optional
+    verifier : armcli.verifier.CommandVerifier, optional
+        Default: the shipped one.
+    """
+
+    def __init__(self, settings: SpeechSettings | None = None, verifier=None):
+        from .verifier import CommandVerifier, VerifierError
+
+        ps = _pocketsphinx()
+        self.settings = settings or SpeechSettings()
+        try:
+            self._verifier = verifier or CommandVerifier()
+        except VerifierError as exc:
+            raise SpeechError(str(exc)) from None
+        self._grammar = ps.Decoder(lm=None, jsgf=None, loglevel="FATAL", silprob=self.settings.silence_prob)
+        self._grammar.add_jsgf_string("grip", grip_grammar(competitor_words(dictionary_path())))
+        self._grammar.activate_search("grip")
+        # The front end keeps state between utterances (a decoder's first utterance comes out differently);
+        # every stream starts from the same state, so the same audio always gives the same result.
+        self._initial_cmn = self._grammar.get_cmn(False)
+
+    def stream(self) -> "SpeechStream":
+        """A new stream that takes chunks of 16 kHz int16 samples."""
+        self._reset()
+        return SpeechStream(self)
+
+    def recognize(self, samples: np.ndarray, chunk_s: float = 0.02) -> list[Heard]:
+        """Recognise a whole recording streamed in ``chunk_s`` chunks, as a microphone would deliver it.
+
+        Parameters
+        ----------
+        samples : numpy.ndarray, shape (n,), int16
+            16 kHz mono audio.
+        """
+        self._reset()
+        return [self.judge(u) for u in cut_utterances(samples, self.settings, chunk_s)]
+
+    def _reset(self) -> None:
+        self._grammar.reinit_feat()
+        self._grammar.set_cmn(self._initial_cmn)
+
+    def judge(self, utterance: Utterance) -> Heard:
+        """The verdict on one utterance."""
+        # The grammar decodes the whole utterance at once so that cepstral mean normalisation is estimated
+        # on it (batch CMN): with live CMN the first words of a stream are judged against the model's
+        # initial mean, and half of the commands are lost.
+        grammar = self._grammar
+        grammar.start_utt()
+        grammar.process_raw(utterance.samples.tobytes(), full_utt=True)
+        grammar.end_utt()
         best = grammar.hyp()
         text, score = (best.hypstr, float(best.score)) if best is not None else ("", 0.0)
-        spotted = [(seg.word.strip(), seg.prob) for seg in spotter.seg() or ()] if spotter.hyp() else []
-        said = command_word(text)
-        agreeing = max((prob for word, prob in spotted if word == said), default=0.0)
-        accepted = self._recognizer.settings.accepts(agreeing, score)
-        return Heard(command=said if accepted else "", grammar_text=text, grammar_score=score,
-                     keywords=tuple(w for w, _ in spotted), confidence=float(agreeing),
-                     start_s=float(self._start_s), end_s=float(end_s), known_s=self._now_s())
+        other, pick, drop = (float(p) for p in self._verifier(utterance.samples))
+        candidate, confidence = ("pick", pick) if pick >= drop else ("drop", drop)
+        accepted = self.settings.accepts(confidence, other)
+        return Heard(command=candidate if accepted else "", candidate=candidate, confidence=confidence,
+                     other_prob=other, grammar_text=text, grammar_score=score, start_s=utterance.start_s,
+                     end_s=utterance.end_s, known_s=utterance.known_s)
+
+
+class SpeechStream:
+    """Verdicts from a stream of audio chunks (what a microphone callback would deliver)."""
+
+    def __init__(self, recognizer: Recognizer):
+        self._recognizer = recognizer
+        self._cutter = UtteranceCutter(recognizer.settings)
+
+    @property
+    def frame_s(self) -> float:
+        """The endpointer's frame, s: a verdict comes at the end of the chunk that completes a frame."""
+        return self._cutter.frame_s
+
+    def feed(self, chunk: np.ndarray) -> list[Heard]:
+        """Take the next chunk of int16 samples; returns the verdicts on the utterances that ended in it."""
+        return [self._recognizer.judge(u) for u in self._cutter.feed(chunk)]
+
+    def close(self) -> list[Heard]:
+        """End of the stream: judge an utterance still open (its verdict is known now)."""
+        return [self._recognizer.judge(u) for u in self._cutter.close()]
 
 
 # --------------------------------------------------------------------------------------------------------

@@ -3,8 +3,9 @@
 Targets, on the held-out half (voices never used for tuning, and other words the tuning half never says):
 >= 90% of commands recognised, <= 2% false commands on other words, none on noise, the command known within
 0.5 s of the end of speech. They are judged with armcli's default settings; the tuning half also shows the
-trade-off of the acceptance thresholds, and the held-out figures of the best setting the tuning half allows
-(<= 2% false, no noise) are printed beside. Audio is streamed in 20 ms chunks, as a microphone delivers it.
+trade-off of the verifier's acceptance threshold, and the held-out figures of the best threshold the tuning
+half allows (<= 2% false, no noise) are printed beside. The verifier was trained on other voices
+(``armcli.speech_training``); the grammar's own verdict (its command word) is shown for comparison. Audio is streamed in 20 ms chunks, as a microphone delivers it.
 
 Run with ``make bench`` (voices from espeak-ng and flite: ``apt install espeak-ng flite``).
 """
@@ -22,14 +23,18 @@ from checks import print_checks
 from armcli.speech import Recognizer, SpeechSettings, command_word
 from armcli.speech_corpus import clip_audio, corpus_clips, engines_available
 
-KEYWORD_PROBS = (0.80, 0.83, 0.85, 0.86, 0.87, 0.88)
-GRAMMAR_SCORES = (0.0, 0.78, 0.80, 0.82)
+MIN_CONFIDENCES = (0.5, 0.8, 0.9, 0.95, 0.97, 0.98, 0.985, 0.99, 0.995)
 
 
 def verdicts(heard, settings):
-    """The commands each clip gives under ``settings`` (the utterances were judged with no thresholds)."""
-    return {name: [command_word(h.grammar_text) for h in utterances
-                   if settings.accepts(h.confidence, h.grammar_score)]
+    """The commands each clip gives under ``settings`` (the utterances were judged with no threshold)."""
+    return {name: [h.candidate for h in utterances if settings.accepts(h.confidence, h.other_prob)]
+            for name, utterances in heard.items()}
+
+
+def grammar_verdicts(heard):
+    """The commands each clip gives if the grammar's word alone decided."""
+    return {name: [w for w in (command_word(h.grammar_text) for h in utterances) if w]
             for name, utterances in heard.items()}
 
 
@@ -64,29 +69,26 @@ def main() -> int:
     print(f"speech corpus: {len(clips)} clips, {seconds:.0f} s of audio from {', '.join(engines)}, "
           f"made in {time.perf_counter() - start:.1f} s")
     default = SpeechSettings()
-    open_settings = dataclasses.replace(default, min_keyword_prob=0.0, min_grammar_score=0.0)
-    recognizer = Recognizer(open_settings)
+    recognizer = Recognizer(dataclasses.replace(default, min_confidence=0.0))
     start = time.perf_counter()
     heard = {clip.name: recognizer.recognize(audio[clip.name]) for clip in clips}
     wall = time.perf_counter() - start
     tune = [c for c in clips if c.half == "tune"]
     held = [c for c in clips if c.half == "held"]
 
-    print("\ntuning half: min keyword posterior, min grammar score -> commands recognised, false commands on "
-          "other words, on noise")
+    print("\ntuning half: min confidence -> commands recognised, false commands on other words, on noise")
     allowed = []
-    for prob, grammar in itertools.product(KEYWORD_PROBS, GRAMMAR_SCORES):
-        settings = dataclasses.replace(default, min_keyword_prob=prob, min_grammar_score=grammar)
+    for confidence in MIN_CONFIDENCES:
+        settings = dataclasses.replace(default, min_confidence=confidence)
         hit, false, noise, *_ = rates(score(tune, verdicts(heard, settings)))
         mark = "  (default)" if settings == default else ""
-        print(f"  {prob:.2f} {grammar:.2f}  {hit:6.1%} {false:6.1%} {noise:3}{mark}")
+        print(f"  {confidence:.3f}  {hit:6.1%} {false:6.1%} {noise:3}{mark}")
         if false <= 0.02 and noise == 0:
             allowed.append((hit, -false, settings))
 
-    def held_out(settings, title):
-        table = score(held, verdicts(heard, settings))
-        print(f"\nheld-out half, {title} (min keyword posterior {settings.min_keyword_prob:.2f}, "
-              f"min grammar score {settings.min_grammar_score:.2f})")
+    def held_out(settings, title, said=None):
+        table = score(held, said or verdicts(heard, settings))
+        print(f"\nheld-out half, {title}" + ("" if said else f" (min confidence {settings.min_confidence:g})"))
         print(f"{'engine':8} {'commands':>14} {'false on others':>16} {'false on noise':>15}")
         for engine in engines + ("all",):
             hit, false, noise, command, other, noises = rates(table, engine)
@@ -94,15 +96,16 @@ def main() -> int:
                   f"{false:5.1%} {noise:>7}/{noises[1]}")
         return table
 
+    held_out(default, "the grammar's word alone, for comparison", grammar_verdicts(heard))
     if allowed:
-        held_out(max(allowed, key=lambda a: a[:2])[2], "the best setting with <= 2% false on the tuning half")
+        held_out(max(allowed, key=lambda a: a[:2])[2], "the best threshold with <= 2% false on the tuning half")
     table = held_out(default, "armcli's default settings")
     latencies = [h.latency_s for c in held for h in heard[c.name] if c.kind == "command"
-                 and h.grammar_text and default.accepts(h.confidence, h.grammar_score)]
+                 and default.accepts(h.confidence, h.other_prob)]
     worst = max(latencies, default=float("nan"))
     print(f"latency, end of speech to command: median {np.median(latencies) if latencies else float('nan'):.2f} s, "
           f"max {worst:.2f} s")
-    print(f"decoding: {seconds / wall:.0f}x real time on one core (endpointer, two searches)")
+    print(f"recognition: {seconds / wall:.0f}x real time on one core (endpointer, verifier, grammar)")
     hit, false, noise, *_ = rates(table)
     print_checks([
         (f"held-out commands recognised {hit:.1%} >= 90%", hit >= 0.90),

@@ -19,21 +19,27 @@ from armcli.formats import read_recording, write_recording
 from armcli.speech import SAMPLE_RATE_HZ, SpeechError, SpeechSettings, read_wav, to_16k, write_wav
 from armcli.synth import Voice, place_speech, synthesize
 
-needs_pocketsphinx = pytest.mark.skipif(not __import__("importlib").util.find_spec("pocketsphinx"),
-                                        reason="the speech extra (pocketsphinx) is not installed")
+SPEECH_INSTALLED = all(__import__("importlib").util.find_spec(m) for m in ("pocketsphinx", "onnxruntime",
+                                                                            "openwakeword"))
+needs_speech = pytest.mark.skipif(not SPEECH_INSTALLED, reason="the speech extra is not installed")
 needs_flite = pytest.mark.skipif(shutil.which("flite") is None, reason="flite is not installed")
 needs_espeak = pytest.mark.skipif(shutil.which("espeak-ng") is None, reason="espeak-ng is not installed")
 
 
+def require_speech():
+    if not SPEECH_INSTALLED:
+        pytest.skip("the speech extra (pocketsphinx, onnxruntime, openwakeword) is not installed")
+
+
 @pytest.fixture(scope="module")
 def recognizer():
-    pytest.importorskip("pocketsphinx", reason="the speech extra (pocketsphinx) is not installed")
+    require_speech()
     from armcli.speech import Recognizer
 
     return Recognizer()
 
 
-def spoken(text: str, engine: str = "flite", voice: str = "slt") -> np.ndarray:
+def spoken(text: str, engine: str = "flite", voice: str = "kal16") -> np.ndarray:
     return place_speech(synthesize(text, Voice(engine, voice)), 1.0, None, np.random.default_rng(0))
 
 
@@ -89,7 +95,7 @@ def test_to_16k_keeps_16k_audio_and_clips():
     assert np.array_equal(to_16k(np.array([1.0, -2.0, 40000.0]), SAMPLE_RATE_HZ), [1, -2, 32767])
 
 
-@pytest.mark.parametrize("field, value", [("keyword_threshold", 0.0), ("endpoint_ratio", 1.5),
+@pytest.mark.parametrize("field, value", [("min_confidence", 1.5), ("endpoint_ratio", 1.5),
                                           ("endpoint_window_s", float("nan")), ("vad_mode", 7)])
 def test_bad_speech_settings(field, value):
     with pytest.raises(SpeechError, match=field):
@@ -122,26 +128,29 @@ def test_competitors_are_near_misses_but_not_the_command_plus_a_sound(tmp_path):
     assert "<other> = crop | drip | kick | prop | sick | tick;" in grip_grammar(words)
 
 
+# Clean speech from voices the verifier was trained on (rms, kal16); how it does on voices it never heard is
+# measured by benchmarks/bench_speech.py on the corpus's held-out half.
 @needs_flite
 @pytest.mark.parametrize("phrase, command", [("pick", "pick"), ("pick it up", "pick"), ("drop", "drop"),
                                              ("drop it", "drop")])
-@pytest.mark.parametrize("voice", ["slt", "rms"])
+@pytest.mark.parametrize("voice", ["rms", "kal16"])
 def test_clean_commands_are_recognised(recognizer, phrase, command, voice):
     heard = recognizer.recognize(spoken(phrase, voice=voice))
     assert [h.command for h in heard] == [command]
     h = heard[0]
     assert 0.1 < h.start_s < h.end_s < h.known_s and 0 < h.latency_s <= 0.5
-    assert 0 < h.confidence <= 1 and h.grammar_text.split()[0] == command
+    assert h.candidate == command and 0.9 <= h.confidence <= 1 and h.other_prob < 0.1
 
 
 @needs_flite
 @pytest.mark.parametrize("phrase", ["hello robot", "stop", "shop", "okay"])
-def test_other_words_are_rejected(recognizer, phrase):
-    heard = recognizer.recognize(spoken(phrase, voice="rms"))
+@pytest.mark.parametrize("voice", ["rms", "kal16"])
+def test_other_words_are_rejected(recognizer, phrase, voice):
+    heard = recognizer.recognize(spoken(phrase, voice=voice))
     assert heard and all(h.command == "" for h in heard)
 
 
-@needs_pocketsphinx
+@needs_speech
 @pytest.mark.parametrize("kind", speech_corpus.NOISES)
 def test_noise_alone_gives_no_command(recognizer, kind):
     for level in (100.0, 3000.0, 12000.0):
@@ -149,7 +158,7 @@ def test_noise_alone_gives_no_command(recognizer, kind):
         assert not [h for h in recognizer.recognize(audio) if h.command]
 
 
-@needs_pocketsphinx
+@needs_speech
 def test_silence_gives_nothing(recognizer):
     assert recognizer.recognize(np.zeros(2 * SAMPLE_RATE_HZ, np.int16)) == []
 
@@ -187,7 +196,7 @@ def test_a_stream_ending_on_a_frame_boundary_is_fine(recognizer, extra_samples):
     assert [h.command for h in recognizer.recognize(cut)] == ["drop"]
 
 
-@needs_pocketsphinx
+@needs_speech
 def test_chunks_must_be_int16(recognizer):
     with pytest.raises(SpeechError, match="int16"):
         recognizer.stream().feed(np.zeros(160))
@@ -250,7 +259,7 @@ def test_a_session_runs_the_recogniser_on_speech_audio(tmp_path, recognizer):
 
 
 def test_missing_speech_audio_is_one_line(tmp_path):
-    pytest.importorskip("pocketsphinx")
+    require_speech()
     path = recording_with_audio(tmp_path, "gone.wav")
     result = CliRunner().invoke(app, ["session", "--interface", "depth", "--recording", str(path)])
     assert result.exit_code == 2
@@ -299,7 +308,7 @@ def test_participants_say_it_again_when_not_understood():
 
 @needs_espeak
 def test_synthetic_listener_is_repeatable():
-    pytest.importorskip("pocketsphinx")
+    require_speech()
     first = synth.SyntheticListener("P01", 0)
     again = synth.SyntheticListener("P01", 0)
     assert first.voice == again.voice
@@ -356,7 +365,7 @@ def test_placed_speech_has_the_asked_snr():
 
 @needs_flite
 def test_speech_command_prints_what_it_heard(tmp_path):
-    pytest.importorskip("pocketsphinx")
+    require_speech()
     write_wav(tmp_path / "drop.wav", spoken("drop it"))
     write_wav(tmp_path / "hello.wav", spoken("hello robot", voice="rms"))
     write_wav(tmp_path / "quiet.wav", np.zeros(SAMPLE_RATE_HZ, np.int16))
@@ -365,7 +374,7 @@ def test_speech_command_prints_what_it_heard(tmp_path):
                                  str(tmp_path / "quiet.wav")])
     assert result.exit_code == 0, result.output
     lines = result.output.splitlines()
-    assert "-> drop (confidence 0." in lines[0] and "s after speech)" in lines[0]
+    assert "grammar heard " in lines[0] and " drop 1.00 -> drop, known at" in lines[0] and "s after speech)" in lines[0]
     assert "rejected" in lines[1] and lines[2].endswith("quiet.wav: no speech")
     data = json.loads(runner.invoke(app, ["speech", "--json", str(tmp_path / "drop.wav")]).output)
     [utterance] = data[0]["utterances"]
@@ -431,7 +440,7 @@ def test_the_microphone_streams_blocks_to_the_recogniser(monkeypatch, recognizer
 
 
 def test_no_microphone_is_one_line(monkeypatch):
-    pytest.importorskip("pocketsphinx")
+    require_speech()
     monkeypatch.setitem(__import__("sys").modules, "sounddevice", FakeSoundDevice(None))
     result = CliRunner().invoke(app, ["speech", "--mic"])
     assert result.exit_code == 2
@@ -439,7 +448,7 @@ def test_no_microphone_is_one_line(monkeypatch):
 
 
 def test_missing_portaudio_is_a_hint(monkeypatch):
-    pytest.importorskip("pocketsphinx")
+    require_speech()
     monkeypatch.setitem(__import__("sys").modules, "sounddevice", None)   # import fails
     result = CliRunner().invoke(app, ["speech", "--mic"])
     assert result.exit_code == 2 and "apt install libportaudio2" in result.output
@@ -456,7 +465,7 @@ def test_recordings_with_speech_audio_must_be_recognised_first():
 
 @needs_espeak
 def test_a_study_can_make_its_participants_speak(tmp_path):
-    pytest.importorskip("pocketsphinx")
+    require_speech()
     from armcli.study import load_study, plan_runs, run_job
 
     (tmp_path / "study.toml").write_text(
@@ -511,7 +520,7 @@ def record_live(monkeypatch, camera, microphone, args):
 def test_a_live_depth_session_hears_the_microphone(tmp_path, monkeypatch):
     """armcli record --mic: a stand-in camera holds the hand still, the stand-in microphone says "pick it
     up"; the recording gets the recognised command and the audio is saved beside it."""
-    pytest.importorskip("pocketsphinx")
+    require_speech()
 
     class StillCamera:
         def __init__(self):
@@ -544,7 +553,7 @@ def test_mic_is_for_the_depth_interface():
 
 
 def test_record_with_no_microphone_closes_the_camera_and_says_so(tmp_path, monkeypatch):
-    pytest.importorskip("pocketsphinx")
+    require_speech()
     closed = []
 
     class Camera:

@@ -2,8 +2,10 @@
 
 Every training clip is drawn from a seed: an espeak-ng voice (an English accent with one of espeak-ng's
 voice variants) or a flite voice, a rate, a pitch, a vocal-tract warp and a signal-to-noise ratio, saying a
-command phrase, another word (near misses of "pick" and "drop" and a sample of the dictionary) or nothing
-(noise). Clips are cut into utterances by the recogniser's own endpointer and embedded exactly as the
+command phrase, another word (near misses of "pick" and "drop" and a sample of the dictionary), a string
+of such words, or nothing (noise); some are coloured by a random spectral tilt and resonances, as another
+voice or microphone would. ``RECIPE`` lists the batches of clips the shipped weights learned from. Clips
+are cut into utterances by the recogniser's own endpointer and embedded exactly as the
 recogniser does; a perceptron (scikit-learn's ``MLPClassifier``) learns "other", "pick" and "drop".
 
 Nothing of the speech corpus's held-out half is used: none of its voices (their espeak-ng variants, the
@@ -132,7 +134,8 @@ def training_clips(count: int, seed: int, voices: tuple, others: list[str], near
             text = phrases[int(rng.integers(len(phrases)))]
         elif kind < 0.95:
             if phrase_share and rng.random() < phrase_share:
-                text = " ".join(others[int(i)] for i in rng.integers(len(others), size=int(rng.integers(2, 4))))
+                picks = rng.integers(len(others), size=int(rng.integers(2, 4)))
+                text = " ".join(others[int(k)] for k in picks)
             else:
                 pool = others if rng.random() < 0.6 else near_misses
                 text = pool[int(rng.integers(len(pool)))]

@@ -61,6 +61,18 @@ def test_training_clips_are_seeded_and_mixed():
     assert all(CLASSES[c.label] == speech_corpus.COMMAND_PHRASES.get(c.text, "") for c in clips)
 
 
+def test_colouring_tilts_and_boosts_the_spectrum():
+    x = np.random.default_rng(0).normal(size=16000)
+    y = speech_training.colour(x, 3.0, ((1000.0, 6.0),))
+    power = lambda s, lo, hi: np.mean(np.abs(np.fft.rfft(s))[lo:hi] ** 2)   # 1 Hz bins
+    gain = lambda lo, hi: 10 * np.log10(power(y, lo, hi) / power(x, lo, hi))
+    # Relative to 1 kHz (+6 dB resonance): 250 Hz is two octaves down the +3 dB/octave tilt, 4 kHz two up.
+    assert gain(200, 300) - gain(900, 1100) == pytest.approx(-12, abs=0.5)
+    assert gain(3800, 4200) - gain(900, 1100) == pytest.approx(0, abs=0.5)
+    assert np.abs(y).max() == pytest.approx(np.abs(x).max())
+    assert not np.any(speech_training.colour(np.zeros(100), 3.0, ()))
+
+
 def test_bad_arguments_are_one_line(capsys):
     assert speech_training.main(["/tmp/never-written.npz", "--clips", "0"]) == 2
     assert capsys.readouterr().err.strip() == "Error: --clips and --workers must be >= 1"

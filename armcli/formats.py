@@ -152,11 +152,22 @@ def atomic_folder(path: str | os.PathLike) -> Iterator[Path]:
         raise
 
 
+def _read_umask() -> int:
+    current = os.umask(0)   # reading the umask means setting it; it is put back at once
+    os.umask(current)
+    return current
+
+
+# Read once, at import: setting the umask (even back) while other threads create files would be a race.
+_UMASK = _read_umask()
+
+
 @contextmanager
 def atomic_write(path: str | os.PathLike, mode: str = "w") -> Iterator[Any]:
     """Write ``path`` through a temporary file in the same folder, renamed into place only on success.
 
-    A crash or Ctrl-C part way leaves the old file (or none) and no partial one.
+    A crash or Ctrl-C part way leaves the old file (or none) and no partial one. The file gets the
+    permissions a plain ``open`` would give it (the temporary file's are owner-only).
     """
     import tempfile
 
@@ -164,6 +175,7 @@ def atomic_write(path: str | os.PathLike, mode: str = "w") -> Iterator[Any]:
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     try:
+        os.fchmod(fd, 0o666 & ~_UMASK)
         with os.fdopen(fd, mode, **({} if "b" in mode else {"encoding": "utf-8", "newline": ""})) as handle:
             yield handle
             handle.flush()

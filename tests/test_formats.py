@@ -62,6 +62,17 @@ def test_missing_file_and_folder(tmp_path):
         read_toml(tmp_path)
 
 
+def test_atomic_write_gives_the_usual_permissions(tmp_path):
+    import os
+    import stat
+
+    with atomic_write(tmp_path / "a.txt") as handle:
+        handle.write("x")
+    (tmp_path / "b.txt").write_text("x")
+    mode = lambda p: stat.S_IMODE(os.stat(p).st_mode)
+    assert mode(tmp_path / "a.txt") == mode(tmp_path / "b.txt")
+
+
 def test_atomic_write_leaves_nothing_on_failure(tmp_path):
     target = tmp_path / "out" / "file.txt"
     with atomic_write(target) as handle:

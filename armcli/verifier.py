@@ -2,7 +2,8 @@
 imports onnxruntime.)
 
 pocketsphinx's acoustic model hears short synthetic or noisy commands badly: on the held-out half of the
-speech corpus its grammar plus keyword spotting recognised 45% of the commands with 2.8% false ones. This verifier judges each utterance the endpointer cut instead:
+speech corpus its grammar plus keyword spotting recognised 45% of the commands with 2.8% false ones. This
+verifier judges each utterance the endpointer cut instead:
 
 1. the noise is taken out by spectral subtraction (its spectrum estimated from the utterance's quietest
    frames: every utterance starts with the quiet before the speech),

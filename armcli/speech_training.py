@@ -25,6 +25,7 @@ import subprocess
 import sys
 import time
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
@@ -243,15 +244,28 @@ class Batch:
 RECIPE = (Batch(36000, 1, 0.4), Batch(36000, 2, 0.6), Batch(30000, 3, 0.6, coloured=True, phrase_share=0.3))
 
 
-def batch_examples(batch: Batch, workers: int = 2) -> tuple[np.ndarray, np.ndarray]:
-    """The (embeddings, labels) of one batch's utterances: shapes (m, 11, 96) and (m,)."""
-    voices = training_voices(espeak_variants())
+class Vocabulary(NamedTuple):
+    """What every batch draws from: the voices, the dictionary's words and the near misses."""
+
+    voices: tuple
+    words: list
+    near_misses: list
+
+
+def vocabulary() -> Vocabulary:
+    """The voices installed here (held-out ones left out) and the words of pocketsphinx's dictionary."""
     dictionary = dictionary_path()
     words = [line.split()[0] for line in dictionary.read_text(encoding="utf-8").splitlines()]
     words = sorted({w for w in words if w.isalpha() and 2 <= len(w) <= 9})
     near_misses = [w for w in competitor_words(dictionary) if not _is_held_out_word(w)]
-    clips = training_clips(batch.clips, batch.seed, voices, other_words(words, near_misses, batch.seed),
-                           near_misses, batch.flite_share, batch.coloured, batch.phrase_share)
+    return Vocabulary(training_voices(espeak_variants()), words, near_misses)
+
+
+def batch_examples(batch: Batch, vocab: Vocabulary, workers: int = 2) -> tuple[np.ndarray, np.ndarray]:
+    """The (embeddings, labels) of one batch's utterances: shapes (m, 11, 96) and (m,)."""
+    others = other_words(vocab.words, vocab.near_misses, batch.seed)
+    clips = training_clips(batch.clips, batch.seed, vocab.voices, others, vocab.near_misses, batch.flite_share,
+                           batch.coloured, batch.phrase_share)
     if workers > 1:
         with multiprocessing.get_context("spawn").Pool(workers) as pool:
             per_clip = pool.map(clip_examples, clips, chunksize=50)
@@ -266,9 +280,10 @@ def batch_examples(batch: Batch, workers: int = 2) -> tuple[np.ndarray, np.ndarr
 def train(recipe: tuple = RECIPE, seed: int = 1, workers: int = 2, log=print) -> VerifierWeights:
     """Make the recipe's clips, embed their utterances and fit the verifier (``seed``: the perceptron's)."""
     parts = []
+    vocab = vocabulary()
     for batch in recipe:
         start = time.perf_counter()
-        examples, labels = batch_examples(batch, workers)
+        examples, labels = batch_examples(batch, vocab, workers)
         counts = np.bincount(labels, minlength=len(CLASSES))
         log(f"{batch.clips} clips (seed {batch.seed}) -> {len(labels)} utterances (other {counts[0]}, "
             f"pick {counts[1]}, drop {counts[2]}) in {time.perf_counter() - start:.0f} s")

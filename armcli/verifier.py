@@ -30,8 +30,8 @@ from pathlib import Path
 import numpy as np
 
 from .errors import ArmcliError
+from .speech import SAMPLE_RATE_HZ
 
-SAMPLE_RATE_HZ = 16000
 #: What the verifier's outputs mean, in order.
 CLASSES = ("", "pick", "drop")
 #: Audio each judgement looks at, s: "pick it up" at 0.75x speed fits.

@@ -89,9 +89,19 @@ def denoise(samples: np.ndarray, over_subtraction: float = 2.0, floor: float = 0
     return y[:len(x)].astype(np.float32)
 
 
-def speech_window(samples: np.ndarray, seconds: float = WINDOW_S) -> np.ndarray:
+def speech_window(samples: np.ndarray, seconds: float = WINDOW_S, offset_s: float = 0.0) -> np.ndarray:
     """``seconds`` of audio centred on the speech (the frames within 25 dB of the loudest, and 6 dB above
     the quietest tenth); padded with the utterance's quietest 10 ms where the utterance is shorter.
+
+    Parameters
+    ----------
+    samples : numpy.ndarray, shape (n,)
+        16 kHz audio.
+    seconds : float
+        The window's length, s.
+    offset_s : float
+        Moves the window's centre this far from the speech's centre (positive: later), s. The verifier
+        uses 0; the speech benchmark uses others to measure how much its verdicts depend on the centring.
 
     Returns
     -------
@@ -108,7 +118,7 @@ def speech_window(samples: np.ndarray, seconds: float = WINDOW_S) -> np.ndarray:
     centre = (loud[0] + loud[-1] + 1) / 2 * _FRAME if len(loud) else len(x) / 2
     # The quietest 100 ms (or the whole utterance, when shorter) gives the padding.
     quiet = frames[int(np.argmin(np.convolve(energy, np.ones(min(10, len(energy))), "same")))]
-    start = int(centre - n / 2)
+    start = int(centre + offset_s * SAMPLE_RATE_HZ - n / 2)
     before, after = max(0, -start), max(0, start + n - len(x))
     window = np.concatenate([np.resize(quiet, before), x[max(0, start):start + n], np.resize(quiet, after)])
     return window[:n]
@@ -278,9 +288,10 @@ class Embedder:
         return out
 
 
-def utterance_embeddings(samples: np.ndarray, embedder: Embedder) -> np.ndarray:
-    """Denoise an utterance, centre the window on its speech and embed it: shape (11, 96)."""
-    return embedder(speech_window(denoise(samples)))
+def utterance_embeddings(samples: np.ndarray, embedder: Embedder, offset_s: float = 0.0) -> np.ndarray:
+    """Denoise an utterance, centre the window on its speech (``offset_s``: see :func:`speech_window`) and
+    embed it: shape (11, 96)."""
+    return embedder(speech_window(denoise(samples), offset_s=offset_s))
 
 
 class CommandVerifier:
@@ -296,7 +307,7 @@ class CommandVerifier:
         self.weights = weights or read_weights()
         self._embedder = Embedder()
 
-    def __call__(self, samples: np.ndarray) -> np.ndarray:
+    def __call__(self, samples: np.ndarray, offset_s: float = 0.0) -> np.ndarray:
         """P(other), P(pick), P(drop) for one utterance (16 kHz int16 samples, quiet before the speech
-        included): shape (3,)."""
-        return self.weights.probabilities(utterance_embeddings(samples, self._embedder))
+        included; ``offset_s``: see :func:`speech_window`): shape (3,)."""
+        return self.weights.probabilities(utterance_embeddings(samples, self._embedder, offset_s))

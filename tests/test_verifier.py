@@ -57,6 +57,14 @@ def test_the_window_is_centred_on_the_speech(at_s, length_s):
     assert np.all(window[window <= 1000] == 5.0)   # padded with the quiet the utterance has
 
 
+@pytest.mark.parametrize("offset_s", [-0.08, 0.04, 0.3])
+def test_an_offset_moves_the_window_by_that_much(offset_s):
+    x = np.full(3 * RATE, 5.0, np.float32)
+    x[int(1.4 * RATE):int(1.6 * RATE)] = 10000
+    centred, moved = (np.flatnonzero(speech_window(x, offset_s=o) > 1000) for o in (0.0, offset_s))
+    assert moved[0] == centred[0] - int(round(offset_s * RATE))
+
+
 def test_an_empty_utterance_gives_a_silent_window():
     assert not np.any(speech_window(np.zeros(10)))
 

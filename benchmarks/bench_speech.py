@@ -5,7 +5,9 @@ Targets, on the held-out half (voices never used for tuning, and other words the
 0.5 s of the end of speech. They are judged with armcli's default settings; the tuning half also shows the
 trade-off of the verifier's acceptance threshold, and the held-out figures of the best threshold the tuning
 half allows (<= 2% false, no noise) are printed beside. The verifier was trained on other voices
-(``armcli.speech_training``); the grammar's own verdict (its command word) is shown for comparison. Audio is streamed in 20 ms chunks, as a microphone delivers it.
+(``armcli.speech_training``); the grammar's own verdict (its command word) is shown for comparison, and
+the share of held-out utterances whose verdict changes when the verifier's window is moved a little.
+Audio is streamed in 20 ms chunks, as a microphone delivers it.
 
 Run with ``make bench`` (voices from espeak-ng and flite: ``apt install espeak-ng flite``).
 """
@@ -20,10 +22,14 @@ import time
 import numpy as np
 from checks import print_checks
 
-from armcli.speech import Recognizer, SpeechSettings, command_word
+from armcli.speech import Recognizer, SpeechSettings, command_word, cut_utterances
 from armcli.speech_corpus import clip_audio, corpus_clips, engines_available
+from armcli.verifier import CommandVerifier
 
 MIN_CONFIDENCES = (0.5, 0.8, 0.9, 0.95, 0.97, 0.98, 0.985, 0.99, 0.995)
+#: How far the verifier's window is moved from the speech's centre to measure how much its verdicts depend
+#: on the centring (an endpointer on real speech cuts a little differently every time), s.
+WINDOW_OFFSETS_S = (-0.08, -0.04, 0.04, 0.08)
 
 
 def verdicts(heard, settings):
@@ -48,6 +54,25 @@ def score(clips, said):
             cell[0] += right
             cell[1] += 1
     return table
+
+
+def window_sensitivity(clips, audio, settings):
+    """(utterances whose verdict changes when the verifier's window moves by any of ``WINDOW_OFFSETS_S``,
+    utterances) of ``clips``."""
+    verifier = CommandVerifier()
+
+    def verdict(probabilities):
+        other, pick, drop = probabilities
+        candidate, confidence = ("pick", pick) if pick >= drop else ("drop", drop)
+        return candidate if settings.accepts(confidence, other) else ""
+
+    changed = total = 0
+    for clip in clips:
+        for utterance in cut_utterances(audio[clip.name], settings):
+            verdicts = {verdict(verifier(utterance.samples, offset)) for offset in (0.0,) + WINDOW_OFFSETS_S}
+            changed += len(verdicts) > 1
+            total += 1
+    return changed, total
 
 
 def rates(table, engine="all"):
@@ -106,6 +131,11 @@ def main() -> int:
     print(f"latency, end of speech to command: median {np.median(latencies) if latencies else float('nan'):.2f} s, "
           f"max {worst:.2f} s")
     print(f"recognition: {seconds / wall:.0f}x real time on one core (endpointer, verifier, grammar)")
+    moves = "/".join(f"{abs(o) * 1000:.0f}" for o in WINDOW_OFFSETS_S if o > 0)
+    for kind in ("command", "other"):
+        changed, total = window_sensitivity([c for c in held if c.kind == kind], audio, default)
+        print(f"held-out {kind} utterances whose verdict changes when the verifier's window moves {moves} ms "
+              f"earlier or later: {changed}/{total} = {changed / max(total, 1):.0%}")
     hit, false, noise, *_ = rates(table)
     print_checks([
         (f"held-out commands recognised {hit:.1%} >= 90%", hit >= 0.90),

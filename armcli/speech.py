@@ -307,6 +307,13 @@ def cut_utterances(samples: np.ndarray, settings: SpeechSettings | None = None,
     return cut + cutter.close()
 
 
+def likelier_command(probabilities) -> tuple[str, float, float]:
+    """(the likelier command, its probability, P(other)) from the verifier's P(other), P(pick), P(drop)."""
+    other, pick, drop = (float(p) for p in probabilities)
+    candidate, confidence = ("pick", pick) if pick >= drop else ("drop", drop)
+    return candidate, confidence, other
+
+
 class Recognizer:
     """The verifier and the grammar search, built once and reused for every stream.
 
@@ -364,8 +371,7 @@ class Recognizer:
         grammar.end_utt()
         best = grammar.hyp()
         text, score = (best.hypstr, float(best.score)) if best is not None else ("", 0.0)
-        other, pick, drop = (float(p) for p in self._verifier(utterance.samples))
-        candidate, confidence = ("pick", pick) if pick >= drop else ("drop", drop)
+        candidate, confidence, other = likelier_command(self._verifier(utterance.samples))
         accepted = self.settings.accepts(confidence, other)
         return Heard(command=candidate if accepted else "", candidate=candidate, confidence=confidence,
                      other_prob=other, grammar_text=text, grammar_score=score, start_s=utterance.start_s,

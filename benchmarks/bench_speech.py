@@ -22,7 +22,7 @@ import time
 import numpy as np
 from checks import print_checks
 
-from armcli.speech import Recognizer, SpeechSettings, command_word, cut_utterances
+from armcli.speech import Recognizer, SpeechSettings, command_word, cut_utterances, likelier_command
 from armcli.speech_corpus import clip_audio, corpus_clips, engines_available
 from armcli.verifier import CommandVerifier
 
@@ -62,8 +62,7 @@ def window_sensitivity(clips, audio, settings):
     verifier = CommandVerifier()
 
     def verdict(probabilities):
-        other, pick, drop = probabilities
-        candidate, confidence = ("pick", pick) if pick >= drop else ("drop", drop)
+        candidate, confidence, other = likelier_command(probabilities)
         return candidate if settings.accepts(confidence, other) else ""
 
     changed = total = 0

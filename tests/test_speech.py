@@ -16,7 +16,7 @@ from armcli import speech_corpus, synth
 from armcli.cli import app
 from armcli.events import HandSample, Speech, SpeechAudio
 from armcli.formats import read_recording, write_recording
-from armcli.speech import SAMPLE_RATE_HZ, SpeechError, SpeechSettings, read_wav, to_16k, write_wav
+from armcli.speech import SAMPLE_RATE_HZ, SpeechError, SpeechSettings, likelier_command, read_wav, to_16k, write_wav
 from armcli.synth import Voice, place_speech, synthesize
 
 SPEECH_INSTALLED = all(__import__("importlib").util.find_spec(m) for m in ("pocketsphinx", "onnxruntime",
@@ -29,6 +29,11 @@ needs_espeak = pytest.mark.skipif(shutil.which("espeak-ng") is None, reason="esp
 def require_speech():
     if not SPEECH_INSTALLED:
         pytest.skip("the speech extra (pocketsphinx, onnxruntime, openwakeword) is not installed")
+
+
+def test_the_likelier_command_and_its_probability():
+    assert likelier_command([0.1, 0.3, 0.6]) == ("drop", 0.6, 0.1)
+    assert likelier_command([0.9, 0.05, 0.05]) == ("pick", 0.05, 0.9)   # a tie goes to pick
 
 
 @pytest.fixture(scope="module")

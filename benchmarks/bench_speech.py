@@ -56,10 +56,9 @@ def score(clips, said):
     return table
 
 
-def window_sensitivity(clips, audio, settings):
+def window_sensitivity(clips, audio, settings, verifier):
     """(utterances whose verdict changes when the verifier's window moves by any of ``WINDOW_OFFSETS_S``,
     utterances) of ``clips``."""
-    verifier = CommandVerifier()
 
     def verdict(probabilities):
         candidate, confidence, other = likelier_command(probabilities)
@@ -93,7 +92,8 @@ def main() -> int:
     print(f"speech corpus: {len(clips)} clips, {seconds:.0f} s of audio from {', '.join(engines)}, "
           f"made in {time.perf_counter() - start:.1f} s")
     default = SpeechSettings()
-    recognizer = Recognizer(dataclasses.replace(default, min_confidence=0.0))
+    verifier = CommandVerifier()   # one for the recogniser and the window check: its models load once
+    recognizer = Recognizer(dataclasses.replace(default, min_confidence=0.0), verifier)
     start = time.perf_counter()
     heard = {clip.name: recognizer.recognize(audio[clip.name]) for clip in clips}
     wall = time.perf_counter() - start
@@ -132,7 +132,7 @@ def main() -> int:
     print(f"recognition: {seconds / wall:.0f}x real time on one core (endpointer, verifier, grammar)")
     moves = "/".join(f"{abs(o) * 1000:.0f}" for o in WINDOW_OFFSETS_S if o > 0)
     for kind in ("command", "other"):
-        changed, total = window_sensitivity([c for c in held if c.kind == kind], audio, default)
+        changed, total = window_sensitivity([c for c in held if c.kind == kind], audio, default, verifier)
         print(f"held-out {kind} utterances whose verdict changes when the verifier's window moves {moves} ms "
               f"earlier or later: {changed}/{total} = {changed / max(total, 1):.0%}")
     hit, false, noise, *_ = rates(table)

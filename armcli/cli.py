@@ -365,7 +365,7 @@ def speech(
                                                                 "as a microphone delivers it.")] = 20.0,
     min_confidence: Annotated[Optional[float], typer.Option(
         "--min-confidence", help="The verifier's probability a command needs (0-1): lower accepts more "
-                                 "commands, and more false ones. Default 0.98.", show_default=False)] = None,
+                                 "commands, and more false ones. Default 0.8.", show_default=False)] = None,
     as_json: JsonOption = False,
 ) -> None:
     """Recognise the spoken grip commands ("pick", "pick it up", "drop", "drop it") in WAV files or live."""

@@ -6,7 +6,7 @@ utterance, with 0.4 s of the quiet before it, is judged twice:
 
 * the command verifier (:mod:`armcli.verifier`: speech embeddings and a perceptron trained on synthetic
   voices) gives the probabilities of "pick", "drop" and anything else; a command is accepted when its
-  probability reaches ``min_confidence`` (0.98) and beats "anything else";
+  probability reaches ``min_confidence`` (0.8) and beats "anything else";
 * pocketsphinx decodes it with a grammar of the command phrases (``pick``, ``pick it up``, ``drop``,
   ``drop it``) and of their competitors (every dictionary word one phone away from ``pick`` or ``drop``:
   ``kick``, ``tick``, ``pink``, ``crop``, ...), which says what it heard; that is reported beside the
@@ -15,7 +15,7 @@ utterance, with 0.4 s of the quiet before it, is judged twice:
   are in the README.)
 
 The command is known when the endpointer closes the utterance, so its latency (end of speech to command)
-is the endpointer's trailing window, measured in stream time; the whole recogniser runs about 40 times
+is the endpointer's trailing window, measured in stream time; the whole recogniser runs about 30 times
 faster than real time on one core.
 
 Install with the ``speech`` extra (``pip install 'armcli[speech]'``); the core install does not need it.
@@ -52,7 +52,7 @@ class SpeechSettings:
     Attributes
     ----------
     min_confidence : float
-        0-1: the verifier's probability of a command must reach this (and beat "anything else"). 0.98 has
+        0-1: the verifier's probability of a command must reach this (and beat "anything else"). 0.8 has
         the most commands with at most 2% false ones on the tuning half of the speech corpus (see
         ``benchmarks/bench_speech.py``).
     endpoint_window_s : float
@@ -67,7 +67,7 @@ class SpeechSettings:
         0.005 by default); 0.1 lets a pause or a stop's closure be silence rather than a word.
     """
 
-    min_confidence: float = 0.98
+    min_confidence: float = 0.8
     endpoint_window_s: float = 0.3
     endpoint_ratio: float = 0.5
     vad_mode: int = 3

@@ -6,7 +6,9 @@ command phrase, another word (near misses of "pick" and "drop" and a sample of t
 of such words, or nothing (noise); some are coloured by a random spectral tilt and resonances, as another
 voice or microphone would. ``RECIPE`` lists the batches of clips the shipped weights learned from. Clips
 are cut into utterances by the recogniser's own endpointer and embedded exactly as the
-recogniser does; a perceptron (scikit-learn's ``MLPClassifier``) learns "other", "pick" and "drop".
+recogniser does; a perceptron (scikit-learn's ``MLPClassifier``) learns "other", "pick" and "drop" from
+three slices of each utterance's window, each moved from the centre at random by up to 240 ms (the
+recogniser averages its verdict over slices moved by up to 160 ms).
 
 Nothing of the speech corpus's held-out half is used: none of its voices (their espeak-ng variants, the
 accents only it uses, its flite voices) and none of its held-out words.
@@ -32,7 +34,8 @@ import numpy as np
 from .speech import COMMAND_PHRASES, SpeechError, competitor_words, cut_utterances, dictionary_path
 from .speech_corpus import ESPEAK_VOICES, FLITE_VOICES, HELD_OUT_WORDS, NOISES, NOISE_LEVELS, OTHER_WORDS, noise
 from .synth import SynthError, Voice, place_speech, synthesize
-from .verifier import CLASSES, EMBEDDING_SHAPE, WEIGHTS_PATH, VerifierWeights, write_weights
+from .verifier import (CLASSES, EMBEDDING_SHAPE, WEIGHTS_PATH, WINDOW_EMBEDDINGS, VerifierWeights, window_slice,
+                       write_weights)
 
 #: espeak-ng accents to draw from (those of the held-out half alone are dropped by ``training_voices``).
 ESPEAK_LANGUAGES = ("en-us", "en", "en-gb-scotland", "en-gb-x-gbclan", "en-gb-x-gbcwmd", "en-029",
@@ -42,6 +45,10 @@ SNRS_DB = (None, 35.0, 25.0, 18.0, 12.0, 9.0)
 #: Short phrases that are no command, some sharing a command's words.
 OTHER_PHRASES = ("please stop", "move it up", "hello there", "go left", "the top", "put it down", "lift it up")
 DICTIONARY_SAMPLE = 3000
+#: Slices the perceptron learns from per utterance, and how far each may move from the centre, in
+#: embeddings (80 ms each).
+SLICES_PER_UTTERANCE = 3
+MAX_SLICE_MOVE = 3
 
 
 class TrainingError(SpeechError):
@@ -207,18 +214,37 @@ def clip_examples(clip: TrainingClip) -> list[tuple[np.ndarray, int]]:
     return [(utterance_embeddings(u.samples, _EMBEDDER), clip.label) for u in utterances]
 
 
+def moved_slices(examples: np.ndarray, labels: np.ndarray, seed: int) -> tuple[np.ndarray, np.ndarray]:
+    """``SLICES_PER_UTTERANCE`` slices of every window, each moved by a random whole number of embeddings
+    within ``MAX_SLICE_MOVE``, flattened: shapes (k, 1056) and (k,), k = 3 m.
+
+    Parameters
+    ----------
+    examples : numpy.ndarray, shape (m, 21, 96)
+    labels : numpy.ndarray, shape (m,)
+    """
+    rng = np.random.default_rng(seed)
+    which = np.repeat(np.arange(len(examples)), SLICES_PER_UTTERANCE)
+    moves = rng.integers(-MAX_SLICE_MOVE, MAX_SLICE_MOVE + 1, size=len(which))
+    flat = np.stack([window_slice(examples[i], int(move)).reshape(-1) for i, move in zip(which, moves)])
+    return flat.astype(np.float32), labels[which]
+
+
 def fit(examples: np.ndarray, labels: np.ndarray, seed: int, hidden: int = 128,
         alpha: float = 1e-3) -> tuple[VerifierWeights, float]:
-    """Standardise and fit the perceptron; returns its weights and its accuracy on the 10% of examples
-    held back for early stopping."""
+    """Standardise and fit the perceptron on moved slices (:func:`moved_slices`) of the windows' embeddings
+    (shape (m, 21, 96)); returns its weights and its accuracy on the 10% of slices held back for early
+    stopping."""
     try:
         from sklearn.neural_network import MLPClassifier
         from sklearn.preprocessing import StandardScaler
     except ImportError:
         raise TrainingError("training the verifier needs scikit-learn: pip install 'armcli[speech]'") from None
-    flat = examples.reshape(len(examples), -1)
+    flat, labels = moved_slices(examples, labels, seed)
     scaler = StandardScaler().fit(flat)
-    model = MLPClassifier((hidden,), alpha=alpha, max_iter=300, early_stopping=True, random_state=seed)
+    # (Batches of 512 slices, or all the 90% that early stopping does not keep back, in a small run.)
+    model = MLPClassifier((hidden,), alpha=alpha, max_iter=300, early_stopping=True, random_state=seed,
+                          batch_size=min(512, len(flat) * 9 // 10))
     model.fit(scaler.transform(flat), labels)
     if list(model.classes_) != list(range(len(CLASSES))):
         raise TrainingError(f"training examples cover classes {list(model.classes_)} only; use more clips")
@@ -262,7 +288,7 @@ def vocabulary() -> Vocabulary:
 
 
 def batch_examples(batch: Batch, vocab: Vocabulary, workers: int = 2) -> tuple[np.ndarray, np.ndarray]:
-    """The (embeddings, labels) of one batch's utterances: shapes (m, 11, 96) and (m,)."""
+    """The (embeddings, labels) of one batch's utterances: shapes (m, 21, 96) and (m,)."""
     others = other_words(vocab.words, vocab.near_misses, batch.seed)
     clips = training_clips(batch.clips, batch.seed, vocab.voices, others, vocab.near_misses, batch.flite_share,
                            batch.coloured, batch.phrase_share)
@@ -273,7 +299,7 @@ def batch_examples(batch: Batch, vocab: Vocabulary, workers: int = 2) -> tuple[n
         per_clip = [clip_examples(c) for c in clips]
     pairs = [pair for examples in per_clip for pair in examples]
     if not pairs:
-        return np.zeros((0,) + EMBEDDING_SHAPE, np.float32), np.zeros(0, int)
+        return np.zeros((0, WINDOW_EMBEDDINGS, EMBEDDING_SHAPE[1]), np.float32), np.zeros(0, int)
     return np.stack([e for e, _ in pairs]), np.array([label for _, label in pairs])
 
 
@@ -294,12 +320,12 @@ def train(recipe: tuple = RECIPE, seed: int = 1, workers: int = 2, log=print) ->
         raise TrainingError("no training utterances were made")
     weights, accuracy = fit(examples, labels, seed)
     log(f"perceptron: {weights.hidden_w.shape[1]} hidden units, accuracy {accuracy:.1%} on held-back "
-        "training utterances")
+        "training slices")
     batches = "; ".join(f"{b.clips} clips seed {b.seed} flite {b.flite_share:g}"
                         + (" coloured" if b.coloured else "") + (f" phrases {b.phrase_share:g}" if b.phrase_share else "")
                         for b in recipe)
     description = (f"armcli.speech_training: {batches}; {len(labels)} utterances; perceptron seed {seed}, "
-                   f"held-back accuracy {accuracy:.3f}")
+                   f"{SLICES_PER_UTTERANCE} slices each moved up to {MAX_SLICE_MOVE * 80} ms; held-back accuracy {accuracy:.3f}")
     return dataclasses.replace(weights, description=description)
 
 

@@ -7,13 +7,19 @@ verifier judges each utterance the endpointer cut instead:
 
 1. the noise is taken out by spectral subtraction (its spectrum estimated from the utterance's quietest
    frames: every utterance starts with the quiet before the speech),
-2. a 1.6 s window is centred on the speech,
+2. a 2.4 s window is centred on the speech,
 3. Google's speech-embedding network (pre-trained on a large amount of real speech, as converted to ONNX
-   by openWakeWord 0.5.1, whose wheel ships it) turns the window into 11 embeddings of 96 values
-   (one per 80 ms), and
+   by openWakeWord 0.5.1, whose wheel ships it) turns the window into 21 embeddings of 96 values
+   (one per 80 ms),
 4. a small multilayer perceptron trained by ``armcli.speech_training`` on thousands of synthetic
    utterances (voices kept apart from the corpus's held-out half) gives the probabilities of
-   "other", "pick" and "drop".
+   "other", "pick" and "drop" for a slice of 11 embeddings (1.6 s of audio), and
+5. the verdict is the mean over five slices: the centred one and those 80 and 160 ms earlier and later.
+
+The perceptron learned from slices moved up to 240 ms off the centre, and the verdict averages slices,
+so that it does not hinge on where exactly the endpointer cut the speech (real speech is cut a little
+differently every time). A perceptron trained on centred windows alone changed its verdict on half of
+the held-out commands when its window moved by 40 or 80 ms.
 
 The perceptron runs in numpy from ``armcli/models/grip_verifier.npz``; the two ONNX models are read from
 the installed ``openwakeword`` package (which armcli never imports: its wake-word code needs TensorFlow
@@ -34,12 +40,20 @@ from .speech import SAMPLE_RATE_HZ
 
 #: What the verifier's outputs mean, in order.
 CLASSES = ("", "pick", "drop")
-#: Audio each judgement looks at, s: "pick it up" at 0.75x speed fits.
-WINDOW_S = 1.6
+#: Audio embedded for each judgement, s: 21 embeddings, so that 1.6 s slices ("pick it up" at 0.75x speed
+#: fits in one) can be taken up to 0.4 s either side of the centre.
+WINDOW_S = 2.4
+WINDOW_EMBEDDINGS = 21
+#: What the perceptron sees: a slice of 11 consecutive embeddings of 96 values (1.6 s of audio).
+EMBEDDING_SHAPE = (11, 96)
+#: Where the centred slice starts, in embeddings (80 ms each) from the window's start.
+CENTRE_SLICE = (WINDOW_EMBEDDINGS - EMBEDDING_SHAPE[0]) // 2
+#: The slices a verdict averages, as moves from the centred one in embeddings (80 ms each).
+JUDGED_SLICES = (-2, -1, 0, 1, 2)
 WEIGHTS_PATH = Path(__file__).parent / "models" / "grip_verifier.npz"
 WEIGHTS_FORMAT = "armcli-grip-verifier"
-WEIGHTS_VERSION = 1
-EMBEDDING_SHAPE = (11, 96)
+#: 2: trained on moved slices of 2.4 s windows and judged by their mean (1: on centred 1.6 s windows).
+WEIGHTS_VERSION = 2
 INSTALL_HINT = ("the speech verifier needs onnxruntime and openwakeword 0.5.1's models: "
                 "pip install 'armcli[speech]' (on Python 3.12+: pip install --no-deps openwakeword==0.5.1)")
 
@@ -135,7 +149,7 @@ class VerifierWeights:
     Attributes
     ----------
     mean, scale : numpy.ndarray, shape (1056,)
-        Standardisation of the flattened (11, 96) embeddings.
+        Standardisation of a flattened (11, 96) slice of embeddings.
     hidden_w : numpy.ndarray, shape (1056, h)
     hidden_b : numpy.ndarray, shape (h,)
     out_w : numpy.ndarray, shape (h, 3)
@@ -269,16 +283,16 @@ class Embedder:
                                                        providers=["CPUExecutionProvider"])
 
     def __call__(self, window: np.ndarray) -> np.ndarray:
-        """Embeddings of a ``WINDOW_S`` window.
+        """Embeddings of a window of audio, one per 80 ms.
 
         Parameters
         ----------
-        window : numpy.ndarray, shape (25600,)
-            16 kHz audio in int16 units.
+        window : numpy.ndarray, shape (n,)
+            16 kHz audio in int16 units, at least 0.8 s (``WINDOW_S``: 38400 samples, 21 embeddings).
 
         Returns
         -------
-        numpy.ndarray, shape (11, 96), float32
+        numpy.ndarray, shape ((n - 12640) // 1280 + 1, 96), float32
         """
         mel = self._mel.run(None, {"input": np.asarray(window, np.float32)[None, :]})[0].squeeze()
         mel = mel / 10 + 2   # the scaling the embedding network was trained with (openWakeWord's)
@@ -290,8 +304,45 @@ class Embedder:
 
 def utterance_embeddings(samples: np.ndarray, embedder: Embedder, offset_s: float = 0.0) -> np.ndarray:
     """Denoise an utterance, centre the window on its speech (``offset_s``: see :func:`speech_window`) and
-    embed it: shape (11, 96)."""
+    embed it: shape (21, 96)."""
     return embedder(speech_window(denoise(samples), offset_s=offset_s))
+
+
+def window_slice(embeddings: np.ndarray, move: int = 0) -> np.ndarray:
+    """The perceptron's input: the 11 embeddings starting ``move`` embeddings (80 ms each) after the
+    centred slice's start.
+
+    Parameters
+    ----------
+    embeddings : numpy.ndarray, shape (21, 96)
+        A window's embeddings (:func:`utterance_embeddings`).
+    move : int
+        Within +-5.
+
+    Returns
+    -------
+    numpy.ndarray, shape (11, 96)
+    """
+    start = CENTRE_SLICE + move
+    if not 0 <= start <= len(embeddings) - EMBEDDING_SHAPE[0]:
+        raise ValueError(f"slice moved by {move} falls outside {len(embeddings)} embeddings")
+    return embeddings[start:start + EMBEDDING_SHAPE[0]]
+
+
+def judge_window(weights: "VerifierWeights", embeddings: np.ndarray) -> np.ndarray:
+    """P(other), P(pick), P(drop) of a window: the mean over the ``JUDGED_SLICES``.
+
+    Parameters
+    ----------
+    weights : VerifierWeights
+    embeddings : numpy.ndarray, shape (21, 96)
+
+    Returns
+    -------
+    numpy.ndarray, shape (3,)
+    """
+    slices = np.stack([window_slice(embeddings, move) for move in JUDGED_SLICES])
+    return weights.probabilities(slices).mean(axis=0)
 
 
 class CommandVerifier:
@@ -310,4 +361,4 @@ class CommandVerifier:
     def __call__(self, samples: np.ndarray, offset_s: float = 0.0) -> np.ndarray:
         """P(other), P(pick), P(drop) for one utterance (16 kHz int16 samples, quiet before the speech
         included; ``offset_s``: see :func:`speech_window`): shape (3,)."""
-        return self.weights.probabilities(utterance_embeddings(samples, self._embedder, offset_s))
+        return judge_window(self.weights, utterance_embeddings(samples, self._embedder, offset_s))

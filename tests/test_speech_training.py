@@ -73,6 +73,19 @@ def test_colouring_tilts_and_boosts_the_spectrum():
     assert not np.any(speech_training.colour(np.zeros(100), 3.0, ()))
 
 
+def test_training_slices_are_moved_at_most_three_embeddings_and_keep_their_labels():
+    windows = np.arange(4 * 21 * 96, dtype=np.float32).reshape(4, 21, 96)
+    labels = np.array([0, 1, 2, 1])
+    flat, sliced_labels = speech_training.moved_slices(windows, labels, seed=5)
+    assert flat.shape == (12, 1056) and list(sliced_labels) == [0, 0, 0, 1, 1, 1, 2, 2, 2, 1, 1, 1]
+    # Each row's first value tells which embedding its slice starts at.
+    starts = (flat[:, 0] % (21 * 96)) // 96
+    assert set(starts) <= set(range(5 - 3, 5 + 4)) and len(set(starts)) > 1
+    assert np.array_equal(flat[0].reshape(11, 96), windows[0, int(starts[0]):int(starts[0]) + 11])
+    again, _ = speech_training.moved_slices(windows, labels, seed=5)
+    assert np.array_equal(flat, again)
+
+
 def test_bad_arguments_are_one_line(capsys):
     assert speech_training.main(["/tmp/never-written.npz", "--clips", "0"]) == 2
     assert capsys.readouterr().err.strip() == "Error: --clips and --workers must be >= 1"

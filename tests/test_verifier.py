@@ -96,6 +96,17 @@ def test_weights_round_trip_and_probabilities(tmp_path):
     assert np.allclose(back.probabilities(embeddings[0]), p[0])
 
 
+def test_a_window_is_judged_by_the_mean_of_five_slices_around_its_centre():
+    weights = tiny_weights()
+    window = np.random.default_rng(3).normal(size=(verifier.WINDOW_EMBEDDINGS, 96))
+    assert np.array_equal(verifier.window_slice(window), window[5:16])
+    assert np.array_equal(verifier.window_slice(window, -2), window[3:14])
+    expected = np.mean([weights.probabilities(window[start:start + 11]) for start in range(3, 8)], axis=0)
+    assert np.allclose(verifier.judge_window(weights, window), expected)
+    with pytest.raises(ValueError, match="falls outside"):
+        verifier.window_slice(window, 6)
+
+
 def _save(path, **fields):
     base = {"format": np.array(verifier.WEIGHTS_FORMAT), "version": np.array(verifier.WEIGHTS_VERSION)}
     w = tiny_weights()
@@ -106,7 +117,7 @@ def _save(path, **fields):
 
 @pytest.mark.parametrize("fields, message", [
     ({"format": np.array("something")}, "not a verifier weights file"),
-    ({"version": np.array(7)}, "weights version 7 is not 1"),
+    ({"version": np.array(7)}, "weights version 7 is not 2"),
     ({"out_b": None}, "field 'out_b' is missing"),
     ({"hidden_b": np.zeros(5)}, r"field 'hidden_b' has shape \(5,\), expected \(4,\)"),
     ({"mean": np.zeros(10)}, "field 'mean' has shape"),
@@ -162,7 +173,8 @@ def test_embeddings_have_their_shape_and_repeat():
     embedder = verifier.Embedder()
     window = speech_window(np.random.default_rng(3).normal(0, 300, 2 * RATE))
     first = embedder(window)
-    assert first.shape == EMBEDDING_SHAPE and np.all(np.isfinite(first))
+    assert first.shape == (verifier.WINDOW_EMBEDDINGS, 96) and np.all(np.isfinite(first))
+    assert embedder(window[:int(1.6 * RATE)]).shape == EMBEDDING_SHAPE
     assert np.array_equal(first, embedder(window))
 
 

@@ -325,7 +325,8 @@ def train(recipe: tuple = RECIPE, seed: int = 1, workers: int = 2, log=print) ->
                         + (" coloured" if b.coloured else "") + (f" phrases {b.phrase_share:g}" if b.phrase_share else "")
                         for b in recipe)
     description = (f"armcli.speech_training: {batches}; {len(labels)} utterances; perceptron seed {seed}, "
-                   f"{SLICES_PER_UTTERANCE} slices each moved up to {MAX_SLICE_MOVE * 80} ms; held-back accuracy {accuracy:.3f}")
+                   f"{SLICES_PER_UTTERANCE} slices each moved up to {MAX_SLICE_MOVE * 80} ms; "
+                   f"held-back accuracy {accuracy:.3f}")
     return dataclasses.replace(weights, description=description)
 
 

@@ -220,7 +220,8 @@ def read_weights(path: str | os.PathLike = WEIGHTS_PATH) -> VerifierWeights:
     if str(fields.get("format", "")) != WEIGHTS_FORMAT:
         raise VerifierError(f"{path}: not a verifier weights file (format {str(fields.get('format', ''))!r})")
     if int(fields.get("version", -1)) != WEIGHTS_VERSION:
-        raise VerifierError(f"{path}: weights version {fields.get('version')} is not {WEIGHTS_VERSION}")
+        raise VerifierError(f"{path}: weights version {fields.get('version')} is not {WEIGHTS_VERSION} "
+                            "(make speech-model retrains the verifier)")
     n = int(np.prod(EMBEDDING_SHAPE))
     hidden = np.shape(fields.get("hidden_w", ()))
     h = hidden[1] if len(hidden) == 2 else 0

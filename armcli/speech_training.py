@@ -227,7 +227,7 @@ def moved_slices(examples: np.ndarray, labels: np.ndarray, seed: int) -> tuple[n
     which = np.repeat(np.arange(len(examples)), SLICES_PER_UTTERANCE)
     moves = rng.integers(-MAX_SLICE_MOVE, MAX_SLICE_MOVE + 1, size=len(which))
     flat = np.stack([window_slice(examples[i], int(move)).reshape(-1) for i, move in zip(which, moves)])
-    return flat.astype(np.float32), labels[which]
+    return flat.astype(np.float32, copy=False), labels[which]   # (no second 1 GB copy of float32 slices)
 
 
 def fit(examples: np.ndarray, labels: np.ndarray, seed: int, hidden: int = 128,

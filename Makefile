@@ -51,7 +51,7 @@ bench: $(VENV)/.installed-bench
 
 ## speech-model: retrain the grip-command verifier on synthetic voices (about 35 min on 2 cores)
 speech-model: $(VENV)/.installed-test
-	$(BIN)/python -m armcli.speech_training armcli/models/grip_verifier.npz --workers 2
+	$(BIN)/python -m armcli.speech.training armcli/data/models/grip_verifier.npz --workers 2
 
 ## golden: rewrite the golden files of exact-output tests (deliberately)
 golden: $(VENV)/.installed-test

@@ -1,3 +1,3 @@
-from .cli import run
+from armcli.cli.app import run
 
 run()

@@ -1,4 +1,4 @@
-"""Named errors that armcli raises for misuse and bad input.
+"""Named errors that armcli raises for misuse and bad input: every one of them, in one place.
 
 Results are values (an unreachable target, a failed trial); misuse raises one of these. The CLI catches
 :class:`ArmcliError` and prints ``Error: <message>`` on one line with a non-zero exit.
@@ -31,3 +31,31 @@ class SolverOptionError(ArmcliError):
 
 class FormatError(ArmcliError):
     """A file is malformed: the message names the file, and the line or field where it went wrong."""
+
+
+class RecordingError(FormatError):
+    """A recording is malformed: the message gives file:line and what was expected."""
+
+
+class StudyError(FormatError):
+    """A study folder or ``study.toml`` is malformed; the message names the file."""
+
+
+class DeviceError(ArmcliError):
+    """A live device (terminal, joystick, camera, microphone) is missing, unusable or not installed."""
+
+
+class SpeechError(ArmcliError):
+    """Unreadable audio, or the recogniser is not installed."""
+
+
+class VerifierError(SpeechError):
+    """The speech verifier's models are missing or its weights file is unusable."""
+
+
+class SynthError(SpeechError):
+    """A speech synthesiser (espeak-ng, flite) is missing or failed."""
+
+
+class TrainingError(SpeechError):
+    """Training the speech verifier cannot run (a missing synthesiser or library)."""

@@ -21,7 +21,7 @@ import numpy as np
 from checks import print_checks
 
 from armcli import kinematics
-from armcli.formats import load_arm
+from armcli.formats.toml_files import load_arm
 
 SEED = 20261214
 REACHABLE = 2000

@@ -11,9 +11,9 @@ import time
 
 from checks import print_checks
 
-from armcli.formats import load_arm, load_world
-from armcli.session import SessionConfig, run_session
-from armcli.tasks import TaskRules
+from armcli.formats.toml_files import load_arm, load_world
+from armcli.sim.session import SessionConfig, run_session
+from armcli.sim.tasks import TaskRules
 
 PARTICIPANTS = [f"P{i:02d}" for i in range(1, 7)]
 SEED = 20261214

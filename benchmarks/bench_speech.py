@@ -15,16 +15,15 @@ Run with ``make bench`` (voices from espeak-ng and flite: ``apt install espeak-n
 from __future__ import annotations
 
 import dataclasses
-import itertools
 import sys
 import time
 
 import numpy as np
 from checks import print_checks
 
-from armcli.speech import Recognizer, SpeechSettings, command_word, cut_utterances, likelier_command
-from armcli.speech_corpus import clip_audio, corpus_clips, engines_available
-from armcli.verifier import CommandVerifier
+from armcli.speech.recognizer import Recognizer, SpeechSettings, command_word, cut_utterances, likelier_command
+from armcli.speech.corpus import clip_audio, corpus_clips, engines_available
+from armcli.speech.verifier import CommandVerifier
 
 MIN_CONFIDENCES = (0.5, 0.8, 0.9, 0.95, 0.97, 0.98, 0.985, 0.99, 0.995)
 #: How far the verifier's window is moved from the speech's centre to measure how much its verdicts depend

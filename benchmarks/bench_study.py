@@ -17,9 +17,11 @@ import pandas as pd
 
 from checks import print_checks
 
-from armcli.report import Columns, analyse, prepare_table, write_report
-from armcli.reporting import build_report
-from armcli.study import load_study, run_study
+from armcli.analysis.analyse import Columns, analyse, prepare_table
+from armcli.analysis.documents import write_report
+from armcli.cli.report import build_report
+from armcli.study.runner import run_study
+from armcli.study.spec import load_study
 
 ROOT = Path(__file__).resolve().parent.parent
 

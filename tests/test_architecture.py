@@ -1,5 +1,6 @@
-"""The layout's rules, read from the source with ast: one module owns each outside library, and the
-pure core never touches files, clocks or the terminal."""
+"""The layout's rules, read from the source with ast: one module owns each outside library, imports only
+run down the rooms, there is no import cycle (imports inside functions count too), and the pure rooms never
+touch files, clocks or the terminal."""
 
 from __future__ import annotations
 
@@ -7,42 +8,119 @@ import ast
 from pathlib import Path
 
 PACKAGE = Path(__file__).resolve().parent.parent / "armcli"
-OWNERS = {"typer": {"cli"}, "rich": {"render"}, "pymunk": {"world"}, "matplotlib": {"report"},
-          "pygame": {"joystick_live"}, "pyrealsense2": {"realsense"}, "mediapipe": {"vision"}, "cv2": {"vision"},
-          "pocketsphinx": {"speech"}, "sounddevice": {"microphone"}, "onnxruntime": {"verifier"},
-          "sklearn": {"speech_training"}, "openwakeword": set()}
-PURE = {"kinematics", "tasks", "stats", "interfaces", "participants", "gestures", "control", "layout", "events"}
-IMPURE = {"time", "datetime", "logging", "subprocess", "socket", "tomllib", "shutil", "tempfile"}
 
-
-def imports_of(path: Path) -> set[str]:
-    tree = ast.parse(path.read_text(encoding="utf-8"))
-    names = set()
-    for node in ast.walk(tree):
-        if isinstance(node, ast.Import):
-            names.update(alias.name.split(".")[0] for alias in node.names)
-        elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
-            names.add(node.module.split(".")[0])
-    return names
+#: Outside library -> the modules (dotted, inside armcli) that may import it.
+OWNERS = {
+    "typer": {"cli.app", "cli.options"}, "rich": {"cli.render"}, "pymunk": {"sim.world"},
+    "matplotlib": {"analysis.figures"}, "pygame": {"devices.joystick"}, "pyrealsense2": {"devices.realsense"},
+    "mediapipe": {"vision.mediapipe"}, "cv2": {"vision.mediapipe"}, "pocketsphinx": {"speech.recognizer"},
+    "sounddevice": {"devices.microphone"}, "onnxruntime": {"speech.verifier"}, "sklearn": {"speech.training"},
+    "scipy": {"analysis.stats", "speech.audio", "speech.verifier"}, "openwakeword": set(),
+}
+#: The rooms from the bottom up: a module may import its own room and the rooms below it, never above.
+#: formats sits above sim because a recording's header, a world file and a trials table describe the
+#: simulation's objects; vision's pure gesture classifier sits below interfaces because the depth interface
+#: classifies landmark frames.
+RANKS = {"errors": 0, "events": 0, "kinematics": 1, "vision": 1, "interfaces": 2, "sim": 3, "formats": 4,
+         "speech": 5, "devices": 6, "study": 7, "analysis": 7, "cli": 8, "__init__": 0, "__main__": 9}
+#: Rooms (or modules) that touch no files, clocks, terminal or logging setup.
+PURE = {"kinematics", "interfaces", "vision.gestures", "vision.handtrack", "sim.layout", "sim.tasks",
+        "sim.control", "sim.session", "sim.participants", "analysis.stats", "events", "errors"}
+IMPURE = {"time", "datetime", "logging", "subprocess", "socket", "tomllib", "shutil", "tempfile", "os", "sys",
+          "pathlib", "io", "open"}
 
 
 def modules():
     for path in sorted(PACKAGE.rglob("*.py")):
-        yield path.relative_to(PACKAGE).with_suffix("").parts, path
+        parts = path.relative_to(PACKAGE).with_suffix("").parts
+        if parts[-1] == "__init__" and len(parts) > 1:
+            parts = parts[:-1]
+        yield ".".join(parts), path
+
+
+def imports_of(path: Path) -> tuple[set[str], set[str]]:
+    """(outside top-level packages, armcli modules) imported anywhere in the file."""
+    tree = ast.parse(path.read_text(encoding="utf-8"))
+    outside, inside = set(), set()
+    for node in ast.walk(tree):
+        names = []
+        if isinstance(node, ast.Import):
+            names = [alias.name for alias in node.names]
+        elif isinstance(node, ast.ImportFrom):
+            assert node.level == 0, f"{path}: relative import; armcli imports absolutely"
+            names = [node.module] + [f"{node.module}.{alias.name}" for alias in node.names]
+        for name in names:
+            if name.split(".")[0] == "armcli":
+                inside.add(name.removeprefix("armcli").lstrip("."))
+            else:
+                outside.add(name.split(".")[0])
+    return outside, inside
+
+
+def known(name: str, all_modules: set[str]) -> str | None:
+    """The armcli module ``name`` (maybe ``module.attribute``) refers to."""
+    while name and name not in all_modules:
+        name = name.rpartition(".")[0]
+    return name or None
 
 
 def test_each_outside_library_has_one_owner():
-    for parts, path in modules():
-        for library in imports_of(path) & set(OWNERS):
-            assert parts[-1] in OWNERS[library] or parts[0] in OWNERS[library], f"{path.name} imports {library}"
+    for module, path in modules():
+        outside, _ = imports_of(path)
+        for library in outside & set(OWNERS):
+            assert module in OWNERS[library], f"{module} imports {library}"
+
+
+def test_imports_only_run_down_the_rooms():
+    all_modules = {m for m, _ in modules()}
+    for module, path in modules():
+        room = module.split(".")[0] if module else "__init__"
+        _, inside = imports_of(path)
+        for name in inside:
+            target = known(name, all_modules)
+            if not target:
+                continue
+            assert RANKS[target.split(".")[0]] <= RANKS[room], f"{module} imports {target} (up the rooms)"
+
+
+def test_no_import_cycle():
+    all_modules = {m for m, _ in modules()}
+    graph = {}
+    for module, path in modules():
+        targets = {known(n, all_modules) for n in imports_of(path)[1]} - {None, module, ""}
+        # A package's __init__ re-exporting its own modules is not a cycle with them.
+        graph[module] = {t for t in targets if not module.startswith(t + ".")}
+    state: dict[str, int] = {}
+
+    def visit(node, trail):
+        state[node] = 1
+        for nxt in graph.get(node, ()):
+            if state.get(nxt) == 1:
+                raise AssertionError("import cycle: " + " -> ".join(trail[trail.index(nxt):] + [nxt]))
+            if nxt not in state:
+                visit(nxt, trail + [nxt])
+        state[node] = 2
+
+    for module in sorted(graph):
+        if module not in state:
+            visit(module, [module])
 
 
 def test_pure_core_touches_no_files_clocks_or_terminal():
-    for parts, path in modules():
-        if parts[0] not in PURE:
+    for module, path in modules():
+        if not any(module == p or module.startswith(p + ".") for p in PURE):
             continue
-        found = imports_of(path) & IMPURE
-        assert not found, f"{path.name} imports {found}"
+        outside, _ = imports_of(path)
+        found = outside & IMPURE
+        assert not found, f"{module} imports {found}"
         source = path.read_text(encoding="utf-8")
         for call in ("open(", "print(", "input("):
-            assert f" {call}" not in source and f"\n{call}" not in source, f"{path.name} calls {call}"
+            assert f" {call}" not in source and f"\n{call}" not in source, f"{module} calls {call}"
+
+
+def test_the_tree_has_its_rooms():
+    rooms = {p.name for p in PACKAGE.iterdir() if p.is_dir() and not p.name.startswith("__")}
+    assert rooms == {"kinematics", "interfaces", "sim", "vision", "speech", "devices", "formats", "study",
+                     "analysis", "cli", "data"}
+    flat = {p.stem for p in PACKAGE.glob("*.py")}
+    assert flat == {"__init__", "__main__", "errors", "events"}

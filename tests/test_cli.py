@@ -12,7 +12,7 @@ import typer
 from typer.testing import CliRunner
 
 from armcli import __version__
-from armcli.cli import app
+from armcli.cli.app import app
 
 runner = CliRunner()
 
@@ -81,7 +81,7 @@ def test_bad_input_is_one_line_and_exit_two(args, message):
 
 
 def test_bad_arm_file_names_file_and_field(tmp_path):
-    from armcli.formats import DEFAULT_ARM_PATH
+    from armcli.formats.toml_files import DEFAULT_ARM_PATH
 
     bad = tmp_path / "bad.toml"
     bad.write_text(DEFAULT_ARM_PATH.read_text().replace("[0.5, 0.4, 0.25]", "[0.5, -0.4, 0.25]"))
@@ -116,7 +116,7 @@ def test_every_command_and_option_has_help():
 
 def test_real_process_no_traceback_and_no_heavy_imports():
     code = (
-        "import sys; from armcli.cli import app\n"
+        "import sys; from armcli.cli.app import app\n"
         "try:\n    app(['solve', '0.6', '0.2', '0.1', '--json'])\n"
         "except SystemExit as e:\n    code = e.code\n"
         "heavy = sorted(m for m in ('pandas', 'pymunk', 'matplotlib', 'scipy') if m in sys.modules)\n"
@@ -131,7 +131,7 @@ def test_real_process_no_traceback_and_no_heavy_imports():
 
 
 def test_quick_solve_app_behaves_like_the_full_one():
-    from armcli.cli import _app_for
+    from armcli.cli.app import _app_for
 
     quick = _app_for(["solve", "0.6", "0.2", "0.1"])
     assert quick is not app and _app_for(["solve", "--help"]) is app and _app_for(["session"]) is app

@@ -7,7 +7,7 @@ import json
 
 from typer.testing import CliRunner
 
-from armcli.cli import app
+from armcli.cli.app import app
 
 runner = CliRunner()
 

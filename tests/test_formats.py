@@ -7,7 +7,8 @@ from pathlib import Path
 import pytest
 
 from armcli.errors import ArmSpecError, FormatError
-from armcli.formats import DEFAULT_ARM_PATH, atomic_write, load_arm, read_toml
+from armcli.formats.atomic import atomic_write
+from armcli.formats.toml_files import DEFAULT_ARM_PATH, load_arm, read_toml
 from armcli.kinematics import default_arm
 
 GOOD = DEFAULT_ARM_PATH.read_text(encoding="utf-8")
@@ -85,7 +86,7 @@ def test_atomic_write_leaves_nothing_on_failure(tmp_path):
     assert sorted(p.name for p in target.parent.iterdir()) == ["file.txt"]
 
 
-from armcli.formats import DEFAULT_WORLD_PATH, load_interface_settings, load_world  # noqa: E402
+from armcli.formats.toml_files import DEFAULT_WORLD_PATH, load_interface_settings, load_world  # noqa: E402
 from armcli.interfaces import SETTINGS  # noqa: E402
 
 WORLD = DEFAULT_WORLD_PATH.read_text(encoding="utf-8")

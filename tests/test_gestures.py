@@ -12,9 +12,10 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
-from armcli.cli import app
+from armcli.cli.app import app
 from armcli.events import HandLandmarks
-from armcli.gestures import Debouncer, classify, rotation_taking, synthetic_hand
+from fixtures import rotation_taking, synthetic_hand
+from armcli.vision.gestures import Debouncer, classify
 from armcli.interfaces import make_interface
 
 Z = np.array([0.0, 0.0, 1.0])
@@ -22,7 +23,7 @@ Y = np.array([0.0, 1.0, 0.0])
 
 
 def _axis_rotation(axis, angle):
-    from armcli.gestures import _rotation
+    from fixtures import _rotation
 
     return _rotation(np.asarray(axis, float), angle)
 
@@ -99,9 +100,10 @@ def test_depth_interface_takes_landmark_frames():
 
 
 def test_landmark_events_round_trip_through_a_recording(tmp_path):
-    from armcli.formats import read_recording, write_recording
-    from armcli.session import SessionConfig, recording_header
-    from armcli.formats import load_arm, load_world
+    from armcli.formats.recording import read_recording, write_recording
+    from armcli.formats.recording import recording_header
+    from armcli.sim.session import SessionConfig
+    from armcli.formats.toml_files import load_arm, load_world
 
     hand = tuple(map(tuple, synthetic_hand([1.1] * 4, 0.1, 0.5).tolist()))
     header = recording_header(load_arm(), load_world(), SessionConfig("depth"))

@@ -7,8 +7,8 @@ import json
 import pytest
 from typer.testing import CliRunner
 
-from armcli.cli import app
-from armcli.formats import read_recording
+from armcli.cli.app import app
+from armcli.formats.recording import read_recording
 from armcli.interfaces.depth import DepthSettings, cell_centre
 
 runner = CliRunner()

@@ -10,7 +10,7 @@ import sys
 import time
 
 from armcli.events import KeyDown, KeyUp
-from armcli.terminal_keys import HeldKeys, parse
+from armcli.devices.terminal import HeldKeys, parse
 
 
 def test_parse_terminal_input():
@@ -102,11 +102,11 @@ def test_a_device_lost_mid_session_keeps_what_was_recorded(tmp_path, monkeypatch
 
     from typer.testing import CliRunner
 
-    import armcli.joystick_live
-    import armcli.live
-    from armcli.cli import app
+    import armcli.devices.joystick
+    import armcli.cli.live
+    from armcli.cli.app import app
     from armcli.events import JoyAxis
-    from armcli.formats import read_recording
+    from armcli.formats.recording import read_recording
 
     class FadingStick:
         def __init__(self, layout=None):
@@ -123,9 +123,9 @@ def test_a_device_lost_mid_session_keeps_what_was_recorded(tmp_path, monkeypatch
             return []
 
     read_end, write_end = os.pipe()  # an empty terminal: nothing typed
-    monkeypatch.setattr(armcli.live, "cbreak", lambda fd: contextlib.nullcontext())
-    monkeypatch.setattr(armcli.live, "stdin_fd", lambda: read_end)
-    monkeypatch.setattr(armcli.joystick_live, "JoystickSource", FadingStick)
+    monkeypatch.setattr(armcli.cli.live, "cbreak", lambda fd: contextlib.nullcontext())
+    monkeypatch.setattr(armcli.cli.live, "stdin_fd", lambda: read_end)
+    monkeypatch.setattr(armcli.devices.joystick, "JoystickSource", FadingStick)
     rec = tmp_path / "partial.jsonl"
     result = CliRunner().invoke(app, ["session", "-i", "joystick", "--live", "--trials", "2",
                                       "--save-recording", str(rec)])

@@ -5,21 +5,25 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
 from typer.testing import CliRunner
 
-from armcli.cli import app
+from armcli.cli.app import app
 from armcli.errors import FormatError
-from armcli.handtrack import Intrinsics, render_hand, track_hand
+from armcli.formats.recording import read_recording
+from armcli.vision.handtrack import Intrinsics, track_hand
+from fixtures import render_hand
 from armcli.interfaces.depth import DepthSettings, cell_of
 
 rs = pytest.importorskip("pyrealsense2", reason="the realsense extra (pyrealsense2 + libusb) is not installed")
 
-from armcli.realsense import hand_samples  # noqa: E402
+from armcli.devices.realsense import hand_samples  # noqa: E402
 
 K = Intrinsics(320, 240, 280.0, 280.0, 160.0, 120.0)
 
@@ -38,8 +42,8 @@ def test_tracker_on_a_rendered_hand():
 
 WRITE_HAND = """
 import math, sys
-from armcli.handtrack import Intrinsics, render_hand
-from armcli.realsense import write_depth_recording
+from armcli.vision.handtrack import Intrinsics
+from fixtures import render_hand, write_depth_recording
 k = Intrinsics(320, 240, 280.0, 280.0, 160.0, 120.0)
 truth = [(0.25 * math.sin(i / 15), 0.05 + 0.22 * math.sin(i / 23), 0.75 + 0.27 * math.sin(i / 31)) for i in range(150)]
 write_depth_recording(sys.argv[1], [render_hand(p, k) for p in truth], k)
@@ -78,10 +82,11 @@ del recorder
 def write_file(script: str, path) -> None:
     """Write a test recording in a child process: librealsense's software device now and then crashes on
     shutdown, and a crash there must not take the test run with it. Up to three tries."""
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(Path(__file__).parent), os.environ.get("PYTHONPATH", "")])}
     for _ in range(3):
         if path.exists():
             path.unlink()
-        done = subprocess.run([sys.executable, "-c", script, str(path)], capture_output=True, text=True)
+        done = subprocess.run([sys.executable, "-c", script, str(path)], capture_output=True, text=True, env=env)
         if done.returncode == 0 and path.exists() and path.stat().st_size > 0:
             return
     raise AssertionError(f"could not write {path}: {done.stderr[-500:]}")
@@ -95,30 +100,38 @@ def recorded(tmp_path_factory):
 
 
 def test_tracked_positions_within_5_mm_and_cells_right(recorded):
+    """Playback may drop a frame now and then (150, 148, 150 frames on three reads of one file), so each
+    sample is checked against the truth of its own frame, found by its time stamp."""
     path, truth = recorded
     samples = hand_samples(path)
-    assert len(samples) == len(truth)
-    errors = [math.dist((s.x, s.y, s.z), p) for s, p in zip(samples, truth)]
+    assert len(samples) >= 0.95 * len(truth)
+    frames = [round(s.t * 30) for s in samples]
+    assert all(abs(s.t - f / 30) < 1e-6 for s, f in zip(samples, frames))
+    assert frames == sorted(set(frames)) and frames[-1] < len(truth)
+    errors = [math.dist((s.x, s.y, s.z), truth[f]) for s, f in zip(samples, frames)]
     assert max(errors) < 0.005
     d = DepthSettings()
     cell = lambda x, y, z: (cell_of(x, d.x_range_m), cell_of(y, d.y_range_m), cell_of(z, d.z_range_m))
-    right = np.mean([cell(s.x, s.y, s.z) == cell(*p) for s, p in zip(samples, truth)])
+    right = np.mean([cell(s.x, s.y, s.z) == cell(*truth[f]) for s, f in zip(samples, frames)])
     assert right >= 0.99
-    assert samples[1].t == pytest.approx(1 / 30, abs=1e-6)
 
 
 def test_session_from_a_realsense_file_and_import(recorded, tmp_path):
-    path, _ = recorded
+    path, truth = recorded
     runner = CliRunner()
+    saved = tmp_path / "saved.jsonl"
     result = runner.invoke(app, ["session", "-i", "depth", "--recording", str(path), "--trials", "1",
-                                 "--time-limit", "4", "--json"])
+                                 "--time-limit", "4", "--json", "--save-recording", str(saved)])
     assert result.exit_code == 0, result.output
     assert json.loads(result.output)[0]["path_length_m"] > 0.05
+    # What the camera file gave, saved as a recording, replays to the same trials.
+    replay = runner.invoke(app, ["session", "-i", "depth", "--recording", str(saved), "--json"])
+    assert json.loads(replay.output) == json.loads(result.output)
     out = tmp_path / "rec.jsonl"
     assert runner.invoke(app, ["import", str(path), "--out", str(out), "--trials", "1",
                                "--time-limit", "4"]).exit_code == 0
-    replay = runner.invoke(app, ["session", "-i", "depth", "--recording", str(out), "--json"])
-    assert json.loads(replay.output) == json.loads(result.output)
+    _, events = read_recording(out, "depth")
+    assert len(events) >= 0.95 * len(truth) and all(e.type == "hand" for e in events)
     wrong = runner.invoke(app, ["session", "-i", "keyboard", "--recording", str(path)])
     assert wrong.exit_code == 2 and "drives the depth interface" in wrong.output
 

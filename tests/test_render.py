@@ -7,7 +7,7 @@ from io import StringIO
 from rich.console import Console
 
 from armcli import kinematics as K
-from armcli.render import print_solve, solve_json
+from armcli.cli.render import print_solve, solve_json
 
 from helpers import assert_golden
 

@@ -11,8 +11,9 @@ import pandas as pd
 import pytest
 from typer.testing import CliRunner
 
-from armcli.cli import app
-from armcli.report import Columns, analyse, prepare_table, write_report
+from armcli.cli.app import app
+from armcli.analysis.analyse import Columns, analyse, prepare_table
+from armcli.analysis.documents import write_report
 
 from helpers import ROOT
 

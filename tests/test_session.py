@@ -8,10 +8,12 @@ import json
 import pytest
 
 from armcli.errors import FormatError
-from armcli.formats import load_arm, load_world, read_recording, write_recording
-from armcli.participants import draw_participant
-from armcli.session import SessionConfig, participant_rng, run_session
-from armcli.tasks import TaskRules
+from armcli.formats.recording import read_recording, session_header, write_recording
+from armcli.formats.toml_files import load_arm, load_world
+from armcli.sim.participants import draw_participant
+from armcli.sim.participants.population import participant_rng
+from armcli.sim.session import SessionConfig, run_session
+from armcli.sim.tasks import TaskRules
 
 ARM = load_arm()
 LAYOUT = load_world()
@@ -70,7 +72,7 @@ def test_saved_recording_replays_to_identical_trials(tmp_path, interface, task):
     config = SessionConfig(interface, TaskRules(task, 3, 40.0), "P02", 9)
     original = run_session(ARM, LAYOUT, config)
     path = tmp_path / "rec.jsonl"
-    write_recording(path, original.header, original.events, original.camera)
+    write_recording(path, session_header(original), original.events, original.camera)
     header, events = read_recording(path, interface)
     assert header["interface"] == interface and header["seed"] == 9
     assert len(events) == len(original.events)
@@ -81,7 +83,7 @@ def test_saved_recording_replays_to_identical_trials(tmp_path, interface, task):
 def good_recording(tmp_path):
     result = scripted("keyboard", trials=1)
     path = tmp_path / "good.jsonl"
-    write_recording(path, result.header, result.events)
+    write_recording(path, session_header(result), result.events)
     return path, path.read_text().splitlines()
 
 

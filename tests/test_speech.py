@@ -12,12 +12,15 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
-from armcli import speech_corpus, synth
-from armcli.cli import app
+from armcli.speech import corpus as speech_corpus
+from armcli.speech import synth
+from armcli.cli.app import app
 from armcli.events import HandSample, Speech, SpeechAudio
-from armcli.formats import read_recording, write_recording
-from armcli.speech import SAMPLE_RATE_HZ, SpeechError, SpeechSettings, likelier_command, read_wav, to_16k, write_wav
-from armcli.synth import Voice, place_speech, synthesize
+from armcli.formats.recording import read_recording, write_recording
+from armcli.errors import SpeechError
+from armcli.speech.audio import SAMPLE_RATE_HZ, read_wav, to_16k, write_wav
+from armcli.speech.recognizer import SpeechSettings, likelier_command
+from armcli.speech.synth import Voice, place_speech, synthesize
 
 SPEECH_INSTALLED = all(__import__("importlib").util.find_spec(m) for m in ("pocketsphinx", "onnxruntime",
                                                                             "openwakeword"))
@@ -39,7 +42,7 @@ def test_the_likelier_command_and_its_probability():
 @pytest.fixture(scope="module")
 def recognizer():
     require_speech()
-    from armcli.speech import Recognizer
+    from armcli.speech.recognizer import Recognizer
 
     return Recognizer()
 
@@ -114,14 +117,14 @@ def test_bad_speech_settings(field, value):
     ("P IH K", "P IH K S", True), ("P IH K", "P IH K", False), ("P IH K", "K IH T", False),
     ("D R AA P", "D R AA P T S", False), ("P IH K", "S P IH K", True)])
 def test_one_phone_apart(a, b, apart):
-    from armcli.speech import _one_phone_apart
+    from armcli.speech.recognizer import _one_phone_apart
 
     assert _one_phone_apart(tuple(a.split()), tuple(b.split())) is apart
     assert _one_phone_apart(tuple(b.split()), tuple(a.split())) is apart
 
 
 def test_competitors_are_near_misses_but_not_the_command_plus_a_sound(tmp_path):
-    from armcli.speech import competitor_words, grip_grammar
+    from armcli.speech.recognizer import competitor_words, grip_grammar
 
     dictionary = tmp_path / "dict"
     dictionary.write_text("\n".join([
@@ -210,7 +213,7 @@ def test_chunks_must_be_int16(recognizer):
 def test_missing_pocketsphinx_is_a_hint(monkeypatch):
     import builtins
 
-    from armcli import speech
+    from armcli.speech import recognizer as speech
 
     real_import = builtins.__import__
 
@@ -227,8 +230,8 @@ def test_missing_pocketsphinx_is_a_hint(monkeypatch):
 # -- recordings whose speech is audio ------------------------------------------------------------------------
 
 def recording_with_audio(tmp_path, wav_name="say.wav"):
-    from armcli.formats import arm_to_mapping, load_arm, load_world
-    from armcli.layout import layout_to_mapping
+    from armcli.formats.toml_files import arm_to_mapping, load_arm, load_world
+    from armcli.sim.layout import layout_to_mapping
 
     header = {"format": "armcli.recording", "version": 1, "interface": "depth", "task": 1, "trials": 1,
               "time_limit_s": 5.0, "seed": 0, "participant": "P01", "dt_s": 1 / 60,
@@ -247,7 +250,7 @@ def test_speech_audio_events_round_trip(tmp_path):
 
 @needs_flite
 def test_a_session_runs_the_recogniser_on_speech_audio(tmp_path, recognizer):
-    from armcli.speech import resolve_speech_audio
+    from armcli.speech.replay import resolve_speech_audio
 
     write_wav(tmp_path / "say.wav", spoken("pick it up"))
     path = recording_with_audio(tmp_path)
@@ -275,10 +278,11 @@ def test_missing_speech_audio_is_one_line(tmp_path):
 # -- scripted participants that speak ------------------------------------------------------------------------
 
 def speaking_session(listener):
-    from armcli.formats import load_arm, load_world
-    from armcli.participants import draw_participant
-    from armcli.session import SessionConfig, participant_rng, run_session
-    from armcli.tasks import TaskRules
+    from armcli.formats.toml_files import load_arm, load_world
+    from armcli.sim.participants import draw_participant
+    from armcli.sim.participants.population import participant_rng
+    from armcli.sim.session import SessionConfig, run_session
+    from armcli.sim.tasks import TaskRules
 
     config = SessionConfig("depth", TaskRules(1, 3, 30.0), "P01", 4)
     params = dataclasses.replace(draw_participant("P01", participant_rng(4, "P01", 2)), grip_mode="speech")
@@ -433,7 +437,7 @@ class FakeSoundDevice:
 
 @needs_flite
 def test_the_microphone_streams_blocks_to_the_recogniser(monkeypatch, recognizer):
-    from armcli import microphone
+    from armcli.devices import microphone
 
     audio = np.concatenate([spoken("pick it up"), spoken("hello robot", voice="rms")])
     fake = FakeSoundDevice(audio)
@@ -462,7 +466,7 @@ def test_missing_portaudio_is_a_hint(monkeypatch):
 # -- studies -------------------------------------------------------------------------------------------------
 
 def test_recordings_with_speech_audio_must_be_recognised_first():
-    from armcli.session import RecordedSource
+    from armcli.sim.session import RecordedSource
 
     with pytest.raises(Exception, match="must be recognised"):
         RecordedSource([SpeechAudio(0.0, "a.wav")])
@@ -471,7 +475,8 @@ def test_recordings_with_speech_audio_must_be_recognised_first():
 @needs_espeak
 def test_a_study_can_make_its_participants_speak(tmp_path):
     require_speech()
-    from armcli.study import load_study, plan_runs, run_job
+    from armcli.study.runner import plan_runs, run_job
+    from armcli.study.spec import load_study
 
     (tmp_path / "study.toml").write_text(
         'format_version = 1\nname = "talk"\ninterfaces = ["depth"]\ntasks = [1]\ntrials = 1\n'
@@ -492,7 +497,8 @@ def test_a_study_can_make_its_participants_speak(tmp_path):
 
 
 def test_study_speech_audio_must_be_true_or_false(tmp_path):
-    from armcli.study import StudyError, load_study
+    from armcli.errors import StudyError
+    from armcli.study.spec import load_study
 
     (tmp_path / "study.toml").write_text('format_version = 1\nname = "x"\n[participants]\ncount = 1\n'
                                          'speech_audio = "yes"\n')
@@ -506,14 +512,14 @@ def record_live(monkeypatch, camera, microphone, args):
     import os
     import sys
 
-    import armcli.live
-    import armcli.realsense
+    import armcli.cli.live
+    import armcli.devices.realsense
 
     monkeypatch.setitem(sys.modules, "sounddevice", microphone)
     read_end, write_end = os.pipe()
-    monkeypatch.setattr(armcli.live, "cbreak", lambda fd: contextlib.nullcontext())
-    monkeypatch.setattr(armcli.live, "stdin_fd", lambda: read_end)
-    monkeypatch.setattr(armcli.realsense, "CameraSource", camera)
+    monkeypatch.setattr(armcli.cli.live, "cbreak", lambda fd: contextlib.nullcontext())
+    monkeypatch.setattr(armcli.cli.live, "stdin_fd", lambda: read_end)
+    monkeypatch.setattr(armcli.devices.realsense, "CameraSource", camera)
     try:
         return CliRunner().invoke(app, ["record", *args])
     finally:

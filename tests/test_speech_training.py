@@ -8,9 +8,9 @@ import shutil
 import numpy as np
 import pytest
 
-from armcli import speech_corpus, speech_training
-from armcli.speech_corpus import HELD_OUT_WORDS
-from armcli.verifier import CLASSES, read_weights
+from armcli.speech import corpus as speech_corpus
+from armcli.speech import training as speech_training
+from armcli.speech.verifier import CLASSES, read_weights
 
 TRAINING_INSTALLED = (all(importlib.util.find_spec(m) for m in ("pocketsphinx", "onnxruntime", "openwakeword",
                                                                  "sklearn"))

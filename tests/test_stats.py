@@ -18,7 +18,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from armcli import stats
+from armcli.analysis import stats
 
 ROUNDING = np.array([
     [5.40, 5.50, 5.55], [5.85, 5.70, 5.75], [5.20, 5.60, 5.50], [5.55, 5.50, 5.40], [5.90, 5.85, 5.70],

@@ -12,8 +12,9 @@ from pathlib import Path
 import pytest
 
 from armcli.errors import FormatError
-from armcli.study import (balanced_latin_square, load_study, load_study_trials, plan_runs, run_job, run_study,
-                          session_folder)
+from armcli.study.runner import plan_runs, run_job, run_study
+from armcli.study.spec import balanced_latin_square, load_study, session_folder
+from armcli.study.table import load_study_trials
 
 from helpers import ROOT
 

@@ -7,13 +7,13 @@ import math
 import numpy as np
 import pytest
 
-from armcli.control import ArmController
+from armcli.sim.control import ArmController
 from armcli.errors import ArmcliError
-from armcli.formats import load_arm, load_world
+from armcli.formats.toml_files import load_arm, load_world
 from armcli.interfaces import Command
 from armcli.kinematics import solve
-from armcli.tasks import TaskRules, TrialTracker, grab_point, spawn_positions
-from armcli.world import WorldEvent
+from armcli.sim.tasks import TaskRules, TrialTracker, grab_point, spawn_positions
+from armcli.sim.world import WorldEvent
 
 ARM = load_arm()
 LAYOUT = load_world()

@@ -2,14 +2,15 @@
 
 from __future__ import annotations
 
+import re
 import importlib.util
 
 import numpy as np
 import pytest
 
-from armcli import verifier
-from armcli.verifier import (CLASSES, EMBEDDING_SHAPE, VerifierError, VerifierWeights, denoise, read_weights,
-                             speech_window, write_weights)
+from armcli.speech import verifier
+from armcli.errors import VerifierError
+from armcli.speech.verifier import CLASSES, EMBEDDING_SHAPE, VerifierWeights, denoise, read_weights, speech_window, write_weights
 
 EMBEDDING_INSTALLED = all(importlib.util.find_spec(m) for m in ("onnxruntime", "openwakeword"))
 needs_embedding = pytest.mark.skipif(not EMBEDDING_INSTALLED, reason="onnxruntime and openwakeword are not installed")
@@ -142,7 +143,7 @@ def test_missing_or_garbled_weights_file(tmp_path):
 
 def test_the_shipped_weights_are_valid():
     weights = read_weights()
-    assert weights.hidden_w.shape[0] == 1056 and "armcli.speech_training" in weights.description
+    assert weights.hidden_w.shape[0] == 1056 and re.search(r"armcli\.speech[._]training", weights.description)
 
 
 # -- the embedding network ----------------------------------------------------------------------------------

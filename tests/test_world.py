@@ -6,8 +6,8 @@ import math
 
 import pytest
 
-from armcli.formats import load_arm, load_world
-from armcli.world import World
+from armcli.formats.toml_files import load_arm, load_world
+from armcli.sim.world import World
 
 ARM = load_arm()
 LAYOUT = load_world()

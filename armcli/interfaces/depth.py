@@ -10,9 +10,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from ..events import Gesture, HandLandmarks, HandSample, Speech
-from ..gestures import Debouncer, classify
-from .command import Command, view_axes
+from armcli.events import Gesture, HandLandmarks, HandSample, Speech
+from armcli.interfaces.command import Command, view_axes
+from armcli.vision.gestures import Debouncer, classify
 
 GRIP_WORDS = {"pick": "pick", "drop": "drop"}
 GRIP_GESTURES = {"thumbs_up": "pick", "thumbs_down": "drop"}
@@ -64,18 +64,17 @@ class DepthInterface:
     """Hand cell -> ball steps; recognised words and gestures -> grip commands."""
 
     kind = "ik"
+    camera = None
 
     def __init__(self, settings: DepthSettings) -> None:
         self.settings = settings
         self.cell = (0, 0, 0)
         self.last_hand_t = -1e9
-        self.now = 0.0
         self._grip: str | None = None
         self.debouncer = Debouncer(settings.gesture_frames)
         self.last_gesture = "unknown"
 
     def handle(self, event) -> None:
-        self.now = max(self.now, event.t)
         if isinstance(event, HandSample):
             st = self.settings
             self.cell = (cell_of(event.x, st.x_range_m), cell_of(event.y, st.y_range_m),
@@ -90,8 +89,9 @@ class DepthInterface:
             self.last_gesture = classify(event.landmarks)
             self._grip = self.debouncer.update(self.last_gesture) or self._grip
 
-    def tick(self, dt_s: float, now_s: float | None = None) -> Command:
-        now = self.now if now_s is None else now_s
+    def tick(self, dt_s: float, now_s: float) -> Command:
+        """The command for the tick ending at ``now_s``: the hand is lost when its last sample is too old."""
+        now = now_s
         grip, self._grip = self._grip, None
         if now - self.last_hand_t > self.settings.hand_timeout_s or self.cell == (0, 0, 0):
             return Command(grip=grip)

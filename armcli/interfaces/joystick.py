@@ -6,8 +6,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from ..events import JoyAxis, JoyButton
-from .command import Command
+from armcli.events import JoyAxis, JoyButton
+from armcli.interfaces.command import Command
 
 
 @dataclass(frozen=True)
@@ -43,6 +43,7 @@ class JoystickInterface:
     """Stick deflection -> joint rates; buttons -> joint selection and grip toggle."""
 
     kind = "fk"
+    camera = None
 
     def __init__(self, settings: JoystickSettings) -> None:
         self.settings = settings
@@ -66,7 +67,7 @@ class JoystickInterface:
             return 0.0
         return (abs(value) - dz) / (1.0 - dz) * (1.0 if value > 0 else -1.0)
 
-    def tick(self, dt_s: float) -> Command:
+    def tick(self, dt_s: float, now_s: float) -> Command:
         st = self.settings
         rates = [st.yaw_rate_rad_s * self._shaped(self.axes["x"]), 0.0, 0.0, 0.0]
         rates[self.selected] = -st.joint_rate_rad_s * self._shaped(self.axes["y"])

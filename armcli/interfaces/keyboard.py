@@ -11,8 +11,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-from ..events import KeyDown, KeyUp
-from .command import Command, view_axes
+from armcli.events import KeyDown, KeyUp
+from armcli.interfaces.command import Command, view_axes
 
 DEFAULT_KEYS = {
     "up": "w", "down": "s", "left": "a", "right": "d", "near": "z", "far": "x", "pick": "e", "drop": "q",
@@ -57,6 +57,7 @@ class KeyboardInterface:
     """Held keys -> ball steps and camera moves; edge-triggered pick and drop keys."""
 
     kind = "ik"
+    camera: CameraPose
 
     def __init__(self, settings: KeyboardSettings) -> None:
         self.settings = settings
@@ -78,8 +79,8 @@ class KeyboardInterface:
             action = self.action_of.get(event.key)
             self.held.discard(action)
 
-    def tick(self, dt_s: float) -> Command:
-        """The command for one frame of ``dt_s`` seconds."""
+    def tick(self, dt_s: float, now_s: float) -> Command:
+        """The command for one frame of ``dt_s`` seconds (held keys need no clock: ``now_s`` is unused)."""
         held = self.held
         if held & CAMERA_ACTIONS:
             self._move_camera(dt_s)

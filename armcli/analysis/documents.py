@@ -1,0 +1,136 @@
+"""The report's files: ``report.md``, a self-contained ``report.html`` (figures embedded), the figures as
+PNG and SVG, the summary tables as CSV and every statistic in ``stats.json``, in a folder replaced whole
+(written under a temporary name, then renamed).
+"""
+
+from __future__ import annotations
+
+import base64
+import html
+import json
+import math
+import os
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from armcli.analysis.analyse import Analysis
+from armcli.analysis.figures import figure_files
+from armcli.formats.atomic import atomic_folder
+
+def _json_safe(value):
+    if isinstance(value, dict):
+        return {str(k): _json_safe(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_json_safe(v) for v in value]
+    if isinstance(value, pd.DataFrame):
+        return [_json_safe(r) for r in value.to_dict(orient="records")]
+    if isinstance(value, (np.integer,)):
+        return int(value)
+    if isinstance(value, (np.floating, float)):
+        return None if not math.isfinite(float(value)) else float(value)
+    if isinstance(value, np.bool_):
+        return bool(value)
+    return value
+
+
+def stats_json(a: Analysis) -> dict:
+    return _json_safe({
+        "title": a.title, "participants": a.participants, "orders": a.orders, "left_out": a.left_out,
+        "summary": a.summary, "anova": {"subjects": a.anova_subjects, "dropped": a.anova_dropped,
+                                         "effects": a.anova if a.anova is not None else []},
+        "per_task": {str(t): {k: v for k, v in e.items()} for t, e in a.per_task.items()},
+        "mixed_model": a.mixed, "learning": {"curve": a.curve if a.curve is not None else [],
+                                             "fits": a.fits if a.fits is not None else []},
+        "findings": a.sentences, "conventions": a.conventions,
+    })
+
+
+def _fmt_frame(frame: pd.DataFrame, digits: int = 3) -> pd.DataFrame:
+    out = frame.copy()
+    for col in out.columns:
+        if pd.api.types.is_float_dtype(out[col]):
+            out[col] = out[col].map(lambda v: "" if pd.isna(v) else f"{v:.{digits}g}" if abs(v) < 1e-3 and v != 0
+                                    else f"{v:.{digits}f}")
+    return out
+
+
+def _markdown_table(frame: pd.DataFrame) -> str:
+    frame = _fmt_frame(frame)
+    head = "| " + " | ".join(map(str, frame.columns)) + " |"
+    rule = "| " + " | ".join("---" for _ in frame.columns) + " |"
+    body = ["| " + " | ".join(map(str, row)) + " |" for row in frame.itertuples(index=False)]
+    return "\n".join([head, rule, *body])
+
+
+def report_tables(a: Analysis) -> dict[str, pd.DataFrame]:
+    """The summary tables, by file stem."""
+    tables = {"summary": a.summary}
+    if a.anova is not None:
+        tables["anova"] = a.anova
+    for task, entry in a.per_task.items():
+        if "wilcoxon" in entry:
+            tables[f"wilcoxon_task{task}"] = entry["wilcoxon"]
+    if a.mixed is not None:
+        tables["mixed_model"] = a.mixed["terms"]
+    if a.fits is not None:
+        tables["learning_fits"] = a.fits
+    return tables
+
+
+def render_markdown(a: Analysis, figure_files: dict[str, str]) -> str:
+    lines = [f"# {a.title}", "", "## Findings", ""] + [f"- {s}" for s in a.sentences] + ["", "## Participants", ""]
+    lines.append(f"{len(a.participants)} participants: {', '.join(map(str, a.participants))}.")
+    if a.orders:
+        lines += ["", "| participant | interface order |", "| --- | --- |"]
+        lines += [f"| {p} | {' -> '.join(o)} |" for p, o in a.orders.items()]
+    if a.left_out:
+        lines += ["", "Left out:", ""] + [f"- {x}" for x in a.left_out]
+    for stem, frame in report_tables(a).items():
+        lines += ["", f"## {stem.replace('_', ' ')}", "", _markdown_table(frame)]
+    lines += ["", "## Figures", ""] + [f"![{name}]({path})" for name, path in figure_files.items()]
+    lines += ["", "## Conventions", ""] + [f"- {c}" for c in a.conventions]
+    return "\n".join(lines) + "\n"
+
+
+def render_html(a: Analysis, pngs: dict[str, bytes]) -> str:
+    parts = [f"<h1>{html.escape(a.title)}</h1>", "<h2>Findings</h2><ul>"]
+    parts += [f"<li>{html.escape(s)}</li>" for s in a.sentences] + ["</ul>"]
+    parts.append(f"<h2>Participants</h2><p>{len(a.participants)} participants.</p>")
+    if a.orders:
+        parts.append("<table><tr><th>participant</th><th>interface order</th></tr>" + "".join(
+            f"<tr><td>{html.escape(str(p))}</td><td>{html.escape(' -> '.join(o))}</td></tr>"
+            for p, o in a.orders.items()) + "</table>")
+    if a.left_out:
+        parts.append("<h3>Left out</h3><ul>" + "".join(f"<li>{html.escape(x)}</li>" for x in a.left_out) + "</ul>")
+    for stem, frame in report_tables(a).items():
+        parts.append(f"<h2>{html.escape(stem.replace('_', ' '))}</h2>" + _fmt_frame(frame).to_html(index=False,
+                                                                                                  border=0))
+    parts.append("<h2>Figures</h2>")
+    for name, data in pngs.items():
+        parts.append(f'<figure><img alt="{name}" src="data:image/png;base64,{base64.b64encode(data).decode()}">'
+                     f"<figcaption>{html.escape(name)}</figcaption></figure>")
+    parts.append("<h2>Conventions</h2><ul>" + "".join(f"<li>{html.escape(c)}</li>" for c in a.conventions) + "</ul>")
+    style = ("body{font-family:sans-serif;max-width:1100px;margin:2em auto;color:#222}"
+             "table{border-collapse:collapse;margin:0.5em 0;font-size:0.85em}td,th{padding:2px 8px;"
+             "border-bottom:1px solid #ddd;text-align:right}img{max-width:100%}")
+    return (f"<!DOCTYPE html><html><head><meta charset='utf-8'><title>{html.escape(a.title)}</title>"
+            f"<style>{style}</style></head><body>{''.join(parts)}</body></html>\n")
+
+
+def write_report(a: Analysis, folder: str | os.PathLike) -> list[Path]:
+    """Write the report folder (replaced whole, atomically); returns the files written."""
+    folder = Path(folder)
+    with atomic_folder(folder) as staging:
+        files = figure_files(a)
+        for name, (png, svg) in files.items():
+            (staging / f"{name}.png").write_bytes(png)
+            (staging / f"{name}.svg").write_bytes(svg)
+        for stem, frame in report_tables(a).items():
+            frame.to_csv(staging / f"{stem}.csv", index=False)
+        (staging / "stats.json").write_text(json.dumps(stats_json(a), indent=2) + "\n", encoding="utf-8")
+        (staging / "report.md").write_text(render_markdown(a, {n: f"{n}.png" for n in files}), encoding="utf-8")
+        (staging / "report.html").write_text(render_html(a, {n: png for n, (png, _) in files.items()}),
+                                             encoding="utf-8")
+    return sorted(folder.iterdir())

@@ -1,0 +1,115 @@
+"""The report's figures, drawn with matplotlib (the only module that imports it) and returned as file bytes."""
+
+from __future__ import annotations
+
+import io
+
+import numpy as np
+
+from armcli.analysis.analyse import Analysis
+
+def _pyplot():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    plt.rcParams.update({"svg.hashsalt": "armcli", "figure.dpi": 100, "font.size": 9})
+    return plt
+
+
+def make_figures(a: Analysis) -> dict[str, object]:
+    """The report's figures as matplotlib Figures, by name."""
+    plt = _pyplot()
+    c = a.columns
+    success = c.success or "_success"
+    ok = a.trials[a.trials[success].astype(bool)]
+    conditions = [str(x) for x in (a.trials[c.condition].cat.categories if hasattr(a.trials[c.condition], "cat")
+                                   else sorted(a.trials[c.condition].astype(str).unique()))]
+    tasks = sorted(a.trials[c.task].unique())
+    figs = {}
+    rng = np.random.default_rng(0)
+
+    fig, axes = plt.subplots(1, len(tasks), figsize=(3.6 * len(tasks), 3.4), sharey=True, squeeze=False)
+    for ax, task in zip(axes[0], tasks):
+        data = [ok[(ok[c.task] == task) & (ok[c.condition].astype(str) == cond)][c.time].to_numpy() for cond in conditions]
+        ax.boxplot([d if len(d) else [np.nan] for d in data], showfliers=False)
+        for i, d in enumerate(data, start=1):
+            ax.scatter(i + rng.uniform(-0.18, 0.18, len(d)), d, s=4, alpha=0.35, color="tab:blue")
+        ax.set_xticks(range(1, len(conditions) + 1), conditions)
+        ax.set_yscale("log")
+        ax.set_title(f"Task {task}")
+        ax.set_ylabel("task time (s, log)")
+    fig.tight_layout()
+    figs["task_times"] = fig
+
+    if a.curve is not None:
+        fig, ax = plt.subplots(figsize=(5.5, 3.4))
+        per = ok.assign(_log=np.log(ok[c.time])).groupby([c.subject, c.condition, c.trial], observed=True)["_log"].mean()
+        for cond in conditions:
+            for subject in per.index.get_level_values(0).unique()[:60]:
+                try:
+                    line = per.loc[(subject, cond)]
+                except KeyError:
+                    continue
+                ax.plot(line.index, np.exp(line.to_numpy()), color="0.8", lw=0.5, zorder=1)
+        for cond in conditions:
+            cur = a.curve[a.curve[c.condition].astype(str) == cond]
+            (line,) = ax.plot(cur[c.trial], cur["geo_mean"], marker="o", ms=3, label=cond, zorder=3)
+            fit = a.fits[a.fits[c.condition].astype(str) == cond]
+            if len(fit) and np.isfinite(fit.iloc[0]["a"]):
+                x = np.linspace(1, a.trials[c.trial].max(), 50)
+                ax.plot(x, fit.iloc[0]["a"] * x ** (-fit.iloc[0]["b"]), ls="--", lw=1, zorder=2,
+                        color=line.get_color())
+        ax.set_yscale("log")
+        ax.set_xlabel("trial")
+        ax.set_ylabel("task time (s, log; geometric mean)")
+        ax.legend(frameon=False)
+        ax.set_title("Learning over trials, both tasks (grey: participants; dashed: power law)")
+        fig.tight_layout()
+        figs["learning"] = fig
+
+    fig, axes = plt.subplots(1, len(tasks), figsize=(3.6 * len(tasks), 3.4), sharey=True, squeeze=False)
+    cells = a.cells
+    for ax, task in zip(axes[0], tasks):
+        wide = cells[cells[c.task] == task].pivot(index=c.subject, columns=c.condition, values="value")
+        wide = wide.reindex(columns=[x for x in conditions if x in wide.columns])
+        for _, row in wide.iloc[:200].iterrows():
+            ax.plot(range(len(row)), np.exp(row.to_numpy()), color="tab:gray", alpha=0.4, lw=0.8, marker="o", ms=2)
+        ax.set_xticks(range(len(wide.columns)), list(wide.columns))
+        ax.set_yscale("log")
+        ax.set_title(f"Task {task}: each participant")
+        ax.set_ylabel("geometric mean time (s, log)")
+    fig.tight_layout()
+    figs["participants"] = fig
+
+    fig, ax = plt.subplots(figsize=(5.5, 3.2))
+    s = a.summary
+    width = 0.8 / len(tasks)
+    for j, task in enumerate(tasks):
+        part = s[s[c.task] == task].set_index(s[s[c.task] == task][c.condition].astype(str)).reindex(conditions)
+        x = np.arange(len(conditions)) + (j - (len(tasks) - 1) / 2) * width
+        rate = part["success_rate"].to_numpy()
+        err = np.vstack([rate - part["success_ci_low"].to_numpy(), part["success_ci_high"].to_numpy() - rate])
+        ax.bar(x, rate, width, yerr=err, capsize=3, label=f"task {task}")
+    ax.set_xticks(np.arange(len(conditions)), conditions)
+    ax.set_ylim(0, 1.05)
+    ax.set_ylabel("success rate (95% Wilson CI)")
+    ax.legend(frameon=False)
+    fig.tight_layout()
+    figs["success"] = fig
+    return figs
+
+
+def figure_files(a: Analysis) -> dict[str, tuple[bytes, bytes]]:
+    """Each figure of :func:`make_figures` as ``(PNG bytes, SVG bytes)``, by name; no time stamps, so equal
+    analyses give equal files."""
+    plt = _pyplot()
+    files = {}
+    for name, fig in make_figures(a).items():
+        png, svg = io.BytesIO(), io.BytesIO()
+        fig.savefig(png, format="png", dpi=110, metadata={"Software": None})
+        fig.savefig(svg, format="svg", metadata={"Date": None})
+        plt.close(fig)
+        files[name] = (png.getvalue(), svg.getvalue())
+    return files

@@ -1,0 +1,371 @@
+"""The ``armcli`` command: parse, call the library, render, exit. Commands are declared here (with the
+shared options of :mod:`armcli.cli.options`); what they do lives in one module per command family
+(:mod:`.session`, :mod:`.live`, :mod:`.report`, :mod:`.gesture`, :mod:`.speech`) and in the library.
+
+Exit codes: 0 success; 1 a valid answer that is a failure (an unreachable target); 2 bad input (a
+malformed file, a non-finite number, an unknown option), printed as one line ``Error: ...``.
+Heavy libraries (pandas, pymunk, matplotlib) load inside the commands that need them.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+from typing import Annotated, Optional
+
+import typer
+
+from armcli import __version__
+from armcli.cli.options import (ArmOption, InterfaceOption, JsonOption, ParticipantOption, SeedOption, StudyDir,
+                                TaskOption, TimeLimitOption, TrialsOption, WorldOption, fail, user_errors)
+from armcli.errors import ArmcliError
+
+APP_SETTINGS = dict(
+    name="armcli",
+    help="Robot-arm teleoperation research: IK for a yaw + three-pitch arm, batch user-study sessions, reports.",
+    no_args_is_help=True,
+    add_completion=False,
+    pretty_exceptions_enable=False,
+    context_settings={"help_option_names": ["-h", "--help"]},
+)
+app = typer.Typer(**APP_SETTINGS)
+
+SOLVE_SETTINGS = {"ignore_unknown_options": True}
+
+
+def _version(value: bool) -> None:
+    if value:
+        typer.echo(f"armcli {__version__}")
+        raise typer.Exit(0)
+
+
+@app.callback()
+def main(
+    version: Annotated[
+        bool, typer.Option("--version", callback=_version, is_eager=True, help="Print the version and exit.")
+    ] = False,
+) -> None:
+    """armcli: IK, sessions and study reports for robot-arm teleoperation research."""
+
+
+@app.command(context_settings=SOLVE_SETTINGS)
+def solve(
+    x: Annotated[float, typer.Argument(help="Target x in m (world frame, Y up).", show_default=False)],
+    y: Annotated[float, typer.Argument(help="Target y (height) in m.", show_default=False)],
+    z: Annotated[float, typer.Argument(help="Target z in m.", show_default=False)],
+    solver: Annotated[
+        str, typer.Option("--solver", help="IK solver: analytic (default, exact), ccd (the paper's), ccd-restart.")
+    ] = "analytic",
+    arm: ArmOption = None,
+    start: Annotated[
+        Optional[tuple[float, float, float, float]],
+        typer.Option("--from", help="Warm start: YAW P1 P2 P3 in rad. Default: a cold start from home.",
+                     show_default=False),
+    ] = None,
+    as_json: JsonOption = False,
+) -> None:
+    """Solve inverse kinematics for the end effector at X Y Z (m). Exit 1 when unreachable."""
+    from armcli import kinematics
+    from armcli.cli.render import make_console, print_solve, solve_json
+    from armcli.formats.toml_files import load_arm
+
+    with user_errors():
+        spec = load_arm(arm)
+        result = kinematics.solve(spec, (x, y, z), start, solver)
+    if as_json:
+        typer.echo(json.dumps(solve_json(result, (x, y, z), spec.name)))
+    else:
+        print_solve(make_console(), result, (x, y, z), spec.name)
+    raise typer.Exit(0 if result.reachable else 1)
+
+
+@app.command()
+def session(
+    interface: InterfaceOption = "keyboard",
+    task: Annotated[Optional[int], typer.Option("--task", help="1: reach and grab; 2: pick and drop. Default 1.",
+                                                show_default=False)] = None,
+    trials: Annotated[Optional[int], typer.Option("--trials", help="Trials in the session. Default 15.",
+                                                  show_default=False)] = None,
+    participant: Annotated[str, typer.Option("--participant", help="Participant id (names the scripted "
+                                                                   "operator drawn from the population).")] = "P01",
+    seed: Annotated[Optional[int], typer.Option("--seed", help="Seed: object positions, the participant's "
+                                                               "parameters and noise. Default 0.",
+                                                show_default=False)] = None,
+    time_limit: Annotated[Optional[float], typer.Option("--time-limit", help="Per-trial time limit in s. "
+                                                                             "Default 60.",
+                                                        show_default=False)] = None,
+    recording: Annotated[Optional[Path], typer.Option("--recording", help="Replay this recording (JSON Lines) "
+                                                                          "instead of a scripted participant; a RealSense .bag/.db3 drives the depth interface with the tracked hand.",
+                                                      show_default=False)] = None,
+    save_recording: Annotated[Optional[Path], typer.Option("--save-recording", help="Write the session's input "
+                                                                                    "events as a recording.",
+                                                           show_default=False)] = None,
+    arm: ArmOption = None,
+    world: WorldOption = None,
+    settings: Annotated[Optional[Path], typer.Option("--settings", help="Interface settings (TOML). Default: "
+                                                                        "data/interfaces/<interface>.toml.",
+                                                     show_default=False)] = None,
+    out: Annotated[Optional[Path], typer.Option("--out", help="Write trials.csv and events.jsonl into this "
+                                                              "folder (atomically).", show_default=False)] = None,
+    as_json: Annotated[bool, typer.Option("--json", help="Print the trial records as JSON.")] = False,
+    live: Annotated[bool, typer.Option("--live", help="Drive the arm yourself in real time: the keyboard in this "
+                                                      "terminal, a joystick, or a RealSense camera; Esc Esc ends "
+                                                      "the session.")] = False,
+    speech_audio: Annotated[bool, typer.Option("--speech-audio", help="A scripted depth-interface participant "
+                                                                      "speaks with an espeak-ng voice through "
+                                                                      "the real recogniser (its misses and "
+                                                                      "latency), not a fixed rate.")] = False,
+) -> None:
+    """Run one session (scripted participant, replayed recording, or live) and print its trials."""
+    from armcli.cli.render import TrialProgress, make_console, print_session
+    from armcli.cli.session import finish_session, prepare_session, render_session_json, scripted_listener
+    from armcli.sim.session import run_session
+
+    with user_errors():
+        if live and recording is not None:
+            raise ArmcliError("--live and --recording exclude each other")
+        plan = prepare_session(interface=interface, task=task, trials=trials, participant=participant, seed=seed,
+                               time_limit=time_limit, recording=recording, arm=arm, world=world, settings=settings)
+        listener = scripted_listener(plan, speech_audio, live)
+        lost = None
+        if live:
+            from armcli.cli.live import run_live
+
+            result, lost, _ = run_live(plan)
+        else:
+            with TrialProgress(f"{plan.config.interface} task {plan.config.rules.task}",
+                               plan.config.rules.trials) as bar:
+                result = run_session(plan.arm, plan.layout, plan.config, recording=plan.events,
+                                     settings=plan.settings, progress=bar.update, listener=listener)
+        finish_session(result, out, save_recording)
+    if lost is not None:
+        kept = f"; what was recorded so far is in {save_recording or out}" if (save_recording or out) else ""
+        raise fail(f"the {plan.config.interface} device went away at {lost:.2f} s{kept}")
+    if as_json:
+        typer.echo(render_session_json(result))
+    else:
+        title = (f"{plan.config.participant}, {plan.config.interface}, task {plan.config.rules.task}"
+                 f"{' (replayed)' if plan.events is not None else ''}")
+        print_session(make_console(), result.trials, title)
+
+
+study_app = typer.Typer(help="Run and export within-subject studies (study.toml + sessions/).", no_args_is_help=True)
+app.add_typer(study_app, name="study")
+
+
+@study_app.command("run")
+def study_run(
+    folder: StudyDir,
+    workers: Annotated[int, typer.Option("--workers", "-w", help="Sessions run in parallel on local cores.")] = 1,
+    force: Annotated[bool, typer.Option("--force", help="Run every session again, not only the missing ones.")] = False,
+) -> None:
+    """Run every missing session of a study, in parallel; a killed run resumes where it stopped."""
+    from armcli.cli.render import TrialProgress
+    from armcli.study.runner import plan_runs, run_study
+    from armcli.study.spec import load_study
+
+    with user_errors():
+        spec = load_study(folder)
+        todo = len(plan_runs(spec, force))
+        with TrialProgress(f"study {spec.name}", max(todo, 1)) as bar:
+            done = run_study(spec, workers=workers, force=force, progress=bar.update)
+    total = len(spec.sessions())
+    typer.echo(f"{spec.name}: ran {len(done)} session(s); {total - todo + len(done)} of {total} present "
+               f"in {folder / 'sessions'}")
+
+
+@study_app.command("export")
+def study_export(
+    folder: StudyDir,
+    fmt: Annotated[str, typer.Option("--format", help="csv or parquet.")] = "csv",
+    out: Annotated[Optional[Path], typer.Option("--out", help="Output file. Default: DIR/trials.<format>.",
+                                                show_default=False)] = None,
+) -> None:
+    """Export the tidy trials table of a study: one row per trial, long format."""
+    from armcli.study.spec import load_study
+    from armcli.study.table import export_trials, load_study_trials
+
+    with user_errors():
+        spec = load_study(folder)
+        data = load_study_trials(spec)
+        if fmt not in ("csv", "parquet"):
+            raise ArmcliError(f"unknown export format {fmt!r}; choose csv or parquet")
+        target = out or folder / f"trials.{fmt}"
+        export_trials(data.trials, target, fmt)
+    for problem in data.problems:
+        typer.echo(f"Warning: {problem}", err=True)
+    if data.missing:
+        typer.echo(f"Warning: {len(data.missing)} session(s) missing; run `armcli study run {folder}`", err=True)
+    typer.echo(f"wrote {len(data.trials)} trials to {target}")
+
+
+@app.command()
+def record(
+    out: Annotated[Path, typer.Option("--out", help="The recording to write (JSON Lines).", show_default=False)],
+    interface: InterfaceOption = "keyboard",
+    task: TaskOption = 1,
+    trials: TrialsOption = 15,
+    participant: ParticipantOption = "P01",
+    seed: SeedOption = 0,
+    time_limit: TimeLimitOption = 60.0,
+    arm: ArmOption = None,
+    world: WorldOption = None,
+    mic: Annotated[bool, typer.Option("--mic", help="Depth interface: spoken commands from the microphone go "
+                                                    "through the recogniser; the audio is saved beside the "
+                                                    "recording as OUT.wav.")] = False,
+) -> None:
+    """Run a live session and write its recording (replay it with armcli session --recording)."""
+    from armcli.cli.live import record_live
+    from armcli.cli.session import prepare_session
+
+    with user_errors():
+        if mic and interface != "depth":
+            raise ArmcliError("--mic works the depth interface's gripper; use --interface depth")
+        plan = prepare_session(interface=interface, task=task, trials=trials, participant=participant, seed=seed,
+                               time_limit=time_limit, recording=None, arm=arm, world=world, settings=None)
+        result, lost = record_live(plan, out, mic)
+    if lost is not None:
+        raise fail(f"the {interface} device went away at {lost:.2f} s; what was recorded so far is in {out}")
+    done = sum(r.success for r in result.trials)
+    typer.echo(f"{len(result.trials)} trial(s), {done} succeeded; recording written to {out}")
+
+
+@app.command()
+def report(
+    source: Annotated[Path, typer.Argument(help="A study folder (with study.toml), or a trials CSV file.",
+                                           show_default=False)],
+    subject: Annotated[str, typer.Option("--subject", help="CSV column: participant id.")] = "participant",
+    condition: Annotated[str, typer.Option("--condition", help="CSV column: interface (the compared condition).")]
+    = "interface",
+    task: Annotated[str, typer.Option("--task", help="CSV column: task.")] = "task",
+    time: Annotated[str, typer.Option("--time", help="CSV column: task time in s.")] = "task_time_s",
+    success: Annotated[Optional[str], typer.Option("--success", help="CSV column: trial succeeded (true/false). "
+                                                                     "Default 'success' if present, else a "
+                                                                     "trial with a time succeeded.",
+                                                   show_default=False)] = None,
+    trial: Annotated[Optional[str], typer.Option("--trial", help="CSV column: trial number (for learning curves "
+                                                                 "and the mixed model). Default 'trial' if "
+                                                                 "present.", show_default=False)] = None,
+    out: Annotated[Optional[Path], typer.Option("--out", help="Report folder. Default: DIR/report, or "
+                                                              "<csv>-report beside a CSV.",
+                                                show_default=False)] = None,
+) -> None:
+    """Analyse a study (or a trials CSV) and write report.md, report.html, figures, tables and stats.json."""
+    from armcli.cli.render import make_console, print_report
+    from armcli.cli.report import build_report
+
+    with user_errors():
+        analysis, target = build_report(source, subject=subject, condition=condition, task=task, time=time,
+                                        success=success, trial=trial, out=out)
+    print_report(make_console(), analysis, str(target / "report.html"))
+
+
+@app.command()
+def gesture(
+    source: Annotated[Path, typer.Argument(help="An image or video (needs the vision adapter), or a JSON file of "
+                                                "landmark frames.", show_default=False)],
+    as_json: JsonOption = False,
+) -> None:
+    """Classify hand gestures (thumbs-up/down, open hand, fist) frame by frame and show the grip commands."""
+    from armcli.cli.gesture import gesture_report
+
+    with user_errors():
+        rows, commands = gesture_report(source)
+    if as_json:
+        typer.echo(json.dumps({"frames": rows, "commands": commands}))
+        return
+    for row in rows:
+        typer.echo(f"{row['t']:8.3f} s  {', '.join(row['gestures']) or 'no hand'}")
+    typer.echo(f"commands: {', '.join(f'{c} at {t:.3f} s' for t, c in commands) or 'none'}")
+
+
+@app.command()
+def speech(
+    files: Annotated[Optional[list[Path]], typer.Argument(
+        help="WAV files (any rate, mono or stereo, 8/16/32-bit PCM).", show_default=False)] = None,
+    mic: Annotated[bool, typer.Option("--mic", help="Listen to the microphone until Ctrl-C (needs PortAudio).")]
+    = False,
+    chunk_ms: Annotated[float, typer.Option("--chunk-ms", help="Stream the audio in chunks of this many ms, "
+                                                                "as a microphone delivers it.")] = 20.0,
+    min_confidence: Annotated[Optional[float], typer.Option(
+        "--min-confidence", help="The verifier's probability a command needs (0-1): lower accepts more "
+                                 "commands, and more false ones. Default 0.8.", show_default=False)] = None,
+    as_json: JsonOption = False,
+) -> None:
+    """Recognise the spoken grip commands ("pick", "pick it up", "drop", "drop it") in WAV files or live."""
+    from armcli.cli.speech import heard_json, heard_line, listen_live, recognize_files
+
+    with user_errors():
+        if not (0 < chunk_ms < float("inf")):
+            raise ArmcliError(f"--chunk-ms must be a finite number > 0, got {chunk_ms}")
+        if bool(files) == mic:
+            raise ArmcliError("give WAV files or --mic (one of the two)")
+        if mic:
+            heard = listen_live(min_confidence, chunk_ms / 1000.0)
+            typer.echo("listening; Ctrl-C to stop", err=True)
+            for h in heard:
+                typer.echo(json.dumps(heard_json(h)) if as_json else heard_line("mic", h))
+            return
+        results = recognize_files(files or [], min_confidence, chunk_ms / 1000.0)
+    if as_json:
+        typer.echo(json.dumps([{"file": str(path), "utterances": [heard_json(h) for h in heard]}
+                               for path, heard in results]))
+        return
+    for path, heard in results:
+        if not heard:
+            typer.echo(f"{path}: no speech")
+        for h in heard:
+            typer.echo(heard_line(str(path), h))
+
+
+@app.command("import")
+def import_(
+    source: Annotated[Path, typer.Argument(help="A CSV of timestamped hand positions (columns t, x, y, z; "
+                                                "optional speech, gesture), or a RealSense .bag/.db3 file.",
+                                           show_default=False)],
+    out: Annotated[Path, typer.Option("--out", help="The recording to write (JSON Lines).", show_default=False)],
+    task: TaskOption = 1,
+    trials: TrialsOption = 15,
+    seed: SeedOption = 0,
+    time_limit: TimeLimitOption = 60.0,
+    participant: ParticipantOption = "P01",
+    arm: ArmOption = None,
+    world: WorldOption = None,
+) -> None:
+    """Turn hand positions (a CSV, or a RealSense file's tracked hand) into a depth-interface recording."""
+    from armcli.cli.session import import_hand_recording
+
+    with user_errors():
+        count = import_hand_recording(source, out, task=task, trials=trials, seed=seed, time_limit=time_limit,
+                                      participant=participant, arm=arm, world=world)
+    typer.echo(f"wrote {count} events to {out}; replay: armcli session --interface depth --recording {out}")
+
+
+def _app_for(args: list[str]) -> typer.Typer:
+    """The app to run. Typer converts every registered command on each start, so a plain ``armcli solve``
+    (whose start-up time matters) gets an app with only that command; everything else, help included, gets
+    the full one."""
+    if args[:1] == ["solve"] and not {"--help", "-h"} & set(args):
+        quick = typer.Typer(**APP_SETTINGS)
+        quick.callback()(main)
+        quick.command(context_settings=SOLVE_SETTINGS)(solve)
+        return quick
+    return app
+
+
+def run() -> None:
+    """Console-script entry point."""
+    try:
+        _app_for(sys.argv[1:])()
+    except KeyboardInterrupt:
+        typer.echo("Error: interrupted", err=True)
+        sys.exit(130)
+    except OSError as exc:  # a full disk, a folder without write permission: the system's own words
+        where = f"{exc.filename}: " if exc.filename else ""
+        typer.echo(f"Error: {where}{exc.strerror or exc}", err=True)
+        sys.exit(2)
+
+
+if __name__ == "__main__":  # pragma: no cover
+    run()

@@ -1,0 +1,113 @@
+"""Live sessions in the terminal: a person drives the arm with the keyboard, in real time.
+
+The terminal is put in cbreak mode (keys arrive at once, not echoed); keys are read without blocking each
+tick and turned into held keys by :class:`armcli.devices.terminal.HeldKeys`; the session loop is paced to the
+wall clock; the view (top and side, trial clock) is redrawn about 15 times a second. Everything the person
+typed is the session's recording, replayable like any other.
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+from armcli.devices.terminal import TerminalKeys, cbreak, stdin_fd
+from armcli.errors import ArmcliError
+from armcli.formats.recording import session_header, write_recording
+
+
+class Pacer:
+    """Keeps simulation time in step with the wall clock and redraws the view at ``fps``."""
+
+    def __init__(self, draw, fps: float = 15.0, clock=time.monotonic, sleep=time.sleep, stop=None) -> None:
+        self.draw = draw
+        self.stop = stop
+        self.period = 1.0 / fps
+        self.clock, self.sleep = clock, sleep
+        self.start = None
+        self.next_draw = 0.0
+
+    def __call__(self, t: float, trial: int, controller, world) -> bool:
+        """Wait for the wall clock, redraw when due; True when the operator asked to stop."""
+        if self.start is None:
+            self.start = self.clock() - t
+        ahead = self.start + t - self.clock()
+        if ahead > 0:
+            self.sleep(ahead)
+        if t >= self.next_draw:
+            self.draw(t, trial, controller, world)
+            self.next_draw = t + self.period
+        return bool(self.stop and self.stop())
+
+
+def run_live(plan, microphone: bool = False):
+    """A live session in this terminal: the keyboard, a joystick or a depth camera drives the arm; the
+    terminal shows the scene, and Esc Esc ends the session. With ``microphone`` (depth interface) spoken
+    commands go through the recogniser too. Returns (result, device lost at or None, the microphone's
+    audio or None)."""
+    from armcli.cli.render import LiveScreen
+    from armcli.sim.session import run_session
+
+    fd = stdin_fd()
+    with cbreak(fd):
+        keys = TerminalKeys(fd)
+        device = keys
+        if plan.config.interface == "joystick":
+            from armcli.devices.joystick import JoystickSource, layout_from_settings
+
+            device = JoystickSource(layout=layout_from_settings(plan.settings))
+        elif plan.config.interface == "depth":
+            from armcli.devices.realsense import CameraSource
+
+            device = CameraSource()
+            if microphone:
+                from armcli.devices.microphone import SpokenCommands
+                from armcli.speech.recognizer import Recognizer
+
+                try:
+                    device = SpokenCommands(device, Recognizer())
+                except ArmcliError:
+                    device.close()
+                    raise
+        source = keys if device is keys else WithQuitKeys(device, keys)
+        try:
+            with LiveScreen(plan.arm, plan.layout, plan.config.rules.trials) as screen:
+                pacer = Pacer(screen.draw, stop=lambda: keys.quit or getattr(device, "lost_at", None) is not None)
+                result = run_session(plan.arm, plan.layout, plan.config, settings=plan.settings, source=source,
+                                     observer=pacer)
+        finally:
+            if hasattr(device, "close"):
+                device.close()
+    audio = device.audio() if hasattr(device, "audio") else None
+    return result, getattr(device, "lost_at", None), audio
+
+
+class WithQuitKeys:
+    """A device's events, with the terminal read too so that Esc Esc can end the session."""
+
+    def __init__(self, device, keys) -> None:
+        self.device, self.keys = device, keys
+
+    def wants_observation(self, t: float) -> bool:
+        return False
+
+    def events_until(self, t: float, observation=None) -> list:
+        self.keys.events_until(t)
+        return self.device.events_until(t)
+
+
+def record_live(plan, out: Path, microphone: bool):
+    """``armcli record``: a live session written as a recording (the microphone's audio, with
+    ``microphone``, beside it as ``OUT.wav``); returns (result, device lost at or None)."""
+    result, lost, audio = run_live(plan, microphone=microphone)
+    header = session_header(result)
+    if audio is not None:
+        from armcli.speech.audio import write_wav
+
+        stem = out.name.removesuffix(".gz").removesuffix(".jsonl")
+        wav = out.with_name(stem + ".wav")
+        write_wav(wav, audio)
+        # For listening again or re-analysis; replay uses the recognised speech events themselves.
+        header = {**header, "microphone_audio": wav.name}
+    write_recording(out, header, result.events, result.camera)
+    return result, lost

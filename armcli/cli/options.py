@@ -1,0 +1,47 @@
+"""What every command shares: the options declared once, and the one translator from a named error to
+``Error: ...`` on stderr with exit code 2."""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Annotated, Optional
+
+import typer
+
+from armcli.errors import ArmcliError
+
+ArmOption = Annotated[
+    Optional[Path],
+    typer.Option("--arm", help="Arm file (TOML). Default: the shipped data/arms/titan4.toml.", show_default=False),
+]
+WorldOption = Annotated[
+    Optional[Path],
+    typer.Option("--world", help="World file (TOML). Default: the shipped data/worlds/default.toml.",
+                 show_default=False),
+]
+JsonOption = Annotated[bool, typer.Option("--json", help="Print one JSON object instead of a table.")]
+InterfaceOption = Annotated[str, typer.Option("--interface", "-i", help="keyboard, joystick or depth.")]
+TaskOption = Annotated[int, typer.Option("--task", help="1: reach and grab; 2: pick and drop.")]
+TrialsOption = Annotated[int, typer.Option("--trials", help="Trials in the session.")]
+ParticipantOption = Annotated[str, typer.Option("--participant", help="Participant id.")]
+SeedOption = Annotated[int, typer.Option("--seed", help="Seed: object positions (and a scripted participant's "
+                                                        "parameters and noise).")]
+TimeLimitOption = Annotated[float, typer.Option("--time-limit", help="Per-trial time limit in s.")]
+StudyDir = Annotated[Path, typer.Argument(help="The study folder (holds study.toml).", show_default=False)]
+
+
+def fail(message: str, code: int = 2) -> typer.Exit:
+    """Print ``Error: message`` on stderr and return the Exit to raise."""
+    typer.echo(f"Error: {message}", err=True)
+    return typer.Exit(code)
+
+
+@contextmanager
+def user_errors() -> Iterator[None]:
+    """Turn a named armcli error (bad input, misuse) into ``Error: <message>`` and exit code 2."""
+    try:
+        yield
+    except ArmcliError as exc:
+        raise fail(str(exc)) from None

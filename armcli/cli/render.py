@@ -1,0 +1,277 @@
+"""Terminal output: rich tables, summaries and progress. The only module of armcli that imports rich.
+
+Rendering takes plain values (results, records) and a ``Console``; it never computes anything that a
+library function could return, so tests can check the numbers and the text apart.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Sequence
+
+from rich.console import Console
+from rich.table import Table
+
+from armcli.kinematics import IKResult
+
+
+def solve_table(result: IKResult, target_m: Sequence[float], arm_name: str) -> Table:
+    """The table ``armcli solve`` prints: joint angles, the position reached, error and flags."""
+    table = Table(title=f"IK for target ({_xyz(target_m)}) m on arm '{arm_name}'", title_justify="left")
+    table.add_column("joint")
+    table.add_column("angle (deg)", justify="right")
+    table.add_column("angle (rad)", justify="right")
+    for name, angle in zip(("yaw", "shoulder", "elbow", "wrist"), result.angles_rad):
+        table.add_row(name, f"{_no_negative_zero(math.degrees(angle), 4):.4f}", f"{_no_negative_zero(angle, 6):.6f}")
+    table.add_section()
+    table.add_row("reached (m)", _xyz(result.position_m), "")
+    table.add_row("error (m)", f"{result.error_m:.3e}", "")
+    table.add_row("iterations", str(result.iterations), "")
+    table.add_row("reachable", "yes" if result.reachable else "NO (nearest reachable pose)", "")
+    table.add_row("solver", result.solver, "")
+    return table
+
+
+def _xyz(values: Sequence[float]) -> str:
+    return ", ".join(f"{_no_negative_zero(v, 6):.6f}" for v in values)
+
+
+def _no_negative_zero(value: float, digits: int) -> float:
+    """``value`` rounded for display, with -0.0 (from a tiny negative) shown as 0."""
+    return round(value, digits) + 0.0
+
+
+def make_console(stderr: bool = False) -> Console:
+    """The console the CLI prints to."""
+    return Console(stderr=stderr)
+
+
+def print_solve(console: Console, result: IKResult, target_m: Sequence[float], arm_name: str) -> None:
+    console.print(solve_table(result, target_m, arm_name))
+
+
+def solve_json(result: IKResult, target_m: Sequence[float], arm_name: str) -> dict:
+    """The JSON object ``armcli solve --json`` prints (keys documented in the README)."""
+    return {
+        "target_m": list(map(float, target_m)),
+        "angles_rad": list(result.angles_rad),
+        "angles_deg": [math.degrees(a) for a in result.angles_rad],
+        "position_m": list(result.position_m),
+        "error_m": result.error_m,
+        "iterations": result.iterations,
+        "reachable": result.reachable,
+        "solver": result.solver,
+        "arm": arm_name,
+    }
+
+
+def _seconds(value: float) -> str:
+    return "-" if value != value else f"{value:.2f}"
+
+
+def trials_table(records, title: str) -> Table:
+    """The table ``armcli session`` prints: one row per trial."""
+    table = Table(title=title, title_justify="left")
+    for name, justify in (("trial", "right"), ("x m", "right"), ("z m", "right"), ("time s", "right"),
+                          ("result", "left"), ("collisions", "right"), ("picks", "right"), ("drops", "right"),
+                          ("path m", "right")):
+        table.add_column(name, justify=justify)
+    for r in records:
+        table.add_row(str(r.trial), f"{r.object_x_m:.3f}", f"{r.object_z_m:.3f}", _seconds(r.task_time_s),
+                      "success" if r.success else "timeout", str(r.collisions), str(r.pick_commands),
+                      str(r.drop_commands), f"{r.path_length_m:.2f}")
+    return table
+
+
+def session_summary(records) -> str:
+    """One line: trials, successes, median task time of the successful ones, collisions."""
+    import statistics
+
+    done = [r.task_time_s for r in records if r.success]
+    median = f"{statistics.median(done):.2f} s" if done else "-"
+    collisions = sum(r.collisions for r in records)
+    return (f"{len(records)} trials, {len(done)} succeeded, {len(records) - len(done)} timed out; "
+            f"median task time of successes {median}; {collisions} collisions")
+
+
+def print_session(console: Console, records, title: str) -> None:
+    console.print(trials_table(records, title))
+    console.print(session_summary(records))
+
+
+class TrialProgress:
+    """A rich progress bar over trials, on stderr; a context manager whose ``update(done, total)`` the
+    session calls after each trial."""
+
+    def __init__(self, description: str, total: int) -> None:
+        from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+        self.progress = Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
+                                 TimeElapsedColumn(), console=Console(stderr=True), transient=True)
+        self.task = self.progress.add_task(description, total=total)
+
+    def __enter__(self):
+        self.progress.__enter__()
+        return self
+
+    def __exit__(self, *exc):
+        return self.progress.__exit__(*exc)
+
+    def update(self, done: int, total: int) -> None:
+        self.progress.update(self.task, completed=done, total=total)
+
+
+def _num(value, digits: int = 2) -> str:
+    if value is None or (isinstance(value, float) and value != value):
+        return "-"
+    return f"{value:.{digits}f}"
+
+
+def _pv(p: float) -> str:
+    return "<.001" if p < 0.001 else f"{p:.3f}"
+
+
+def print_report(console: Console, analysis, written: str | None = None) -> None:
+    """The key tables of a study report, then its findings."""
+    c = analysis.columns
+    table = Table(title=f"{analysis.title}: task time by {c.condition} and {c.task}", title_justify="left")
+    for name in (c.condition, c.task, "trials", "success", "95% CI", "median [IQR] s", "geo mean [95% CI] s",
+                 "collisions/trial"):
+        table.add_column(name, justify="left" if name in (c.condition,) else "right")
+    for _, r in analysis.summary.iterrows():
+        table.add_row(str(r[c.condition]), str(r[c.task]), str(r["trials"]), f"{r['success_rate']:.0%}",
+                      f"{r['success_ci_low']:.0%}-{r['success_ci_high']:.0%}",
+                      f"{_num(r['median'])} [{_num(r['q1'])}, {_num(r['q3'])}]",
+                      f"{_num(r['geo_mean'])} [{_num(r['geo_ci_low'])}, {_num(r['geo_ci_high'])}]",
+                      _num(r["collisions_per_trial"]))
+    console.print(table)
+    if analysis.anova is not None:
+        t = Table(title=f"RM-ANOVA on log time ({len(analysis.anova_subjects)} participants)", title_justify="left")
+        for name in ("effect", "df", "F", "p", "Mauchly W (p)", "eps GG", "p GG", "eps HF", "p HF", "eta2 G",
+                     "eta2 p"):
+            t.add_column(name, justify="left" if name == "effect" else "right")
+        for _, r in analysis.anova.iterrows():
+            t.add_row(str(r["effect"]), f"{r['df1']:.0f}, {r['df2']:.0f}", _num(r["F"]), _pv(r["p"]),
+                      f"{r['W']:.3f} ({_pv(r['p_spher'])})" if r["df1"] > 1 else "-", _num(r["eps_gg"], 3),
+                      _pv(r["p_gg"]), _num(r["eps_hf"], 3), _pv(r["p_hf"]), _num(r["ng2"], 3), _num(r["np2"], 3))
+        console.print(t)
+    for task, entry in analysis.per_task.items():
+        if "wilcoxon" not in entry:
+            continue
+        title = f"Task {task}: pairwise Wilcoxon signed-rank (Holm), n = {entry['subjects']}"
+        if "friedman" in entry:
+            f = entry["friedman"]
+            title += f"; Friedman chi2({f['df']}) = {f['chi2']:.2f}, p {_pv(f['p'])}, W = {f['kendall_w']:.2f}"
+        t = Table(title=title, title_justify="left")
+        for name in ("pair", "V", "p", "p Holm", "r"):
+            t.add_column(name, justify="left" if name == "pair" else "right")
+        for _, w in entry["wilcoxon"].iterrows():
+            t.add_row(f"{w['a']} vs {w['b']}", f"{w['V']:.0f}", _pv(w["p"]), _pv(w["p_holm"]), _num(w["rank_biserial"]))
+        console.print(t)
+    if analysis.mixed is not None:
+        m = analysis.mixed
+        t = Table(title=f"Linear mixed model on log time ({m['n_obs']} trials, {m['n_groups']} participants)",
+                  title_justify="left")
+        for name in ("term", "time ratio", "95% CI", "p"):
+            t.add_column(name, justify="left" if name == "term" else "right")
+        for _, r in m["terms"].iterrows():
+            t.add_row(str(r["term"]), f"{r['ratio']:.3f}", f"{r['ratio_ci_low']:.3f}-{r['ratio_ci_high']:.3f}",
+                      _pv(r["p"]))
+        console.print(t)
+    for sentence in analysis.sentences:
+        console.print(f"- {sentence}", highlight=False)
+    for item in analysis.left_out:
+        console.print(f"[yellow]left out:[/yellow] {item}", highlight=False)
+    if written:
+        console.print(f"Report written to {written}", highlight=False)
+
+
+def _grid(width: int, height: int) -> list[list[str]]:
+    return [[" "] * width for _ in range(height)]
+
+
+def _plot(grid, x: float, y: float, extent: tuple[float, float, float, float], ch: str) -> None:
+    x0, x1, y0, y1 = extent
+    h, w = len(grid), len(grid[0])
+    col = int(round((x - x0) / (x1 - x0) * (w - 1)))
+    row = int(round((y1 - y) / (y1 - y0) * (h - 1)))
+    if 0 <= row < h and 0 <= col < w:
+        grid[row][col] = ch
+
+
+def live_view(t: float, trial: int, trials: int, spawn_t: float, controller, world, arm, layout):
+    """The live screen: a top view (x right, z down the screen) and a side view in the arm's plane, the
+    trial clock and the keys."""
+    import math
+
+    from rich.columns import Columns
+    from rich.panel import Panel
+    from rich.text import Text
+
+    from armcli.kinematics import joint_positions
+
+    points = joint_positions(arm, controller.pose)
+    reach = arm.reach_m + 0.1
+    top, side = _grid(41, 21), _grid(41, 21)
+    top_extent = (-reach, reach, -reach, reach)
+    for box in layout.obstacles:
+        for dx in (-box.half_x_m, 0.0, box.half_x_m):
+            for dz in (-box.half_z_m, 0.0, box.half_z_m):
+                _plot(top, box.x_m + dx, -(box.z_m + dz), top_extent, "#")
+    for wall in layout.bin.walls():
+        for f in (-1.0, -0.5, 0.0, 0.5, 1.0):
+            _plot(top, wall.x_m + f * wall.half_x_m, -(wall.z_m + f * wall.half_z_m), top_extent, "+")
+    obj = world.object_position()
+    yaw = controller.pose[0]
+    side_extent = (-reach, reach, 0.0, reach + arm.base_height_m)
+    for a, b in zip(points[:-1], points[1:]):
+        for f in [i / 8 for i in range(9)]:
+            p = a + (b - a) * f
+            _plot(top, p[0], -p[2], top_extent, ".")
+            r = p[0] * math.cos(yaw) - p[2] * math.sin(yaw)
+            _plot(side, r, p[1], side_extent, ".")
+    ball = controller.ball
+    _plot(top, ball[0], -ball[2], top_extent, "o")
+    _plot(side, ball[0] * math.cos(yaw) - ball[2] * math.sin(yaw), ball[1], side_extent, "o")
+    end = points[-1]
+    _plot(top, end[0], -end[2], top_extent, "@")
+    _plot(side, end[0] * math.cos(yaw) - end[2] * math.sin(yaw), end[1], side_extent, "@")
+    if obj is not None:
+        _plot(top, obj[0], -obj[2], top_extent, "X")
+        _plot(side, obj[0] * math.cos(yaw) - obj[2] * math.sin(yaw), obj[1] + layout.obj.height_m / 2,
+              side_extent, "X")
+    for c in range(41):
+        side[-1][c] = "_" if side[-1][c] == " " else side[-1][c]
+    views = Columns([Panel(Text("\n".join("".join(r) for r in top)), title="top (x right, z down)"),
+                     Panel(Text("\n".join("".join(r) for r in side)), title="side (arm plane)")])
+    status = (f"trial {trial}/{trials}   time {t - spawn_t:5.1f} s   "
+              f"{'carrying' if world.carrying else 'empty'}   "
+              "W/S up/down  A/D left/right  Z/X near/far  E pick  Q drop  arrows/PgUp/PgDn camera  Esc Esc stop")
+    from rich.console import Group
+
+    return Group(views, Text(status))
+
+
+class LiveScreen:
+    """A rich Live display on stdout that :func:`live_view` frames are pushed into."""
+
+    def __init__(self, arm, layout, trials: int) -> None:
+        from rich.live import Live
+
+        self.arm, self.layout, self.trials = arm, layout, trials
+        self.live = Live(auto_refresh=False, console=Console(), transient=False)
+        self.spawn_t = 0.0
+        self.trial = 0
+
+    def __enter__(self):
+        self.live.__enter__()
+        return self
+
+    def __exit__(self, *exc):
+        return self.live.__exit__(*exc)
+
+    def draw(self, t: float, trial: int, controller, world) -> None:
+        if trial != self.trial:
+            self.trial, self.spawn_t = trial, t
+        self.live.update(live_view(t, trial, self.trials, self.spawn_t, controller, world, self.arm, self.layout),
+                         refresh=True)

@@ -1,0 +1,202 @@
+"""Recordings: JSON Lines, a header then one input event per line (optionally gzip-compressed).
+
+A recording is what a session's input source delivered; replayed, it gives the same trials. Readers raise
+:class:`~armcli.errors.RecordingError` with ``file:line`` and what was expected.
+"""
+
+from __future__ import annotations
+
+import gzip
+import json
+import os
+from pathlib import Path
+
+from armcli.errors import RecordingError
+from armcli.events import EVENT_TYPES
+from armcli.formats.atomic import atomic_write
+from armcli.formats.toml_files import arm_to_mapping, check_type
+from armcli.kinematics import ArmSpec
+from armcli.sim.layout import WorldLayout, layout_to_mapping
+from armcli.sim.session import SessionConfig, SessionResult
+
+RECORDING_FORMAT = "armcli.recording"
+
+
+RECORDING_VERSION = 1
+
+
+#: Event fields and their types, by event type. ``camera`` lines are logged state, skipped on replay.
+_EVENT_FIELDS = {
+    "key_down": {"key": str},
+    "key_up": {"key": str},
+    "joy_axis": {"axis": str, "value": float},
+    "joy_button": {"button": int, "pressed": bool},
+    "hand": {"x": float, "y": float, "z": float},
+    "speech": {"token": str},
+    "speech_audio": {"audio": str},
+    "gesture": {"name": str},
+    "camera": {"yaw_rad": float, "pitch_rad": float, "distance_m": float},
+    "hand_landmarks": {"landmarks": list},
+}
+
+
+_HEADER_FIELDS = {"format": str, "version": int, "interface": str, "task": int, "trials": int,
+                  "time_limit_s": float, "seed": int, "participant": str, "dt_s": float, "arm": dict,
+                  "world": dict}
+
+
+def _reject_constant(name: str):
+    raise ValueError(f"{name} is not a finite number")
+
+
+def _landmarks(value, path, number) -> tuple:
+    """21 points of 2 or 3 finite numbers each, as a tuple of tuples."""
+    ok = isinstance(value, list) and len(value) == 21 and all(
+        isinstance(p, list) and len(p) in (2, 3) and all(check_type(v, float) for v in p) for p in value)
+    if not ok:
+        raise RecordingError(f"{path}:{number}: hand_landmarks field 'landmarks' must be 21 points of 2 or 3 "
+                             "finite numbers")
+    return tuple(tuple(float(v) for v in p) for p in value)
+
+
+def recording_header(arm: ArmSpec, layout: WorldLayout, config: SessionConfig, params=None,
+                     listener: dict | None = None) -> dict:
+    """A recording's header line: what the session ran (interface, task, seed, arm, world ...), the scripted
+    participant's parameters if there was one, and the voice it spoke through (``speech_listener``)."""
+    header = {
+        "format": RECORDING_FORMAT,
+        "version": RECORDING_VERSION,
+        "interface": config.interface,
+        "task": config.rules.task,
+        "trials": config.rules.trials,
+        "time_limit_s": config.rules.time_limit_s,
+        "seed": config.seed,
+        "participant": config.participant,
+        "dt_s": config.dt_s,
+        "arm": arm_to_mapping(arm),
+        "world": layout_to_mapping(layout),
+    }
+    if params is not None:
+        header["participant_params"] = params.as_dict()
+    if listener is not None:
+        header["speech_listener"] = listener   # which voice spoke through the recogniser
+    return header
+
+
+def session_header(result: SessionResult) -> dict:
+    """The recording header of a session that ran (see :func:`recording_header`)."""
+    return recording_header(result.arm, result.layout, result.config, result.params, result.listener)
+
+
+def event_to_json(event) -> str:
+    """One input event as a JSON line (without the newline)."""
+    data = {"t": event.t, "type": event.type}
+    for name in _EVENT_FIELDS[event.type]:
+        value = getattr(event, name)
+        data[name] = [list(p) for p in value] if name == "landmarks" else value
+    return json.dumps(data, allow_nan=False, separators=(",", ":"))
+
+
+def write_recording(path: str | os.PathLike, header: dict, events: list, camera: list | tuple = ()) -> None:
+    """Write a recording atomically: the header line, then the events (and camera poses) in time order.
+
+    A path ending in ``.gz`` is written gzip-compressed (with no time stamp, so equal recordings give equal
+    bytes).
+    """
+    lines = [json.dumps(header, allow_nan=False, sort_keys=False)]
+    cam = [{"t": c[0], "type": "camera", "yaw_rad": c[1], "pitch_rad": c[2], "distance_m": c[3]} for c in camera]
+    merged = sorted([(e.t, 0, i) for i, e in enumerate(events)] + [(c["t"], 1, i) for i, c in enumerate(cam)])
+    for _, kind, i in merged:
+        lines.append(event_to_json(events[i]) if kind == 0 else json.dumps(cam[i], allow_nan=False))
+    text = "\n".join(lines) + "\n"
+    if str(path).endswith(".gz"):
+        with atomic_write(path, "wb") as handle:
+            with gzip.GzipFile(fileobj=handle, mode="wb", mtime=0, filename="") as packed:
+                packed.write(text.encode("utf-8"))
+    else:
+        with atomic_write(path) as handle:
+            handle.write(text)
+
+
+def read_recording(path: str | os.PathLike, interface: str | None = None) -> tuple[dict, list]:
+    """Read and validate a recording; returns (header, input events in order).
+
+    Raises
+    ------
+    RecordingError
+        ``file:line: ...`` for a missing file, a truncated or non-JSON line, a wrong format or schema
+        version, an unknown event type, a missing or mistyped field, a NaN or infinity, a time stamp that
+        goes back, or (with ``interface``) a recording made with another interface.
+    """
+    path = Path(path)
+    try:
+        if path.suffix == ".gz":
+            with gzip.open(path, "rt", encoding="utf-8") as handle:
+                text = handle.read()
+        else:
+            text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise RecordingError(f"{path}: file not found") from None
+    except (EOFError, gzip.BadGzipFile) as exc:
+        raise RecordingError(f"{path}: damaged gzip file ({exc})") from None
+    except IsADirectoryError:
+        raise RecordingError(f"{path}: is a folder, not a recording") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise RecordingError(f"{path}: cannot read: {exc}") from None
+    lines = text.split("\n")
+    if lines and lines[-1] == "":
+        lines.pop()
+    elif lines:
+        raise RecordingError(f"{path}:{len(lines)}: truncated line (no newline at the end of the file)")
+    if not lines:
+        raise RecordingError(f"{path}:1: empty file, expected a header line")
+
+    def parse(number: int, line: str) -> dict:
+        try:
+            data = json.loads(line, parse_constant=_reject_constant)
+        except ValueError as exc:
+            raise RecordingError(f"{path}:{number}: not valid JSON ({exc})") from None
+        if not isinstance(data, dict):
+            raise RecordingError(f"{path}:{number}: expected a JSON object")
+        return data
+
+    header = parse(1, lines[0])
+    if header.get("format") != RECORDING_FORMAT:
+        raise RecordingError(f"{path}:1: not an armcli recording (format {header.get('format')!r})")
+    if header.get("version") != RECORDING_VERSION:
+        raise RecordingError(f"{path}:1: schema version {header.get('version')!r}; armcli reads version "
+                             f"{RECORDING_VERSION}")
+    for name, kind in _HEADER_FIELDS.items():
+        if not check_type(header.get(name), kind):
+            raise RecordingError(f"{path}:1: header field '{name}' missing or not a {kind.__name__}")
+    if interface is not None and header["interface"] != interface:
+        raise RecordingError(f"{path}:1: recorded with interface '{header['interface']}', not '{interface}'")
+    events = []
+    last_t = 0.0
+    for number, line in enumerate(lines[1:], start=2):
+        data = parse(number, line)
+        kind = data.get("type")
+        if kind not in _EVENT_FIELDS:
+            raise RecordingError(f"{path}:{number}: unknown event type {kind!r}")
+        t = data.get("t")
+        if not check_type(t, float) or t < 0:
+            raise RecordingError(f"{path}:{number}: 't' must be a finite time >= 0, got {t!r}")
+        if t < last_t:
+            raise RecordingError(f"{path}:{number}: time goes back ({t} after {last_t})")
+        last_t = t
+        fields = _EVENT_FIELDS[kind]
+        for name, ftype in fields.items():
+            if not check_type(data.get(name), ftype):
+                raise RecordingError(f"{path}:{number}: {kind} field '{name}' missing or not a finite "
+                                     f"{ftype.__name__}, got {data.get(name)!r}")
+        extra = sorted(set(data) - set(fields) - {"t", "type"})
+        if extra:
+            raise RecordingError(f"{path}:{number}: {kind} has unknown field '{extra[0]}'")
+        if kind == "camera":
+            continue
+        if kind == "hand_landmarks":
+            events.append(EVENT_TYPES[kind](float(t), _landmarks(data["landmarks"], path, number)))
+            continue
+        events.append(EVENT_TYPES[kind](float(t), *(data[name] if ftype is not float else float(data[name])
+                                                    for name, ftype in fields.items())))
+    return header, events

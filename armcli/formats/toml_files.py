@@ -1,0 +1,233 @@
+"""TOML files: arms, worlds and interface settings, each versioned and validated on read.
+
+Readers raise :class:`~armcli.errors.FormatError` (or a named subclass) whose message starts with the file
+and, where it applies, the line or field: ``data/arms/bad.toml: field 'link_lengths_m': must be > 0``. The
+shipped defaults are package data (``armcli/data``), read with :mod:`importlib.resources`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import importlib.resources
+import math
+import os
+import re
+import tomllib
+from pathlib import Path
+from typing import Any
+
+from armcli.errors import ArmSpecError, FormatError
+from armcli.interfaces import SETTINGS
+from armcli.kinematics import ArmSpec
+from armcli.sim.layout import WorldLayout, layout_from_mapping
+
+ARM_FORMAT_VERSION = 1
+
+
+_ARM_FIELDS = {
+    "format_version": int,
+    "name": str,
+    "base_height_m": float,
+    "link_lengths_m": list,
+    "yaw_limits_rad": list,
+    "pitch_limits_rad": list,
+    "speed_limits_rad_s": list,
+    "end_effector_radius_m": float,
+    "home_rad": list,
+}
+
+
+def package_data(*parts: str) -> Path:
+    """A file shipped inside the package (``armcli/data/...``), as a path (armcli installs unzipped)."""
+    return Path(str(importlib.resources.files("armcli").joinpath("data", *parts)))
+
+
+#: The arm shipped with armcli and used when no ``--arm`` is given.
+DEFAULT_ARM_PATH = package_data("arms", "titan4.toml")
+
+
+def read_toml(path: str | os.PathLike) -> dict[str, Any]:
+    """Parse a TOML file; a missing file or a syntax error is a FormatError naming the file and line."""
+    path = Path(path)
+    try:
+        with path.open("rb") as handle:
+            return tomllib.load(handle)
+    except FileNotFoundError:
+        raise FormatError(f"{path}: file not found") from None
+    except IsADirectoryError:
+        raise FormatError(f"{path}: is a folder, not a TOML file") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise FormatError(_toml_error(path, exc)) from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise FormatError(f"{path}: cannot read: {exc}") from None
+
+
+def _toml_error(path: Path, exc: tomllib.TOMLDecodeError) -> str:
+    """``file:line: not valid TOML: reason (column N)`` from tomllib's ``reason (at line L, column N)``."""
+    match = re.search(r"^(.*) \(at line (\d+), column (\d+)\)$", str(exc))
+    if match is None:
+        return f"{path}: not valid TOML: {exc}"
+    reason, line, column = match.groups()
+    return f"{path}:{line}: not valid TOML: {reason} (column {column})"
+
+
+def arm_from_mapping(data: dict[str, Any], source: str = "<arm>") -> ArmSpec:
+    """Build an :class:`ArmSpec` from the mapping of an arm file, checking every field.
+
+    Raises
+    ------
+    ArmSpecError
+        Naming ``source`` and the field: unknown or missing keys, wrong types, values out of range.
+    """
+    unknown = sorted(set(data) - set(_ARM_FIELDS))
+    if unknown:
+        raise ArmSpecError(unknown[0], f"unknown key (expected one of: {', '.join(_ARM_FIELDS)})", source)
+    missing = [key for key in _ARM_FIELDS if key not in data]
+    if missing:
+        raise ArmSpecError(missing[0], "missing", source)
+    version = data["format_version"]
+    if version != ARM_FORMAT_VERSION:
+        raise ArmSpecError("format_version", f"armcli reads version {ARM_FORMAT_VERSION}, got {version!r}", source)
+    if not isinstance(data["name"], str) or not data["name"]:
+        raise ArmSpecError("name", "must be a non-empty string", source)
+
+    def number(key: str) -> float:
+        return _number(data[key], key, source)
+
+    def numbers(key: str, count: int) -> tuple[float, ...]:
+        value = data[key]
+        if not isinstance(value, list) or len(value) != count:
+            raise ArmSpecError(key, f"must be a list of {count} numbers, got {value!r}", source)
+        return tuple(_number(v, f"{key}[{i}]", source) for i, v in enumerate(value))
+
+    pitch = data["pitch_limits_rad"]
+    if not isinstance(pitch, list) or len(pitch) != 3:
+        raise ArmSpecError("pitch_limits_rad", f"must be 3 [lower, upper] pairs, got {pitch!r}", source)
+    pairs = []
+    for i, pair in enumerate(pitch):
+        if not isinstance(pair, list) or len(pair) != 2:
+            raise ArmSpecError(f"pitch_limits_rad[{i}]", f"must be [lower, upper], got {pair!r}", source)
+        pairs.append(tuple(_number(v, f"pitch_limits_rad[{i}]", source) for v in pair))
+    try:
+        return ArmSpec(
+            name=data["name"],
+            base_height_m=number("base_height_m"),
+            link_lengths_m=numbers("link_lengths_m", 3),
+            yaw_limits_rad=numbers("yaw_limits_rad", 2),
+            pitch_limits_rad=tuple(pairs),
+            speed_limits_rad_s=numbers("speed_limits_rad_s", 4),
+            end_effector_radius_m=number("end_effector_radius_m"),
+            home_rad=numbers("home_rad", 4),
+        )
+    except ArmSpecError as exc:
+        raise ArmSpecError(exc.field, str(exc).split(": ", 1)[1], source) from None
+
+
+def _number(value: Any, key: str, source: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ArmSpecError(key, f"must be a number, got {value!r}", source)
+    if not math.isfinite(value):
+        raise ArmSpecError(key, f"must be finite, got {value!r}", source)
+    return float(value)
+
+
+def load_arm(path: str | os.PathLike | None = None) -> ArmSpec:
+    """Read and validate an arm file (TOML); ``None`` reads the shipped default, ``titan4``."""
+    path = Path(path) if path is not None else DEFAULT_ARM_PATH
+    return arm_from_mapping(read_toml(path), str(path))
+
+
+def arm_to_mapping(spec: ArmSpec) -> dict[str, Any]:
+    """The arm as the mapping of an arm file (the inverse of :func:`arm_from_mapping`)."""
+    return {
+        "format_version": ARM_FORMAT_VERSION,
+        "name": spec.name,
+        "base_height_m": spec.base_height_m,
+        "link_lengths_m": list(spec.link_lengths_m),
+        "yaw_limits_rad": list(spec.yaw_limits_rad),
+        "pitch_limits_rad": [list(p) for p in spec.pitch_limits_rad],
+        "speed_limits_rad_s": list(spec.speed_limits_rad_s),
+        "end_effector_radius_m": spec.end_effector_radius_m,
+        "home_rad": list(spec.home_rad),
+    }
+
+
+DEFAULT_WORLD_PATH = package_data("worlds", "default.toml")
+
+
+def load_world(path: str | os.PathLike | None = None) -> WorldLayout:
+    """Read and validate a world file (TOML); ``None`` reads ``data/worlds/default.toml``."""
+    path = Path(path) if path is not None else DEFAULT_WORLD_PATH
+    return layout_from_mapping(read_toml(path), str(path))
+
+
+def check_type(value: Any, kind: type) -> bool:
+    """Whether ``value`` is of ``kind``: a float is any finite int or float, never a bool; an int is no bool."""
+    if kind is float:
+        return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+    if kind is int:
+        return isinstance(value, int) and not isinstance(value, bool)
+    return isinstance(value, kind)
+
+
+DEFAULT_SETTINGS_DIR = package_data("interfaces")
+
+
+def settings_from_mapping(interface: str, data: dict, source: str):
+    """Interface settings from a settings file's mapping; every key optional, unknown keys refused."""
+    cls = SETTINGS[interface]
+    defaults = cls()
+    data = dict(data)
+    if data.pop("format_version", 1) != 1:
+        raise FormatError(f"{source}: field 'format_version': armcli reads version 1")
+    if data.pop("interface", interface) != interface:
+        raise FormatError(f"{source}: field 'interface': this file is not for the {interface} interface")
+    values = {}
+    for f in dataclasses.fields(cls):
+        if f.name not in data:
+            continue
+        value = data.pop(f.name)
+        default = getattr(defaults, f.name)
+        if isinstance(default, dict):
+            if not isinstance(value, dict) or not all(isinstance(v, str) and v for v in value.values()):
+                raise FormatError(f"{source}: field '{f.name}': must be a table of action = \"key\"")
+            unknown = sorted(set(value) - set(default))
+            if unknown:
+                raise FormatError(f"{source}: field '{f.name}.{unknown[0]}': unknown action "
+                                  f"(expected: {', '.join(default)})")
+            merged = {**default, **value}
+            if len(set(merged.values())) != len(merged):
+                raise FormatError(f"{source}: field '{f.name}': two actions share one key")
+            values[f.name] = merged
+        elif f.name == "device_buttons":
+            if not isinstance(value, list) or len(value) != 4 or not all(check_type(v, int) and v >= 0 for v in value):
+                raise FormatError(f"{source}: field 'device_buttons': must be 4 button indices (whole numbers >= 0)")
+            values[f.name] = tuple(value)
+        elif f.name == "device_y_sign":
+            if value not in (1, -1) or isinstance(value, bool):
+                raise FormatError(f"{source}: field 'device_y_sign': must be 1 or -1, got {value!r}")
+            values[f.name] = value
+        elif isinstance(default, tuple):
+            if (not isinstance(value, list) or len(value) != 2 or not all(check_type(v, float) for v in value)
+                    or not value[0] < value[1]):
+                raise FormatError(f"{source}: field '{f.name}': must be [lower, upper] with lower < upper")
+            values[f.name] = (float(value[0]), float(value[1]))
+        elif isinstance(default, int):
+            if not check_type(value, int) or value < (0 if f.name.startswith("device_") else 1):
+                raise FormatError(f"{source}: field '{f.name}': must be a whole number >= 1, got {value!r}")
+            values[f.name] = value
+        else:
+            if not check_type(value, float) or value < 0 or (value == 0 and f.name != "dead_zone"):
+                raise FormatError(f"{source}: field '{f.name}': must be a positive finite number, got {value!r}")
+            if f.name == "dead_zone" and value >= 1:
+                raise FormatError(f"{source}: field 'dead_zone': must be below 1, got {value!r}")
+            values[f.name] = float(value)
+    if data:
+        raise FormatError(f"{source}: field '{sorted(data)[0]}': unknown key for the {interface} interface")
+    return cls(**values)
+
+
+def load_interface_settings(interface: str, path: str | os.PathLike | None = None):
+    """Read an interface's settings file; ``None`` reads the shipped ``data/interfaces/<name>.toml``."""
+    path = Path(path) if path is not None else DEFAULT_SETTINGS_DIR / f"{interface}.toml"
+    return settings_from_mapping(interface, read_toml(path), str(path))

@@ -1,0 +1,241 @@
+"""Studies: ``study.toml``, counterbalancing and the seeds every session derives from.
+
+A study folder holds ``study.toml``, ``sessions/<participant>/<interface>-task<N>/`` (each a session written
+by :func:`armcli.formats.trials.write_session`, plus ``session.json``) and ``report/``.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import zlib
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from armcli.errors import StudyError
+from armcli.formats.toml_files import read_toml
+from armcli.interfaces import INTERFACES
+from armcli.sim.participants import STREAM_STUDY_PARAMS, ParticipantParams, draw_participant, participant_rng
+from armcli.sim.tasks import TASKS
+
+STUDY_FORMAT_VERSION = 1
+
+
+SESSION_DIR = "sessions"
+
+
+def balanced_latin_square(conditions: list[str]) -> list[list[str]]:
+    """Orders of ``conditions`` such that each appears in each position equally often and each one follows
+    each other one equally often (Williams 1949). An odd number of conditions needs the square and its
+    mirror image: 2k sequences; an even number needs k.
+
+    Examples
+    --------
+    >>> balanced_latin_square(["A", "B", "C"])
+    [['A', 'B', 'C'], ['B', 'C', 'A'], ['C', 'A', 'B'], ['C', 'B', 'A'], ['A', 'C', 'B'], ['B', 'A', 'C']]
+    """
+    n = len(conditions)
+    # First row 0, 1, n-1, 2, n-2, ...; each next row adds 1 (mod n).
+    first, low, high = [0], 1, n - 1
+    while len(first) < n:
+        first.append(low)
+        low += 1
+        if len(first) < n:
+            first.append(high)
+            high -= 1
+    rows = [[conditions[(c + r) % n] for c in first] for r in range(n)]
+    if n % 2 == 1:
+        rows += [row[::-1] for row in rows]
+    return rows
+
+
+@dataclass(frozen=True)
+class RecordedSession:
+    participant: str
+    interface: str
+    task: int
+    path: Path
+
+
+@dataclass(frozen=True)
+class StudySpec:
+    """A parsed, validated ``study.toml``."""
+
+    folder: Path
+    name: str
+    arm_path: Path | None
+    world_path: Path | None
+    interfaces: tuple[str, ...]
+    tasks: tuple[int, ...]
+    trials: int
+    time_limit_s: float
+    participants: tuple[str, ...]
+    seed: int
+    population: dict = field(default_factory=dict)
+    counterbalance: str = "latin"
+    recordings: tuple[RecordedSession, ...] = ()
+    speech_audio: bool = False
+
+    def orders(self) -> dict[str, list[str]]:
+        """Each participant's interface order (balanced Latin square rows in turn, or the listed order)."""
+        if self.counterbalance == "none":
+            return {p: list(self.interfaces) for p in self.participants}
+        square = balanced_latin_square(list(self.interfaces))
+        return {p: square[i % len(square)] for i, p in enumerate(self.participants)}
+
+    def balanced(self) -> bool:
+        if self.counterbalance == "none":
+            return True
+        return len(self.participants) % len(balanced_latin_square(list(self.interfaces))) == 0
+
+    def sessions(self) -> list[tuple[str, str, int]]:
+        """Every (participant, interface, task) in run order: interfaces in the participant's order, the
+        tasks in the listed order within each interface."""
+        orders = self.orders()
+        return [(p, i, t) for p in self.participants for i in orders[p] for t in self.tasks]
+
+
+_STUDY_KEYS = {"format_version", "name", "arm", "world", "interfaces", "tasks", "trials", "time_limit_s",
+               "counterbalance", "participants", "recording"}
+
+
+_POPULATION_FIELDS = {f for f in ParticipantParams.__dataclass_fields__ if f not in ("participant", "max_keys",
+                                                                                     "grip_mode")}
+
+
+def load_study(folder: str | os.PathLike) -> StudySpec:
+    """Read and validate ``DIR/study.toml``.
+
+    Raises
+    ------
+    StudyError
+        For a missing folder or file, an unknown key or interface, a bad number, a recording that does not
+        exist: the message names ``study.toml`` and the field.
+    """
+    folder = Path(folder)
+    if not folder.is_dir():
+        raise StudyError(f"{folder}: no such study folder")
+    path = folder / "study.toml"
+    if not path.exists():
+        raise StudyError(f"{path}: file not found (a study folder needs a study.toml)")
+    data = read_toml(path)
+
+    def bad(key: str, message: str) -> StudyError:
+        return StudyError(f"{path}: field '{key}': {message}")
+
+    unknown = sorted(set(data) - _STUDY_KEYS)
+    if unknown:
+        raise bad(unknown[0], f"unknown key (expected: {', '.join(sorted(_STUDY_KEYS))})")
+    if data.get("format_version") != STUDY_FORMAT_VERSION:
+        raise bad("format_version", f"armcli reads version {STUDY_FORMAT_VERSION}, got {data.get('format_version')!r}")
+    name = data.get("name")
+    if not isinstance(name, str) or not name:
+        raise bad("name", "must be a non-empty string")
+    interfaces = data.get("interfaces", list(INTERFACES))
+    if not isinstance(interfaces, list) or not interfaces or len(set(interfaces)) != len(interfaces):
+        raise bad("interfaces", "must be a list of distinct interface names")
+    for interface in interfaces:
+        if interface not in INTERFACES:
+            raise bad("interfaces", f"unknown interface {interface!r} (choose from {', '.join(INTERFACES)})")
+    tasks = data.get("tasks", [1, 2])
+    if not isinstance(tasks, list) or not tasks or any(t not in TASKS for t in tasks) or len(set(tasks)) != len(tasks):
+        raise bad("tasks", "must be a list of distinct tasks, 1 and/or 2")
+    trials = data.get("trials", 15)
+    if isinstance(trials, bool) or not isinstance(trials, int) or trials < 1:
+        raise bad("trials", f"must be a whole number >= 1, got {trials!r}")
+    limit = data.get("time_limit_s", 60.0)
+    if isinstance(limit, bool) or not isinstance(limit, (int, float)) or not math.isfinite(limit) or limit <= 0:
+        raise bad("time_limit_s", f"must be a positive number of seconds, got {limit!r}")
+    counterbalance = data.get("counterbalance", "latin")
+    if counterbalance not in ("latin", "none"):
+        raise bad("counterbalance", f"must be 'latin' (balanced Latin square) or 'none', got {counterbalance!r}")
+    people = data.get("participants")
+    if not isinstance(people, dict):
+        raise bad("participants", "missing or not a table")
+    extra = sorted(set(people) - {"count", "seed", "prefix", "population", "speech_audio"})
+    if extra:
+        raise bad(f"participants.{extra[0]}", "unknown key (expected: count, seed, prefix, population, "
+                                              "speech_audio)")
+    speech_audio = people.get("speech_audio", False)
+    if not isinstance(speech_audio, bool):
+        raise bad("participants.speech_audio", f"must be true or false, got {speech_audio!r}")
+    count, seed, prefix = people.get("count"), people.get("seed", 0), people.get("prefix", "P")
+    if isinstance(count, bool) or not isinstance(count, int) or count < 1:
+        raise bad("participants.count", f"must be a whole number >= 1, got {count!r}")
+    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+        raise bad("participants.seed", f"must be a whole number >= 0, got {seed!r}")
+    if not isinstance(prefix, str):
+        raise bad("participants.prefix", "must be a string")
+    population = people.get("population", {})
+    if not isinstance(population, dict):
+        raise bad("participants.population", "must be a table")
+    for key, value in population.items():
+        _check_distribution(key, value, bad)
+    width = max(2, len(str(count)))
+    participants = tuple(f"{prefix}{i:0{width}d}" for i in range(1, count + 1))
+    recordings = []
+    for i, entry in enumerate(data.get("recording", [])):
+        where = f"recording[{i}]"
+        if not isinstance(entry, dict) or set(entry) != {"participant", "interface", "task", "file"}:
+            raise bad(where, "needs exactly participant, interface, task and file")
+        if entry["participant"] not in participants:
+            raise bad(f"{where}.participant", f"{entry['participant']!r} is not one of the study's participants")
+        if entry["interface"] not in interfaces:
+            raise bad(f"{where}.interface", f"{entry['interface']!r} is not one of the study's interfaces")
+        if entry["task"] not in tasks:
+            raise bad(f"{where}.task", f"{entry['task']!r} is not one of the study's tasks")
+        file = folder / entry["file"]
+        if not file.exists():
+            raise bad(f"{where}.file", f"{file}: file not found")
+        recordings.append(RecordedSession(entry["participant"], entry["interface"], entry["task"], file))
+    return StudySpec(
+        folder=folder, name=name,
+        arm_path=(folder / data["arm"]) if "arm" in data else None,
+        world_path=(folder / data["world"]) if "world" in data else None,
+        interfaces=tuple(interfaces), tasks=tuple(tasks), trials=trials, time_limit_s=float(limit),
+        participants=participants, seed=seed, population=population, counterbalance=counterbalance,
+        recordings=tuple(recordings), speech_audio=speech_audio,
+    )
+
+
+def _check_distribution(key: str, value, bad) -> None:
+    where = f"participants.population.{key}"
+    if key not in _POPULATION_FIELDS:
+        raise bad(where, f"unknown parameter (expected one of: {', '.join(sorted(_POPULATION_FIELDS))})")
+    if isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value) and value > 0:
+        return
+    if isinstance(value, dict) and len(value) == 1:
+        (kind, args), = value.items()
+        if kind in ("uniform", "lognormal") and isinstance(args, list) and len(args) == 2 and all(
+                isinstance(a, (int, float)) and not isinstance(a, bool) and math.isfinite(a) for a in args):
+            lo, hi = args
+            if kind == "uniform" and 0 < lo < hi:
+                return
+            if kind == "lognormal" and lo > 0 and hi >= 0:
+                return
+    raise bad(where, "must be a positive number, {uniform = [low, high]} or {lognormal = [median, sigma]}")
+
+
+def participant_params(spec: StudySpec, participant: str) -> ParticipantParams:
+    """A participant's parameters: drawn once from the population by the study seed and their id (the same
+    person in every session), then the study's population overrides drawn from the same stream."""
+    rng = participant_rng(spec.seed, participant, STREAM_STUDY_PARAMS)
+    params = draw_participant(participant, rng)
+    overrides = {}
+    for key in sorted(spec.population):
+        value = spec.population[key]
+        if isinstance(value, dict):
+            (kind, (a, b)), = value.items()
+            overrides[key] = float(rng.uniform(a, b) if kind == "uniform" else rng.lognormal(math.log(a), b))
+        else:
+            overrides[key] = float(value)
+    return ParticipantParams(**{**params.as_dict(), **overrides})
+
+
+def session_seed(spec: StudySpec, participant: str, interface: str, task: int) -> int:
+    """A session's seed (object positions and the participant's noise), stable across runs and machines."""
+    return zlib.crc32(f"{spec.seed}/{participant}/{interface}/{task}".encode("utf-8"))
+
+
+def session_folder(spec: StudySpec, participant: str, interface: str, task: int) -> Path:
+    return spec.folder / SESSION_DIR / participant / f"{interface}-task{task}"

@@ -1,12 +1,12 @@
 """Input events: what a device (or a scripted participant, or a recording) says, stamped with sim time.
 
 Every event has ``t`` (simulation seconds since the session started) and a ``type``. The on-disk form is one
-JSON object per event (see :mod:`armcli.formats`): ``{"t": 1.25, "type": "key_down", "key": "w"}``.
+JSON object per event (see :mod:`armcli.formats.recording`): ``{"t": 1.25, "type": "key_down", "key": "w"}``.
 """
 
 from __future__ import annotations
 
-from typing import NamedTuple, Union
+from typing import NamedTuple
 
 
 class KeyDown(NamedTuple):
@@ -83,6 +83,5 @@ class HandLandmarks(NamedTuple):
     type = "hand_landmarks"
 
 
-InputEvent = Union[KeyDown, KeyUp, JoyAxis, JoyButton, HandSample, Speech, SpeechAudio, Gesture, HandLandmarks]
 EVENT_TYPES = {cls.type: cls for cls in (KeyDown, KeyUp, JoyAxis, JoyButton, HandSample, Speech, SpeechAudio,
                                          Gesture, HandLandmarks)}

@@ -3,6 +3,7 @@ and a trials table that survives bad sessions."""
 
 from __future__ import annotations
 
+import csv
 import filecmp
 import itertools
 import shutil
@@ -58,6 +59,9 @@ def make_study(tmp_path: Path, text: str = SMALL) -> Path:
     ("seed = 5", "seed = 5\nwho = 1", "field 'participants.who'"),
     ('name = "small"', 'name = "small"\ncolour = 1', "field 'colour'"),
     ("tasks = [1]", "tasks = [3]", "field 'tasks'"),
+    ("tasks = [1]", "tasks = [1]\nsettings = 5", "field 'settings'"),
+    ("tasks = [1]", 'tasks = [1]\n[settings]\nmouse = "m.toml"', "field 'settings.mouse'"),
+    ("tasks = [1]", 'tasks = [1]\n[settings]\nkeyboard = "none.toml"', "none.toml: file not found"),
 ])
 def test_bad_study_file_names_the_file_and_field(tmp_path, old, new, message):
     folder = make_study(tmp_path, SMALL.replace(old, new))
@@ -130,10 +134,33 @@ def test_bad_missing_and_stray_sessions_are_listed_not_fatal(tmp_path):
     assert set(data.trials["order"]) <= {1, 2, 3}
 
 
+def test_a_study_runs_with_its_interface_settings(tmp_path):
+    """study.toml may name an interface's settings file, and the study's sessions use it (as
+    ``armcli session --settings`` does); without one, the shipped file."""
+    folder = make_study(tmp_path, SMALL.replace('["keyboard", "joystick", "depth"]', '["keyboard"]'))
+    trials_csv = session_folder(load_study(folder), "P02", "keyboard", 1) / "trials.csv"
+    run_study(load_study(folder))
+    shipped = trials_csv.read_bytes()
+    text = (folder / "study.toml").read_text()
+    for step, same in (("0.004", True), ("0.002", False)):   # 0.004: the shipped file's value
+        (folder / "keys.toml").write_text(f'format_version = 1\ninterface = "keyboard"\nstep_m = {step}\n')
+        (folder / "study.toml").write_text(text + '[settings]\nkeyboard = "keys.toml"\n')
+        spec = load_study(folder)
+        assert spec.settings_paths == {"keyboard": folder / "keys.toml"}
+        run_study(spec, force=True)
+        assert (trials_csv.read_bytes() == shipped) is same, step
+
+
+#: One session of each interface and task, spread over participants and orders.
+PILOT_SAMPLE = (("P01", "keyboard", 1), ("P04", "joystick", 2), ("P09", "depth", 1), ("P12", "depth", 2))
+
+
 def test_shipped_pilot_sessions_are_what_the_code_makes(tmp_path):
-    """The pilot in the repository is current: two of its sessions, regenerated, match bit for bit."""
+    """The pilot in the repository is current: sessions of all three interfaces, regenerated, match bit
+    for bit (trials, events and session.json)."""
     spec = load_study(ROOT / "studies" / "pilot")
-    for job in plan_runs(spec, force=True)[:: 35]:
+    jobs = {(j.participant, j.interface, j.task): j for j in plan_runs(spec, force=True)}
+    for job in (jobs[key] for key in PILOT_SAMPLE):
         shipped = Path(job.folder)
         assert shipped.exists(), f"{shipped} is missing: run `armcli study run studies/pilot`"
         fresh = tmp_path / shipped.relative_to(spec.folder)

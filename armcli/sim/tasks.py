@@ -148,7 +148,6 @@ class TrialTracker:
         elif event.kind == "drop":
             self.drop_t = event.t
         elif event.kind == "landed" and event.what == "bin" and self.rules.task == 2:
-            self.end_t = event.t
             return "success"
         return None
 

@@ -16,7 +16,7 @@ from pathlib import Path
 
 from armcli.errors import ArmcliError, StudyError
 from armcli.formats.atomic import atomic_folder, atomic_write
-from armcli.formats.toml_files import load_arm, load_world
+from armcli.formats.toml_files import load_arm, load_interface_settings, load_world
 from armcli.formats.trials import write_session
 from armcli.sim.participants import ParticipantParams
 from armcli.speech.replay import read_replay
@@ -37,6 +37,7 @@ class SessionJob:
     params: dict | None
     recording: str | None
     voice_seed: int | None = None   # speak through the recogniser with this voice (depth, scripted)
+    settings_path: str | None = None   # the interface's settings file (None: the shipped one)
 
 
 def plan_runs(spec: StudySpec, force: bool = False) -> list[SessionJob]:
@@ -58,6 +59,7 @@ def plan_runs(spec: StudySpec, force: bool = False) -> list[SessionJob]:
             params=None if recording else participant_params(spec, participant).as_dict(),
             recording=None if recording is None else str(recording),
             voice_seed=spec.seed if spec.speech_audio and interface == "depth" and not recording else None,
+            settings_path=str(spec.settings_paths[interface]) if interface in spec.settings_paths else None,
         ))
     return jobs
 
@@ -68,6 +70,7 @@ def run_job(job: SessionJob) -> str:
     from armcli.sim.tasks import TaskRules
 
     arm, layout = load_arm(job.arm_path), load_world(job.world_path)
+    settings = load_interface_settings(job.interface, job.settings_path)
     config = SessionConfig(job.interface, TaskRules(job.task, job.trials, job.time_limit_s), job.participant, job.seed)
     events = None
     if job.recording is not None:
@@ -83,7 +86,8 @@ def run_job(job: SessionJob) -> str:
         from armcli.speech.synth import SyntheticListener
 
         listener = SyntheticListener(job.participant, job.voice_seed)
-    result = run_session(arm, layout, config, recording=events, params=params, listener=listener)
+    result = run_session(arm, layout, config, recording=events, params=params, settings=settings,
+                         listener=listener)
     target = Path(job.folder)
     with atomic_folder(target) as staging:
         write_session(staging, result, compress=True)

@@ -75,6 +75,7 @@ class StudySpec:
     counterbalance: str = "latin"
     recordings: tuple[RecordedSession, ...] = ()
     speech_audio: bool = False
+    settings_paths: dict[str, Path] = field(default_factory=dict)
 
     def orders(self) -> dict[str, list[str]]:
         """Each participant's interface order (balanced Latin square rows in turn, or the listed order)."""
@@ -95,8 +96,8 @@ class StudySpec:
         return [(p, i, t) for p in self.participants for i in orders[p] for t in self.tasks]
 
 
-_STUDY_KEYS = {"format_version", "name", "arm", "world", "interfaces", "tasks", "trials", "time_limit_s",
-               "counterbalance", "participants", "recording"}
+_STUDY_KEYS = {"format_version", "name", "arm", "world", "settings", "interfaces", "tasks", "trials",
+               "time_limit_s", "counterbalance", "participants", "recording"}
 
 
 _POPULATION_FIELDS = {f for f in ParticipantParams.__dataclass_fields__ if f not in ("participant", "max_keys",
@@ -188,13 +189,25 @@ def load_study(folder: str | os.PathLike) -> StudySpec:
         if not file.exists():
             raise bad(f"{where}.file", f"{file}: file not found")
         recordings.append(RecordedSession(entry["participant"], entry["interface"], entry["task"], file))
+    settings = data.get("settings", {})
+    if not isinstance(settings, dict):
+        raise bad("settings", "must be a table of interface = \"settings file\"")
+    settings_paths = {}
+    for interface, file in settings.items():
+        if interface not in interfaces:
+            raise bad(f"settings.{interface}", f"{interface!r} is not one of the study's interfaces")
+        if not isinstance(file, str) or not file:
+            raise bad(f"settings.{interface}", "must be the path of a settings file (TOML)")
+        settings_paths[interface] = folder / file
+        if not settings_paths[interface].is_file():
+            raise bad(f"settings.{interface}", f"{settings_paths[interface]}: file not found")
     return StudySpec(
         folder=folder, name=name,
         arm_path=(folder / data["arm"]) if "arm" in data else None,
         world_path=(folder / data["world"]) if "world" in data else None,
         interfaces=tuple(interfaces), tasks=tuple(tasks), trials=trials, time_limit_s=float(limit),
         participants=participants, seed=seed, population=population, counterbalance=counterbalance,
-        recordings=tuple(recordings), speech_audio=speech_audio,
+        recordings=tuple(recordings), speech_audio=speech_audio, settings_paths=settings_paths,
     )
 
 

@@ -83,5 +83,7 @@ class HandLandmarks(NamedTuple):
     type = "hand_landmarks"
 
 
-EVENT_TYPES = {cls.type: cls for cls in (KeyDown, KeyUp, JoyAxis, JoyButton, HandSample, Speech, SpeechAudio,
-                                         Gesture, HandLandmarks)}
+EVENT_TYPES = {
+    cls.type: cls
+    for cls in (KeyDown, KeyUp, JoyAxis, JoyButton, HandSample, Speech, SpeechAudio, Gesture, HandLandmarks)
+}

@@ -17,7 +17,6 @@ import warnings
 from pathlib import Path
 
 import numpy as np
-
 from checks import print_checks
 
 from armcli import kinematics
@@ -82,7 +81,7 @@ def bench_armcli(spec, reachable, unreachable, nearest):
     far = [tuple(t) for t in unreachable.tolist()]
     for solver in kinematics.SOLVERS:
         repeats = 5 if solver == "analytic" else 2
-        times, results = time_single(lambda t: kinematics.solve(spec, t, solver=solver), tuples, repeats)
+        times, results = time_single(lambda t, solver=solver: kinematics.solve(spec, t, solver=solver), tuples, repeats)
         errors = np.array([r.error_m for r in results])
         limits = np.array(spec.limits_rad)
         angles = np.array([r.angles_rad for r in results])
@@ -113,16 +112,25 @@ def urdf_chain(spec):
     l1, l2, l3 = spec.link_lengths_m
     links = [
         OriginLink(),
-        URDFLink("yaw", origin_translation=[0, 0, 0], origin_orientation=[0, 0, 0], rotation=[0, 1, 0],
-                 bounds=(ylo, yhi)),
-        URDFLink("shoulder", origin_translation=[0, spec.base_height_m, 0], origin_orientation=[0, 0, 0],
-                 rotation=[0, 0, 1], bounds=pitch[0]),
-        URDFLink("elbow", origin_translation=[l1, 0, 0], origin_orientation=[0, 0, 0], rotation=[0, 0, 1],
-                 bounds=pitch[1]),
-        URDFLink("wrist", origin_translation=[l2, 0, 0], origin_orientation=[0, 0, 0], rotation=[0, 0, 1],
-                 bounds=pitch[2]),
-        URDFLink("hand", origin_translation=[l3, 0, 0], origin_orientation=[0, 0, 0], rotation=None,
-                 joint_type="fixed"),
+        URDFLink(
+            "yaw", origin_translation=[0, 0, 0], origin_orientation=[0, 0, 0], rotation=[0, 1, 0], bounds=(ylo, yhi)
+        ),
+        URDFLink(
+            "shoulder",
+            origin_translation=[0, spec.base_height_m, 0],
+            origin_orientation=[0, 0, 0],
+            rotation=[0, 0, 1],
+            bounds=pitch[0],
+        ),
+        URDFLink(
+            "elbow", origin_translation=[l1, 0, 0], origin_orientation=[0, 0, 0], rotation=[0, 0, 1], bounds=pitch[1]
+        ),
+        URDFLink(
+            "wrist", origin_translation=[l2, 0, 0], origin_orientation=[0, 0, 0], rotation=[0, 0, 1], bounds=pitch[2]
+        ),
+        URDFLink(
+            "hand", origin_translation=[l3, 0, 0], origin_orientation=[0, 0, 0], rotation=None, joint_type="fixed"
+        ),
     ]
     return Chain(links, active_links_mask=[False, True, True, True, True, False])
 
@@ -154,8 +162,7 @@ def rtb_robot(spec):
     from roboticstoolbox import ET
 
     l1, l2, l3 = spec.link_lengths_m
-    ets = (ET.Ry() * ET.ty(spec.base_height_m) * ET.Rz() * ET.tx(l1) * ET.Rz() * ET.tx(l2) * ET.Rz()
-           * ET.tx(l3))
+    ets = ET.Ry() * ET.ty(spec.base_height_m) * ET.Rz() * ET.tx(l1) * ET.Rz() * ET.tx(l2) * ET.Rz() * ET.tx(l3)
     robot = rtb.Robot(ets)
     robot.qlim = np.array(spec.limits_rad).T
     return robot
@@ -218,17 +225,26 @@ def fmt(value, kind):
 def main() -> int:
     spec = load_arm()
     reachable, unreachable, nearest = make_targets(spec)
-    print(f"arm {spec.name}: {REACHABLE} reachable targets (FK of random poses within the limits), "
-          f"{UNREACHABLE} unreachable (1.02-2x reach), seed {SEED}")
+    print(
+        f"arm {spec.name}: {REACHABLE} reachable targets (FK of random poses within the limits), "
+        f"{UNREACHABLE} unreachable (1.02-2x reach), seed {SEED}"
+    )
     rows = bench_armcli(spec, reachable, unreachable, nearest)
     outside = [bench_ikpy(spec, reachable), bench_rtb(spec, reachable)]
     rows += [r for r in outside if r is not None]
-    columns = [("solver", "solver", None, 22), ("ok_1e-6", "<=1e-6 m", "pct", 9), ("ok_1e-4", "<=1e-4 m", "pct", 9),
-               ("err_med", "err med", "sci", 8), ("err_p95", "err p95", "sci", 8), ("us_med", "us med", "us", 8),
-               ("us_p95", "us p95", "us", 8), ("batch_per_s", "batch/s", "int", 11),
-               ("unreach_flagged", "unreach", "pct", 8), ("excess_max", "excess max", "sci", 10)]
-    print("  ".join(title.rjust(width) if i else title.ljust(width)
-                    for i, (_, title, _, width) in enumerate(columns)))
+    columns = [
+        ("solver", "solver", None, 22),
+        ("ok_1e-6", "<=1e-6 m", "pct", 9),
+        ("ok_1e-4", "<=1e-4 m", "pct", 9),
+        ("err_med", "err med", "sci", 8),
+        ("err_p95", "err p95", "sci", 8),
+        ("us_med", "us med", "us", 8),
+        ("us_p95", "us p95", "us", 8),
+        ("batch_per_s", "batch/s", "int", 11),
+        ("unreach_flagged", "unreach", "pct", 8),
+        ("excess_max", "excess max", "sci", 10),
+    ]
+    print("  ".join(title.rjust(width) if i else title.ljust(width) for i, (_, title, _, width) in enumerate(columns)))
     for row in rows:
         cells = []
         for i, (key, _, kind, width) in enumerate(columns):
@@ -237,8 +253,10 @@ def main() -> int:
             cells.append(text.ljust(width) if i == 0 else text.rjust(width))
         print("  ".join(cells))
     base_s, solve_s = process_times()
-    print(f"\nprocess: `python -c 'import numpy, typer'` {1000 * base_s:.0f} ms, "
-          f"`armcli solve 0.6 0.2 0.1` {1000 * solve_s:.0f} ms ({solve_s / base_s:.2f}x)")
+    print(
+        f"\nprocess: `python -c 'import numpy, typer'` {1000 * base_s:.0f} ms, "
+        f"`armcli solve 0.6 0.2 0.1` {1000 * solve_s:.0f} ms ({solve_s / base_s:.2f}x)"
+    )
 
     by = {r["solver"]: r for r in rows}
     default = by[f"armcli {kinematics.DEFAULT_SOLVER}"]
@@ -248,8 +266,10 @@ def main() -> int:
         (f"default: batch {default['batch_per_s']:,.0f}/s >= 2,000,000/s", default["batch_per_s"] >= 2e6),
         ("default: all unreachable flagged", default["unreach_flagged"] == 1.0),
         (f"default: excess over true nearest {default['excess_max']:.1e} m <= 1e-9 m", default["excess_max"] <= 1e-9),
-        (f"ccd-restart: {100 * by['armcli ccd-restart']['ok_1e-4']:.2f}% within 1e-4 m >= 99.9%",
-         by["armcli ccd-restart"]["ok_1e-4"] >= 0.999),
+        (
+            f"ccd-restart: {100 * by['armcli ccd-restart']['ok_1e-4']:.2f}% within 1e-4 m >= 99.9%",
+            by["armcli ccd-restart"]["ok_1e-4"] >= 0.999,
+        ),
         (f"armcli solve process {solve_s / base_s:.2f}x <= 1.5x import numpy, typer", solve_s / base_s <= 1.5),
     ]
     if "rtb 1.5 ik_LM (C++)" in by:

@@ -22,8 +22,10 @@ SEED = 20261214
 def main() -> int:
     arm, layout = load_arm(), load_world()
     print(f"{len(PARTICIPANTS)} scripted participants x 15 trials, time limit 60 s, seed {SEED}")
-    print(f"{'interface':10} {'task':>4} {'sessions/s':>11} {'sim s/session':>14} {'real-time x':>12} "
-          f"{'success':>8} {'median s':>9}")
+    print(
+        f"{'interface':10} {'task':>4} {'sessions/s':>11} {'sim s/session':>14} {'real-time x':>12} "
+        f"{'success':>8} {'median s':>9}"
+    )
     checks = []
     for interface in ("keyboard", "joystick", "depth"):
         for task in (1, 2):
@@ -41,8 +43,10 @@ def main() -> int:
             times.sort()
             median = times[len(times) // 2] if times else float("nan")
             factor = simulated / wall
-            print(f"{interface:10} {task:>4} {len(PARTICIPANTS) / wall:>11.2f} {simulated / len(PARTICIPANTS):>14.0f} "
-                  f"{factor:>12.0f} {successes / trials:>8.0%} {median:>9.1f}")
+            print(
+                f"{interface:10} {task:>4} {len(PARTICIPANTS) / wall:>11.2f} {simulated / len(PARTICIPANTS):>14.0f} "
+                f"{factor:>12.0f} {successes / trials:>8.0%} {median:>9.1f}"
+            )
             checks.append((f"{interface} task {task}: {factor:.0f}x real time >= 1000x", factor >= 1000))
     print_checks(checks)
     return 0

@@ -21,8 +21,8 @@ import time
 import numpy as np
 from checks import print_checks
 
-from armcli.speech.recognizer import Recognizer, SpeechSettings, command_word, cut_utterances, likelier_command
 from armcli.speech.corpus import clip_audio, corpus_clips, engines_available
+from armcli.speech.recognizer import Recognizer, SpeechSettings, command_word, cut_utterances, likelier_command
 from armcli.speech.verifier import CommandVerifier
 
 MIN_CONFIDENCES = (0.5, 0.8, 0.9, 0.95, 0.97, 0.98, 0.985, 0.99, 0.995)
@@ -33,14 +33,17 @@ WINDOW_OFFSETS_S = (-0.08, -0.04, 0.04, 0.08)
 
 def verdicts(heard, settings):
     """The commands each clip gives under ``settings`` (the utterances were judged with no threshold)."""
-    return {name: [h.candidate for h in utterances if settings.accepts(h.confidence, h.other_prob)]
-            for name, utterances in heard.items()}
+    return {
+        name: [h.candidate for h in utterances if settings.accepts(h.confidence, h.other_prob)]
+        for name, utterances in heard.items()
+    }
 
 
 def grammar_verdicts(heard):
     """The commands each clip gives if the grammar's word alone decided."""
-    return {name: [w for w in (command_word(h.grammar_text) for h in utterances) if w]
-            for name, utterances in heard.items()}
+    return {
+        name: [w for w in (command_word(h.grammar_text) for h in utterances) if w] for name, utterances in heard.items()
+    }
 
 
 def score(clips, said):
@@ -88,10 +91,12 @@ def main() -> int:
     start = time.perf_counter()
     audio = {clip.name: clip_audio(clip) for clip in clips}
     seconds = sum(len(a) for a in audio.values()) / 16000
-    print(f"speech corpus: {len(clips)} clips, {seconds:.0f} s of audio from {', '.join(engines)}, "
-          f"made in {time.perf_counter() - start:.1f} s")
+    print(
+        f"speech corpus: {len(clips)} clips, {seconds:.0f} s of audio from {', '.join(engines)}, "
+        f"made in {time.perf_counter() - start:.1f} s"
+    )
     default = SpeechSettings()
-    verifier = CommandVerifier()   # one for the recogniser and the window check: its models load once
+    verifier = CommandVerifier()  # one for the recogniser and the window check: its models load once
     recognizer = Recognizer(dataclasses.replace(default, min_confidence=0.0), verifier)
     start = time.perf_counter()
     heard = {clip.name: recognizer.recognize(audio[clip.name]) for clip in clips}
@@ -115,32 +120,44 @@ def main() -> int:
         print(f"{'engine':8} {'commands':>14} {'false on others':>16} {'false on noise':>15}")
         for engine in engines + ("all",):
             hit, false, noise, command, other, noises = rates(table, engine)
-            print(f"{engine:8} {command[0]:>5}/{command[1]:<3} {hit:5.1%} {other[1] - other[0]:>5}/{other[1]:<3} "
-                  f"{false:5.1%} {noise:>7}/{noises[1]}")
+            print(
+                f"{engine:8} {command[0]:>5}/{command[1]:<3} {hit:5.1%} {other[1] - other[0]:>5}/{other[1]:<3} "
+                f"{false:5.1%} {noise:>7}/{noises[1]}"
+            )
         return table
 
     held_out(default, "the grammar's word alone, for comparison", grammar_verdicts(heard))
     if allowed:
         held_out(max(allowed, key=lambda a: a[:2])[2], "the best threshold with <= 2% false on the tuning half")
     table = held_out(default, "armcli's default settings")
-    latencies = [h.latency_s for c in held for h in heard[c.name] if c.kind == "command"
-                 and default.accepts(h.confidence, h.other_prob)]
+    latencies = [
+        h.latency_s
+        for c in held
+        for h in heard[c.name]
+        if c.kind == "command" and default.accepts(h.confidence, h.other_prob)
+    ]
     worst = max(latencies, default=float("nan"))
-    print(f"latency, end of speech to command: median {np.median(latencies) if latencies else float('nan'):.2f} s, "
-          f"max {worst:.2f} s")
+    print(
+        f"latency, end of speech to command: median {np.median(latencies) if latencies else float('nan'):.2f} s, "
+        f"max {worst:.2f} s"
+    )
     print(f"recognition: {seconds / wall:.0f}x real time on one core (endpointer, verifier, grammar)")
     moves = "/".join(f"{abs(o) * 1000:.0f}" for o in WINDOW_OFFSETS_S if o > 0)
     for kind in ("command", "other"):
         changed, total = window_sensitivity([c for c in held if c.kind == kind], audio, default, verifier)
-        print(f"held-out {kind} utterances whose verdict changes when the verifier's window moves {moves} ms "
-              f"earlier or later: {changed}/{total} = {changed / max(total, 1):.0%}")
+        print(
+            f"held-out {kind} utterances whose verdict changes when the verifier's window moves {moves} ms "
+            f"earlier or later: {changed}/{total} = {changed / max(total, 1):.0%}"
+        )
     hit, false, noise, *_ = rates(table)
-    print_checks([
-        (f"held-out commands recognised {hit:.1%} >= 90%", hit >= 0.90),
-        (f"held-out false commands on other words {false:.1%} <= 2%", false <= 0.02),
-        (f"held-out false commands on noise {noise} == 0", noise == 0),
-        (f"command known within {worst:.2f} s of the end of speech <= 0.5 s", bool(latencies) and worst <= 0.5),
-    ])
+    print_checks(
+        [
+            (f"held-out commands recognised {hit:.1%} >= 90%", hit >= 0.90),
+            (f"held-out false commands on other words {false:.1%} <= 2%", false <= 0.02),
+            (f"held-out false commands on noise {noise} == 0", noise == 0),
+            (f"command known within {worst:.2f} s of the end of speech <= 0.5 s", bool(latencies) and worst <= 0.5),
+        ]
+    )
     return 0
 
 

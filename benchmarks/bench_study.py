@@ -14,7 +14,6 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
-
 from checks import print_checks
 
 from armcli.analysis.analyse import Columns, analyse, prepare_table
@@ -37,8 +36,16 @@ def synthetic(participants: int, seed: int = 1) -> pd.DataFrame:
                 for trial in range(1, 16):
                     t = math.exp(1.9 + u + e + (0.6 if task == 2 else 0) - 0.2 * math.log(trial) + rng.normal(0, 0.4))
                     ok = t < 60
-                    rows.append({"participant": f"S{p:04d}", "interface": interface, "task": task, "trial": trial,
-                                 "task_time_s": t if ok else 60.0, "success": ok})
+                    rows.append(
+                        {
+                            "participant": f"S{p:04d}",
+                            "interface": interface,
+                            "task": task,
+                            "trial": trial,
+                            "task_time_s": t if ok else 60.0,
+                            "success": ok,
+                        }
+                    )
     return pd.DataFrame(rows)
 
 
@@ -56,14 +63,26 @@ def main() -> int:
             if workers == 2:
                 checks.append((f"pilot study run with 2 workers {took:.1f} s < 30 s", took < 30))
         start = time.perf_counter()
-        build_report(ROOT / "studies" / "pilot", subject="participant", condition="interface", task="task",
-                     time="task_time_s", success=None, trial=None, out=Path(scratch) / "pilot-report")
+        build_report(
+            ROOT / "studies" / "pilot",
+            subject="participant",
+            condition="interface",
+            task="task",
+            time="task_time_s",
+            success=None,
+            trial=None,
+            out=Path(scratch) / "pilot-report",
+        )
         print(f"report pilot: {time.perf_counter() - start:.1f} s")
         table = synthetic(1000)
         start = time.perf_counter()
         cols = Columns(timeout=None, collisions=None, order=None)
-        analysis = analyse(prepare_table(table, cols, "synthetic"), cols, "1,000 synthetic participants",
-                           condition_order=["keyboard", "joystick", "depth"])
+        analysis = analyse(
+            prepare_table(table, cols, "synthetic"),
+            cols,
+            "1,000 synthetic participants",
+            condition_order=["keyboard", "joystick", "depth"],
+        )
         write_report(analysis, Path(scratch) / "big-report")
         took = time.perf_counter() - start
         print(f"report, 1,000 participants x 3 x 2 x 15 = {len(table):,} trials, figures included: {took:.1f} s")

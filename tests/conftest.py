@@ -6,6 +6,7 @@ import pytest
 
 from armcli.kinematics import ArmSpec, default_arm
 
+
 @pytest.fixture
 def arm() -> ArmSpec:
     return default_arm()

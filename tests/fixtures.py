@@ -12,7 +12,6 @@ from armcli.devices.realsense import _rs
 from armcli.vision.gestures import FINGERS, THUMB
 from armcli.vision.handtrack import Intrinsics
 
-
 # ------------------------------------------------------------------------------------------------------
 # Synthetic hands: landmarks of a model hand in any pose
 # ------------------------------------------------------------------------------------------------------
@@ -25,14 +24,26 @@ def _rotation(axis: np.ndarray, angle: float) -> np.ndarray:
     axis = axis / np.linalg.norm(axis)
     x, y, z = axis
     c, s, v = math.cos(angle), math.sin(angle), 1 - math.cos(angle)
-    return np.array([[c + x * x * v, x * y * v - z * s, x * z * v + y * s],
-                     [y * x * v + z * s, c + y * y * v, y * z * v - x * s],
-                     [z * x * v - y * s, z * y * v + x * s, c + z * z * v]])
+    return np.array(
+        [
+            [c + x * x * v, x * y * v - z * s, x * z * v + y * s],
+            [y * x * v + z * s, c + y * y * v, y * z * v - x * s],
+            [z * x * v - y * s, z * y * v + x * s, c + z * z * v],
+        ]
+    )
 
 
-def synthetic_hand(finger_flex: list[float], thumb_flex: float, thumb_spread: float,
-                   rotation: np.ndarray | None = None, scale: float = 1.0, offset=(0.0, 0.0, 0.0),
-                   noise: float = 0.0, mirror: bool = False, rng: np.random.Generator | None = None) -> np.ndarray:
+def synthetic_hand(
+    finger_flex: list[float],
+    thumb_flex: float,
+    thumb_spread: float,
+    rotation: np.ndarray | None = None,
+    scale: float = 1.0,
+    offset=(0.0, 0.0, 0.0),
+    noise: float = 0.0,
+    mirror: bool = False,
+    rng: np.random.Generator | None = None,
+) -> np.ndarray:
     """Landmarks of a model hand (21, 3), y down, in units of palm length before ``scale``.
 
     ``finger_flex`` bends each of the four fingers (rad per joint, at MCP, PIP and DIP); ``thumb_flex`` bends
@@ -82,15 +93,19 @@ def rotation_taking(vector: np.ndarray, target: np.ndarray, roll: float = 0.0) -
     axis = np.cross(a, b)
     s = np.linalg.norm(axis)
     if s < 1e-12:
-        base = np.eye(3) if a @ b > 0 else _rotation(np.array([1.0, 0.0, 0.0]) if abs(a[0]) < 0.9
-                                                    else np.array([0.0, 1.0, 0.0]), math.pi)
+        base = (
+            np.eye(3)
+            if a @ b > 0
+            else _rotation(np.array([1.0, 0.0, 0.0]) if abs(a[0]) < 0.9 else np.array([0.0, 1.0, 0.0]), math.pi)
+        )
     else:
         base = _rotation(axis, math.atan2(s, float(a @ b)))
     return _rotation(b, roll) @ base
 
 
-def render_hand(position_m: tuple[float, float, float], intrinsics: Intrinsics, half_size_m: float = 0.04,
-                background_m: float = 2.0) -> np.ndarray:
+def render_hand(
+    position_m: tuple[float, float, float], intrinsics: Intrinsics, half_size_m: float = 0.04, background_m: float = 2.0
+) -> np.ndarray:
     """A depth image (m) of a flat square hand facing the camera at ``position_m`` (the tracker's frame)
     in front of a wall, for tests and for making recordings."""
     x, y, z = position_m
@@ -106,19 +121,32 @@ def render_hand(position_m: tuple[float, float, float], intrinsics: Intrinsics, 
     return image
 
 
-def write_depth_recording(path: str | Path, images_m: list[np.ndarray], intrinsics: Intrinsics,
-                          fps: int = 30, depth_unit_m: float = 0.001) -> None:
+def write_depth_recording(
+    path: str | Path, images_m: list[np.ndarray], intrinsics: Intrinsics, fps: int = 30, depth_unit_m: float = 0.001
+) -> None:
     """Write depth images (m) as a RealSense recording with the software device and recorder (.db3)."""
     rs = _rs()
     device = rs.software_device()
     sensor = device.add_sensor("Depth")
     k = rs.intrinsics()
-    k.width, k.height, k.fx, k.fy, k.ppx, k.ppy = (intrinsics.width, intrinsics.height, intrinsics.fx,
-                                                   intrinsics.fy, intrinsics.ppx, intrinsics.ppy)
+    k.width, k.height, k.fx, k.fy, k.ppx, k.ppy = (
+        intrinsics.width,
+        intrinsics.height,
+        intrinsics.fx,
+        intrinsics.fy,
+        intrinsics.ppx,
+        intrinsics.ppy,
+    )
     k.model, k.coeffs = rs.distortion.none, [0.0] * 5
     stream = rs.video_stream()
     stream.type, stream.index, stream.uid = rs.stream.depth, 0, 0
-    stream.width, stream.height, stream.fps, stream.bpp, stream.fmt = intrinsics.width, intrinsics.height, fps, 2, rs.format.z16
+    stream.width, stream.height, stream.fps, stream.bpp, stream.fmt = (
+        intrinsics.width,
+        intrinsics.height,
+        fps,
+        2,
+        rs.format.z16,
+    )
     stream.intrinsics = k
     profile = sensor.add_video_stream(stream)
     sensor.add_read_only_option(rs.option.depth_units, depth_unit_m)

@@ -11,23 +11,71 @@ PACKAGE = Path(__file__).resolve().parent.parent / "armcli"
 
 #: Outside library -> the modules (dotted, inside armcli) that may import it.
 OWNERS = {
-    "typer": {"cli.app", "cli.options"}, "rich": {"cli.render"}, "pymunk": {"sim.world"},
-    "matplotlib": {"analysis.figures"}, "pygame": {"devices.joystick"}, "pyrealsense2": {"devices.realsense"},
-    "mediapipe": {"vision.mediapipe"}, "cv2": {"vision.mediapipe"}, "pocketsphinx": {"speech.recognizer"},
-    "sounddevice": {"devices.microphone"}, "onnxruntime": {"speech.verifier"}, "sklearn": {"speech.training"},
-    "scipy": {"analysis.stats", "speech.audio", "speech.verifier"}, "openwakeword": set(),
+    "typer": {"cli.app", "cli.options"},
+    "rich": {"cli.render"},
+    "pymunk": {"sim.world"},
+    "matplotlib": {"analysis.figures"},
+    "pygame": {"devices.joystick"},
+    "pyrealsense2": {"devices.realsense"},
+    "mediapipe": {"vision.mediapipe"},
+    "cv2": {"vision.mediapipe"},
+    "pocketsphinx": {"speech.recognizer"},
+    "sounddevice": {"devices.microphone"},
+    "onnxruntime": {"speech.verifier"},
+    "sklearn": {"speech.training"},
+    "scipy": {"analysis.stats", "speech.audio", "speech.verifier"},
+    "openwakeword": set(),
 }
 #: The rooms from the bottom up: a module may import its own room and the rooms below it, never above.
 #: formats sits above sim because a recording's header, a world file and a trials table describe the
 #: simulation's objects; vision's pure gesture classifier sits below interfaces because the depth interface
 #: classifies landmark frames.
-RANKS = {"errors": 0, "events": 0, "kinematics": 1, "vision": 1, "interfaces": 2, "sim": 3, "formats": 4,
-         "speech": 5, "devices": 6, "study": 7, "analysis": 7, "cli": 8, "__init__": 0, "__main__": 9}
+RANKS = {
+    "errors": 0,
+    "events": 0,
+    "kinematics": 1,
+    "vision": 1,
+    "interfaces": 2,
+    "sim": 3,
+    "formats": 4,
+    "speech": 5,
+    "devices": 6,
+    "study": 7,
+    "analysis": 7,
+    "cli": 8,
+    "__init__": 0,
+    "__main__": 9,
+}
 #: Rooms (or modules) that touch no files, clocks, terminal or logging setup.
-PURE = {"kinematics", "interfaces", "vision.gestures", "vision.handtrack", "sim.layout", "sim.tasks",
-        "sim.control", "sim.session", "sim.participants", "analysis.stats", "events", "errors"}
-IMPURE = {"time", "datetime", "logging", "subprocess", "socket", "tomllib", "shutil", "tempfile", "os", "sys",
-          "pathlib", "io", "open"}
+PURE = {
+    "kinematics",
+    "interfaces",
+    "vision.gestures",
+    "vision.handtrack",
+    "sim.layout",
+    "sim.tasks",
+    "sim.control",
+    "sim.session",
+    "sim.participants",
+    "analysis.stats",
+    "events",
+    "errors",
+}
+IMPURE = {
+    "time",
+    "datetime",
+    "logging",
+    "subprocess",
+    "socket",
+    "tomllib",
+    "shutil",
+    "tempfile",
+    "os",
+    "sys",
+    "pathlib",
+    "io",
+    "open",
+}
 
 
 def modules():
@@ -96,7 +144,7 @@ def test_no_import_cycle():
         state[node] = 1
         for nxt in graph.get(node, ()):
             if state.get(nxt) == 1:
-                raise AssertionError("import cycle: " + " -> ".join(trail[trail.index(nxt):] + [nxt]))
+                raise AssertionError("import cycle: " + " -> ".join(trail[trail.index(nxt) :] + [nxt]))
             if nxt not in state:
                 visit(nxt, trail + [nxt])
         state[node] = 2
@@ -120,7 +168,18 @@ def test_pure_core_touches_no_files_clocks_or_terminal():
 
 def test_the_tree_has_its_rooms():
     rooms = {p.name for p in PACKAGE.iterdir() if p.is_dir() and not p.name.startswith("__")}
-    assert rooms == {"kinematics", "interfaces", "sim", "vision", "speech", "devices", "formats", "study",
-                     "analysis", "cli", "data"}
+    assert rooms == {
+        "kinematics",
+        "interfaces",
+        "sim",
+        "vision",
+        "speech",
+        "devices",
+        "formats",
+        "study",
+        "analysis",
+        "cli",
+        "data",
+    }
     flat = {p.stem for p in PACKAGE.glob("*.py")}
     assert flat == {"__init__", "__main__", "errors", "events"}

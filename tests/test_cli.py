@@ -57,8 +57,9 @@ def test_unreachable_exits_one_and_prints_the_nearest_pose():
 
 
 def test_solver_and_warm_start_options():
-    result = invoke("solve", "0.5", "0.4", "0.2", "--solver", "ccd-restart", "--from", "0", "0.5", "-1", "-0.5",
-                    "--json")
+    result = invoke(
+        "solve", "0.5", "0.4", "0.2", "--solver", "ccd-restart", "--from", "0", "0.5", "-1", "-0.5", "--json"
+    )
     assert result.exit_code == 0
     assert json.loads(result.output)["solver"] == "ccd-restart"
 
@@ -68,8 +69,10 @@ def test_solver_and_warm_start_options():
     [
         (("solve", "nan", "0", "0"), "Error: target must be finite, got (nan, 0.0, 0.0)"),
         (("solve", "1", "inf", "0"), "Error: target must be finite, got (1.0, inf, 0.0)"),
-        (("solve", "1", "0", "0", "--solver", "newton"),
-         "Error: unknown solver 'newton'; choose one of: analytic, ccd, ccd-restart"),
+        (
+            ("solve", "1", "0", "0", "--solver", "newton"),
+            "Error: unknown solver 'newton'; choose one of: analytic, ccd, ccd-restart",
+        ),
         (("solve", "1", "0", "0", "--arm", "missing.toml"), "Error: missing.toml: file not found"),
     ],
 )
@@ -135,7 +138,11 @@ def test_quick_solve_app_behaves_like_the_full_one():
 
     quick = _app_for(["solve", "0.6", "0.2", "0.1"])
     assert quick is not app and _app_for(["solve", "--help"]) is app and _app_for(["session"]) is app
-    for args in (["solve", "0.6", "0.2", "0.1", "--json"], ["solve", "3", "0", "0", "--json"],
-                 ["solve", "nan", "0", "0"], ["solve", "1", "0", "0", "--solver", "x"]):
+    for args in (
+        ["solve", "0.6", "0.2", "0.1", "--json"],
+        ["solve", "3", "0", "0", "--json"],
+        ["solve", "nan", "0", "0"],
+        ["solve", "1", "0", "0", "--solver", "x"],
+    ):
         a, b = runner.invoke(quick, args), runner.invoke(app, args)
         assert (a.exit_code, a.output) == (b.exit_code, b.output)

@@ -26,8 +26,22 @@ def test_session_table_and_summary():
 def test_session_json_out_and_replay(tmp_path):
     out = tmp_path / "s1"
     rec = tmp_path / "rec.jsonl"
-    result = invoke("session", "-i", "depth", "--task", "2", "--trials", "2", "--seed", "4", "--json",
-                    "--out", str(out), "--save-recording", str(rec))
+    result = invoke(
+        "session",
+        "-i",
+        "depth",
+        "--task",
+        "2",
+        "--trials",
+        "2",
+        "--seed",
+        "4",
+        "--json",
+        "--out",
+        str(out),
+        "--save-recording",
+        str(rec),
+    )
     assert result.exit_code == 0, result.output
     rows = json.loads(result.output)
     assert [r["trial"] for r in rows] == [1, 2] and rows[0]["interface"] == "depth"

@@ -51,7 +51,7 @@ def test_bad_field_names_file_and_field(tmp_path, old, new, field):
 
 
 def test_toml_syntax_error_names_the_line(tmp_path):
-    path = write(tmp_path, GOOD.replace("name = \"titan4\"", "name = titan4"))
+    path = write(tmp_path, GOOD.replace('name = "titan4"', "name = titan4"))
     with pytest.raises(FormatError, match=r"arm\.toml:8: not valid TOML: Invalid value \(column 8\)$"):
         load_arm(path)
 
@@ -122,8 +122,8 @@ def test_bad_world_names_file_and_field(tmp_path, old, new, message):
     ("text", "message"),
     [
         ("step_m = -1", "field 'step_m'"),
-        ("[keys]\nleft = \"d\"", "two actions share one key"),
-        ("[keys]\njump = \"j\"", "field 'keys.jump': unknown action"),
+        ('[keys]\nleft = "d"', "two actions share one key"),
+        ('[keys]\njump = "j"', "field 'keys.jump': unknown action"),
         ("speed = 2", "field 'speed': unknown key"),
         ('interface = "depth"', "not for the keyboard interface"),
     ],

@@ -10,13 +10,13 @@ from collections import Counter
 
 import numpy as np
 import pytest
+from fixtures import rotation_taking, synthetic_hand
 from typer.testing import CliRunner
 
 from armcli.cli.app import app
 from armcli.events import HandLandmarks
-from fixtures import rotation_taking, synthetic_hand
-from armcli.vision.gestures import Debouncer, classify
 from armcli.interfaces import make_interface
+from armcli.vision.gestures import Debouncer, classify
 
 Z = np.array([0.0, 0.0, 1.0])
 Y = np.array([0.0, 1.0, 0.0])
@@ -33,13 +33,18 @@ def make_hand(kind: str, rng: np.random.Generator, noise: float) -> np.ndarray:
     mirror = bool(rng.integers(2))
     if kind in ("open_hand", "fist"):
         if kind == "open_hand":
-            hand = synthetic_hand(list(rng.uniform(0, 0.2, 4)), rng.uniform(0, 0.3), rng.uniform(0.2, 0.8), mirror=mirror)
+            hand = synthetic_hand(
+                list(rng.uniform(0, 0.2, 4)), rng.uniform(0, 0.3), rng.uniform(0.2, 0.8), mirror=mirror
+            )
         else:
-            hand = synthetic_hand(list(rng.uniform(0.9, 1.3, 4)), rng.uniform(0.85, 1.2), rng.uniform(-0.3, 0.2),
-                                  mirror=mirror)
+            hand = synthetic_hand(
+                list(rng.uniform(0.9, 1.3, 4)), rng.uniform(0.85, 1.2), rng.uniform(-0.3, 0.2), mirror=mirror
+            )
         rotation = _axis_rotation(Z, rng.uniform(-0.7, 0.7)) @ _axis_rotation(Y, rng.uniform(-1.0, 1.0))
     else:
-        hand = synthetic_hand(list(rng.uniform(0.9, 1.3, 4)), rng.uniform(0, 0.25), rng.uniform(0.3, 0.7), mirror=mirror)
+        hand = synthetic_hand(
+            list(rng.uniform(0.9, 1.3, 4)), rng.uniform(0, 0.25), rng.uniform(0.3, 0.7), mirror=mirror
+        )
         target = {"thumbs_up": -Y, "thumbs_down": Y, "sideways": np.array([rng.choice([-1.0, 1.0]), 0, 0])}[kind]
         tilt_axis = np.cross(target, rng.normal(size=3))
         target = _axis_rotation(tilt_axis, rng.uniform(0, math.radians(25))) @ target
@@ -82,8 +87,10 @@ def test_upside_down_thumb_flips_the_command():
 
 def test_debouncer_fires_once_after_the_gesture_holds():
     d = Debouncer(frames=3)
-    assert [d.update(g) for g in ["thumbs_up", "thumbs_up", "unknown", "thumbs_up", "thumbs_up", "thumbs_up",
-                                  "thumbs_up", "thumbs_up"]] == [None, None, None, None, None, "pick", None, None]
+    assert [
+        d.update(g)
+        for g in ["thumbs_up", "thumbs_up", "unknown", "thumbs_up", "thumbs_up", "thumbs_up", "thumbs_up", "thumbs_up"]
+    ] == [None, None, None, None, None, "pick", None, None]
     assert [d.update(g) for g in ["fist", "thumbs_down", "thumbs_down", "thumbs_down"]] == [None, None, None, "drop"]
     assert [d.update(g) for g in ["open_hand"] * 5] == [None] * 5
 
@@ -100,10 +107,9 @@ def test_depth_interface_takes_landmark_frames():
 
 
 def test_landmark_events_round_trip_through_a_recording(tmp_path):
-    from armcli.formats.recording import read_recording, write_recording
-    from armcli.formats.recording import recording_header
-    from armcli.sim.session import SessionConfig
+    from armcli.formats.recording import read_recording, recording_header, write_recording
     from armcli.formats.toml_files import load_arm, load_world
+    from armcli.sim.session import SessionConfig
 
     hand = tuple(map(tuple, synthetic_hand([1.1] * 4, 0.1, 0.5).tolist()))
     header = recording_header(load_arm(), load_world(), SessionConfig("depth"))

@@ -38,13 +38,16 @@ def test_csv_becomes_a_replayable_recording(tmp_path):
     assert trial["pick_commands"] == 1
 
 
-@pytest.mark.parametrize(("rows", "header", "message"), [
-    (["0.0,0,0,0.7,", "0.1,zero,0,0.7,"], "t,x,y,z,speech", r":3: column 'x' is not a number"),
-    (["0.5,0,0,0.7,", "0.1,0,0,0.7,"], "t,x,y,z,speech", r":3: time 0.1 goes back"),
-    (["0.0,0,nan,0.7,"], "t,x,y,z,speech", r":2: column 'y' is not finite"),
-    (["0.0,0,0"], "t,x,y", r":1: missing column 'z'"),
-    (["0.0,0,0,0.7,1"], "t,x,y,z,colour", r":1: unknown column 'colour'"),
-])
+@pytest.mark.parametrize(
+    ("rows", "header", "message"),
+    [
+        (["0.0,0,0,0.7,", "0.1,zero,0,0.7,"], "t,x,y,z,speech", r":3: column 'x' is not a number"),
+        (["0.5,0,0,0.7,", "0.1,0,0,0.7,"], "t,x,y,z,speech", r":3: time 0.1 goes back"),
+        (["0.0,0,nan,0.7,"], "t,x,y,z,speech", r":2: column 'y' is not finite"),
+        (["0.0,0,0"], "t,x,y", r":1: missing column 'z'"),
+        (["0.0,0,0,0.7,1"], "t,x,y,z,colour", r":1: unknown column 'colour'"),
+    ],
+)
 def test_bad_csv_names_file_and_line_and_writes_nothing(tmp_path, rows, header, message):
     source = hand_csv(tmp_path / "hands.csv", rows, header)
     out = tmp_path / "rec.jsonl"

@@ -6,10 +6,10 @@ import math
 
 import pytest
 
-from armcli.events import Gesture, HandSample, JoyAxis, JoyButton, KeyDown, KeyUp, Speech
-from armcli.interfaces import (DepthSettings, KeyboardSettings, make_interface, view_axes)
-from armcli.interfaces.depth import cell_centre, cell_of
 from armcli.errors import ArmcliError
+from armcli.events import Gesture, HandSample, JoyAxis, JoyButton, KeyDown, KeyUp, Speech
+from armcli.interfaces import DepthSettings, KeyboardSettings, make_interface, view_axes
+from armcli.interfaces.depth import cell_centre, cell_of
 
 DT = 1.0 / 60.0
 
@@ -26,8 +26,9 @@ def test_keyboard_held_keys_step_the_ball_once_per_frame():
     assert kb.tick(DT, 0.0).ball_step_m == (0.0, 0.0, 0.0)
 
 
-@pytest.mark.parametrize(("key", "expected"), [("d", (0, 0, 1)), ("a", (0, 0, -1)), ("x", (1, 0, 0)),
-                                               ("z", (-1, 0, 0)), ("s", (0, -1, 0))])
+@pytest.mark.parametrize(
+    ("key", "expected"), [("d", (0, 0, 1)), ("a", (0, 0, -1)), ("x", (1, 0, 0)), ("z", (-1, 0, 0)), ("s", (0, -1, 0))]
+)
 def test_keyboard_directions_in_the_default_view(key, expected):
     kb = make_interface("keyboard")
     kb.handle(KeyDown(0.0, key))

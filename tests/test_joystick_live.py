@@ -13,8 +13,8 @@ os.environ.setdefault("SDL_AUDIODRIVER", "dummy")
 os.environ.setdefault("SDL_JOYSTICK_ALLOW_BACKGROUND_EVENTS", "1")
 pygame = pytest.importorskip("pygame", reason="the joystick extra (pygame) is not installed")
 
-from armcli.formats.toml_files import load_arm, load_world  # noqa: E402
 from armcli.devices.joystick import JoystickSource  # noqa: E402
+from armcli.formats.toml_files import load_arm, load_world  # noqa: E402
 from armcli.sim.session import SessionConfig, run_session  # noqa: E402
 from armcli.sim.tasks import TaskRules  # noqa: E402
 
@@ -101,8 +101,8 @@ def test_no_joystick_is_a_clear_error():
 
 
 def test_layout_comes_from_the_settings_file(tmp_path):
-    from armcli.formats.toml_files import load_interface_settings
     from armcli.devices.joystick import StickLayout, layout_from_settings
+    from armcli.formats.toml_files import load_interface_settings
 
     assert layout_from_settings(load_interface_settings("joystick")) == StickLayout()
     path = tmp_path / "js.toml"

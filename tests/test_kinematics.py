@@ -98,8 +98,7 @@ def test_ik_from_any_warm_start(q, start):
     assert result.reachable and within_limits(result.angles_rad)
 
 
-directions = st.tuples(st.floats(-1, 1), st.floats(-1, 1), st.floats(-1, 1)).filter(
-    lambda v: math.hypot(*v) > 0.1)
+directions = st.tuples(st.floats(-1, 1), st.floats(-1, 1), st.floats(-1, 1)).filter(lambda v: math.hypot(*v) > 0.1)
 
 
 @pytest.mark.parametrize("solver", K.SOLVERS)
@@ -130,8 +129,12 @@ def brute_force_nearest(spec, target, samples=40):
 
 
 def test_nearest_with_narrow_limits_beats_brute_force():
-    narrow = replace(ARM, yaw_limits_rad=(-0.5, 0.5), pitch_limits_rad=((-0.3, 1.2), (-1.5, 0.2), (-1.0, 1.0)),
-                     home_rad=(0.0, 0.5, -0.5, 0.0))
+    narrow = replace(
+        ARM,
+        yaw_limits_rad=(-0.5, 0.5),
+        pitch_limits_rad=((-0.3, 1.2), (-1.5, 0.2), (-1.0, 1.0)),
+        home_rad=(0.0, 0.5, -0.5, 0.0),
+    )
     rng = np.random.default_rng(11)
     for target in rng.uniform([-1.5, -0.5, -1.5], [1.5, 1.5, 1.5], size=(25, 3)):
         result = K.solve(narrow, target)
@@ -201,8 +204,11 @@ def test_warm_start_random_walks_never_jump():
             heading = heading + 0.3 * rng.normal(size=3)
             heading /= np.linalg.norm(heading)
             candidate = point + 0.005 * heading
-            if candidate[1] < 0.05 or np.linalg.norm(candidate - shoulder) > 1.1 or np.hypot(
-                    candidate[0], candidate[2]) < 0.15:
+            if (
+                candidate[1] < 0.05
+                or np.linalg.norm(candidate - shoulder) > 1.1
+                or np.hypot(candidate[0], candidate[2]) < 0.15
+            ):
                 heading = -heading
                 continue
             point = candidate

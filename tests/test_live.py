@@ -9,8 +9,8 @@ import subprocess
 import sys
 import time
 
-from armcli.events import KeyDown, KeyUp
 from armcli.devices.terminal import HeldKeys, parse
+from armcli.events import KeyDown, KeyUp
 
 
 def test_parse_terminal_input():
@@ -40,8 +40,9 @@ def drive(args, keys_at, timeout=40.0):
     """Run armcli in a pseudo-terminal, typing ``keys_at`` = [(seconds after start, text), ...]."""
     master, slave = pty.openpty()
     env = dict(os.environ, TERM="xterm", COLUMNS="120", LINES="50")
-    proc = subprocess.Popen([sys.executable, "-m", "armcli", *args], stdin=slave, stdout=slave, stderr=slave,
-                            env=env, close_fds=True)
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "armcli", *args], stdin=slave, stdout=slave, stderr=slave, env=env, close_fds=True
+    )
     os.close(slave)
     start, screen, pending = time.monotonic(), b"", list(keys_at)
     while True:
@@ -68,23 +69,56 @@ def test_a_live_session_driven_in_a_terminal_replays_identically(tmp_path):
     rec = tmp_path / "live.jsonl"
     # Hold X (far) for a second as a keyboard's auto-repeat would send it, then W (up).
     typing = [(1.0 + 0.04 * k, "x") for k in range(25)] + [(2.5 + 0.04 * k, "w") for k in range(10)]
-    code, screen = drive(["session", "--interface", "keyboard", "--live", "--trials", "1", "--time-limit", "4",
-                          "--out", str(out), "--save-recording", str(rec)], typing)
+    code, screen = drive(
+        [
+            "session",
+            "--interface",
+            "keyboard",
+            "--live",
+            "--trials",
+            "1",
+            "--time-limit",
+            "4",
+            "--out",
+            str(out),
+            "--save-recording",
+            str(rec),
+        ],
+        typing,
+    )
     assert code == 0, screen[-2000:]
     assert "top (x right" in screen and "trial 1/1" in screen
     assert (out / "trials.csv").exists() and rec.exists()
     lines = rec.read_text().splitlines()
     kinds = [line.split('"key":"')[1][0] for line in lines[1:] if '"type":"key_down"' in line]
     assert kinds == ["x", "w"]  # auto-repeat gave one key-down each
-    replay = subprocess.run([sys.executable, "-m", "armcli", "session", "-i", "keyboard", "--recording", str(rec),
-                             "--out", str(tmp_path / "replay")], capture_output=True, text=True)
+    replay = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "armcli",
+            "session",
+            "-i",
+            "keyboard",
+            "--recording",
+            str(rec),
+            "--out",
+            str(tmp_path / "replay"),
+        ],
+        capture_output=True,
+        text=True,
+    )
     assert replay.returncode == 0, replay.stderr
     assert (tmp_path / "replay" / "trials.csv").read_text() == (out / "trials.csv").read_text()
 
 
 def test_live_without_a_terminal_is_a_clear_error():
-    done = subprocess.run([sys.executable, "-m", "armcli", "session", "--live", "--trials", "1"],
-                          stdin=subprocess.DEVNULL, capture_output=True, text=True)
+    done = subprocess.run(
+        [sys.executable, "-m", "armcli", "session", "--live", "--trials", "1"],
+        stdin=subprocess.DEVNULL,
+        capture_output=True,
+        text=True,
+    )
     assert done.returncode == 2
     assert done.stderr.strip() == "Error: --live needs a terminal (standard input is not one)"
 
@@ -102,8 +136,8 @@ def test_a_device_lost_mid_session_keeps_what_was_recorded(tmp_path, monkeypatch
 
     from typer.testing import CliRunner
 
-    import armcli.devices.joystick
     import armcli.cli.live
+    import armcli.devices.joystick
     from armcli.cli.app import app
     from armcli.events import JoyAxis
     from armcli.formats.recording import read_recording
@@ -127,8 +161,9 @@ def test_a_device_lost_mid_session_keeps_what_was_recorded(tmp_path, monkeypatch
     monkeypatch.setattr(armcli.cli.live, "stdin_fd", lambda: read_end)
     monkeypatch.setattr(armcli.devices.joystick, "JoystickSource", FadingStick)
     rec = tmp_path / "partial.jsonl"
-    result = CliRunner().invoke(app, ["session", "-i", "joystick", "--live", "--trials", "2",
-                                      "--save-recording", str(rec)])
+    result = CliRunner().invoke(
+        app, ["session", "-i", "joystick", "--live", "--trials", "2", "--save-recording", str(rec)]
+    )
     os.close(read_end)
     os.close(write_end)
     assert result.exit_code == 2

@@ -12,14 +12,14 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from fixtures import render_hand
 from typer.testing import CliRunner
 
 from armcli.cli.app import app
 from armcli.errors import FormatError
 from armcli.formats.recording import read_recording
-from armcli.vision.handtrack import Intrinsics, track_hand
-from fixtures import render_hand
 from armcli.interfaces.depth import DepthSettings, cell_of
+from armcli.vision.handtrack import Intrinsics, track_hand
 
 rs = pytest.importorskip("pyrealsense2", reason="the realsense extra (pyrealsense2 + libusb) is not installed")
 
@@ -29,8 +29,9 @@ K = Intrinsics(320, 240, 280.0, 280.0, 160.0, 120.0)
 
 
 def path_of_hand(frames=150):
-    return [(0.25 * math.sin(i / 15), 0.05 + 0.22 * math.sin(i / 23), 0.75 + 0.27 * math.sin(i / 31))
-            for i in range(frames)]
+    return [
+        (0.25 * math.sin(i / 15), 0.05 + 0.22 * math.sin(i / 23), 0.75 + 0.27 * math.sin(i / 31)) for i in range(frames)
+    ]
 
 
 def test_tracker_on_a_rendered_hand():
@@ -120,16 +121,33 @@ def test_session_from_a_realsense_file_and_import(recorded, tmp_path):
     path, truth = recorded
     runner = CliRunner()
     saved = tmp_path / "saved.jsonl"
-    result = runner.invoke(app, ["session", "-i", "depth", "--recording", str(path), "--trials", "1",
-                                 "--time-limit", "4", "--json", "--save-recording", str(saved)])
+    result = runner.invoke(
+        app,
+        [
+            "session",
+            "-i",
+            "depth",
+            "--recording",
+            str(path),
+            "--trials",
+            "1",
+            "--time-limit",
+            "4",
+            "--json",
+            "--save-recording",
+            str(saved),
+        ],
+    )
     assert result.exit_code == 0, result.output
     assert json.loads(result.output)[0]["path_length_m"] > 0.05
     # What the camera file gave, saved as a recording, replays to the same trials.
     replay = runner.invoke(app, ["session", "-i", "depth", "--recording", str(saved), "--json"])
     assert json.loads(replay.output) == json.loads(result.output)
     out = tmp_path / "rec.jsonl"
-    assert runner.invoke(app, ["import", str(path), "--out", str(out), "--trials", "1",
-                               "--time-limit", "4"]).exit_code == 0
+    assert (
+        runner.invoke(app, ["import", str(path), "--out", str(out), "--trials", "1", "--time-limit", "4"]).exit_code
+        == 0
+    )
     _, events = read_recording(out, "depth")
     assert len(events) >= 0.95 * len(truth) and all(e.type == "hand" for e in events)
     wrong = runner.invoke(app, ["session", "-i", "keyboard", "--recording", str(path)])

@@ -4,12 +4,11 @@ from __future__ import annotations
 
 from io import StringIO
 
+from helpers import assert_golden
 from rich.console import Console
 
 from armcli import kinematics as K
 from armcli.cli.render import print_solve, solve_json
-
-from helpers import assert_golden
 
 
 def render(fn, *args) -> str:
@@ -30,5 +29,14 @@ def test_solve_table_unreachable(arm):
 
 def test_solve_json_keys(arm):
     data = solve_json(K.solve(arm, (0.6, 0.2, 0.1)), (0.6, 0.2, 0.1), arm.name)
-    assert list(data) == ["target_m", "angles_rad", "angles_deg", "position_m", "error_m", "iterations",
-                          "reachable", "solver", "arm"]
+    assert list(data) == [
+        "target_m",
+        "angles_rad",
+        "angles_deg",
+        "position_m",
+        "error_m",
+        "iterations",
+        "reachable",
+        "solver",
+        "arm",
+    ]

@@ -9,13 +9,12 @@ import re
 import numpy as np
 import pandas as pd
 import pytest
+from helpers import ROOT
 from typer.testing import CliRunner
 
-from armcli.cli.app import app
 from armcli.analysis.analyse import Columns, analyse, prepare_table
 from armcli.analysis.documents import write_report
-
-from helpers import ROOT
+from armcli.cli.app import app
 
 runner = CliRunner()
 
@@ -29,22 +28,42 @@ def synthetic(participants=8, seed=2):
             for task in (1, 2):
                 for trial in range(1, 9):
                     t = math.exp(1.8 + u + e + 0.5 * (task == 2) - 0.1 * math.log(trial) + rng.normal(0, 0.3))
-                    rows.append({"who": f"S{p}", "device": c, "job": task, "n": trial, "secs": t,
-                                 "done": bool(t < 40)})
+                    rows.append({"who": f"S{p}", "device": c, "job": task, "n": trial, "secs": t, "done": bool(t < 40)})
     return pd.DataFrame(rows)
 
 
 def test_analysis_and_files(tmp_path):
-    cols = Columns(subject="who", condition="device", task="job", time="secs", success="done", trial="n",
-                   timeout=None, collisions=None, order=None)
-    a = analyse(prepare_table(synthetic(), cols, "x"), cols, "Synthetic", condition_order=["keyboard", "joystick",
-                                                                                          "depth"])
+    cols = Columns(
+        subject="who",
+        condition="device",
+        task="job",
+        time="secs",
+        success="done",
+        trial="n",
+        timeout=None,
+        collisions=None,
+        order=None,
+    )
+    a = analyse(
+        prepare_table(synthetic(), cols, "x"), cols, "Synthetic", condition_order=["keyboard", "joystick", "depth"]
+    )
     assert list(a.anova["effect"]) == ["device", "job", "device * job"]
     assert a.anova.iloc[0]["p"] < 0.001 and set(a.per_task) == {1, 2}
     assert a.mixed["reference"]["device"] == "keyboard"
     files = {p.name for p in write_report(a, tmp_path / "report")}
-    for name in ("report.md", "report.html", "stats.json", "summary.csv", "anova.csv", "task_times.png",
-                 "task_times.svg", "learning.png", "participants.svg", "success.png", "mixed_model.csv"):
+    for name in (
+        "report.md",
+        "report.html",
+        "stats.json",
+        "summary.csv",
+        "anova.csv",
+        "task_times.png",
+        "task_times.svg",
+        "learning.png",
+        "participants.svg",
+        "success.png",
+        "mixed_model.csv",
+    ):
         assert name in files
     page = (tmp_path / "report" / "report.html").read_text()
     assert not re.search(r"(src|href)=[\"']?https?:", page)  # nothing fetched from the network
@@ -60,8 +79,17 @@ def test_analysis_and_files(tmp_path):
 def test_participant_with_an_empty_cell_is_left_out_of_anova_but_not_the_mixed_model():
     frame = synthetic()
     frame.loc[(frame.who == "S0") & (frame.device == "depth") & (frame.job == 2), "done"] = False
-    cols = Columns(subject="who", condition="device", task="job", time="secs", success="done", trial="n",
-                   timeout=None, collisions=None, order=None)
+    cols = Columns(
+        subject="who",
+        condition="device",
+        task="job",
+        time="secs",
+        success="done",
+        trial="n",
+        timeout=None,
+        collisions=None,
+        order=None,
+    )
     a = analyse(prepare_table(frame, cols, "x"), cols, "x")
     assert a.anova_dropped == ["S0"] and len(a.anova_subjects) == 7
     assert a.mixed["n_groups"] == 8
@@ -71,22 +99,59 @@ def test_participant_with_an_empty_cell_is_left_out_of_anova_but_not_the_mixed_m
 def test_report_from_a_plain_csv(tmp_path):
     path = tmp_path / "trials.csv"
     synthetic().to_csv(path, index=False)
-    result = runner.invoke(app, ["report", str(path), "--subject", "who", "--condition", "device", "--task", "job",
-                                 "--time", "secs", "--success", "done", "--trial", "n"])
+    result = runner.invoke(
+        app,
+        [
+            "report",
+            str(path),
+            "--subject",
+            "who",
+            "--condition",
+            "device",
+            "--task",
+            "job",
+            "--time",
+            "secs",
+            "--success",
+            "done",
+            "--trial",
+            "n",
+        ],
+    )
     assert result.exit_code == 0, result.output
     assert "RM-ANOVA" in result.output and (tmp_path / "trials-report" / "report.html").exists()
 
 
-@pytest.mark.parametrize(("change", "message"), [
-    (lambda f: f.drop(columns=["secs"]), "no column 'secs'"),
-    (lambda f: f.assign(done="perhaps"), "column 'done' has a value 'perhaps'"),
-    (lambda f: f.assign(secs=-1.0), "row 2: column 'secs' must be a positive time"),
-])
+@pytest.mark.parametrize(
+    ("change", "message"),
+    [
+        (lambda f: f.drop(columns=["secs"]), "no column 'secs'"),
+        (lambda f: f.assign(done="perhaps"), "column 'done' has a value 'perhaps'"),
+        (lambda f: f.assign(secs=-1.0), "row 2: column 'secs' must be a positive time"),
+    ],
+)
 def test_bad_csv_is_one_line_error(tmp_path, change, message):
     path = tmp_path / "trials.csv"
     change(synthetic()).to_csv(path, index=False)
-    result = runner.invoke(app, ["report", str(path), "--subject", "who", "--condition", "device", "--task", "job",
-                                 "--time", "secs", "--success", "done", "--trial", "n"])
+    result = runner.invoke(
+        app,
+        [
+            "report",
+            str(path),
+            "--subject",
+            "who",
+            "--condition",
+            "device",
+            "--task",
+            "job",
+            "--time",
+            "secs",
+            "--success",
+            "done",
+            "--trial",
+            "n",
+        ],
+    )
     assert result.exit_code == 2
     assert message in result.output and "Traceback" not in result.output
     assert not (tmp_path / "trials-report").exists()
@@ -108,8 +173,10 @@ def test_report_on_the_shipped_pilot(tmp_path):
 def test_study_cli_run_and_export(tmp_path):
     folder = tmp_path / "s"
     folder.mkdir()
-    (folder / "study.toml").write_text('format_version = 1\nname = "tiny"\ninterfaces = ["keyboard", "joystick"]\n'
-                                       'tasks = [1]\ntrials = 2\n[participants]\ncount = 2\nseed = 1\n')
+    (folder / "study.toml").write_text(
+        'format_version = 1\nname = "tiny"\ninterfaces = ["keyboard", "joystick"]\n'
+        "tasks = [1]\ntrials = 2\n[participants]\ncount = 2\nseed = 1\n"
+    )
     result = runner.invoke(app, ["study", "run", str(folder), "--workers", "2"])
     assert result.exit_code == 0 and "ran 4 session(s)" in result.output
     result = runner.invoke(app, ["study", "export", str(folder), "--format", "parquet"])

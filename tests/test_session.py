@@ -91,13 +91,16 @@ def good_recording(tmp_path):
     ("mutate", "message"),
     [
         (lambda lines: lines[:2] + [lines[2][:-5]] + lines[3:], r":3: not valid JSON"),
-        (lambda lines: lines[:2] + ['{"t": 1.0, "type": "mouse_move", "x": 1}'] + lines[2:],
-         r":3: unknown event type 'mouse_move'"),
-        (lambda lines: lines[:2] + ['{"t": 0.0, "type": "key_down", "key": "w"}'] + lines[2:],
-         r":3: time goes back"),
+        (
+            lambda lines: lines[:2] + ['{"t": 1.0, "type": "mouse_move", "x": 1}'] + lines[2:],
+            r":3: unknown event type 'mouse_move'",
+        ),
+        (lambda lines: lines[:2] + ['{"t": 0.0, "type": "key_down", "key": "w"}'] + lines[2:], r":3: time goes back"),
         (lambda lines: lines[:2] + ['{"t": NaN, "type": "key_down", "key": "w"}'] + lines[2:], r":3: not valid JSON"),
-        (lambda lines: lines[:1] + ['{"t": 0.5, "type": "joy_axis", "axis": "x", "value": Infinity}'] + lines[1:],
-         r":2: not valid JSON"),
+        (
+            lambda lines: lines[:1] + ['{"t": 0.5, "type": "joy_axis", "axis": "x", "value": Infinity}'] + lines[1:],
+            r":2: not valid JSON",
+        ),
         (lambda lines: [lines[0].replace('"version": 1', '"version": 7')] + lines[1:], r":1: schema version 7"),
         (lambda lines: lines[:2] + ['{"t": 99.0, "type": "key_down"}'] + lines[2:], r":3: key_down field 'key'"),
     ],

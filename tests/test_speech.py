@@ -12,18 +12,19 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
-from armcli.speech import corpus as speech_corpus
-from armcli.speech import synth
 from armcli.cli.app import app
+from armcli.errors import SpeechError
 from armcli.events import HandSample, Speech, SpeechAudio
 from armcli.formats.recording import read_recording, write_recording
-from armcli.errors import SpeechError
+from armcli.speech import corpus as speech_corpus
+from armcli.speech import synth
 from armcli.speech.audio import SAMPLE_RATE_HZ, read_wav, to_16k, write_wav
 from armcli.speech.recognizer import SpeechSettings, likelier_command
 from armcli.speech.synth import Voice, place_speech, synthesize
 
-SPEECH_INSTALLED = all(__import__("importlib").util.find_spec(m) for m in ("pocketsphinx", "onnxruntime",
-                                                                            "openwakeword"))
+SPEECH_INSTALLED = all(
+    __import__("importlib").util.find_spec(m) for m in ("pocketsphinx", "onnxruntime", "openwakeword")
+)
 needs_speech = pytest.mark.skipif(not SPEECH_INSTALLED, reason="the speech extra is not installed")
 needs_flite = pytest.mark.skipif(shutil.which("flite") is None, reason="flite is not installed")
 needs_espeak = pytest.mark.skipif(shutil.which("espeak-ng") is None, reason="espeak-ng is not installed")
@@ -36,7 +37,7 @@ def require_speech():
 
 def test_the_likelier_command_and_its_probability():
     assert likelier_command([0.1, 0.3, 0.6]) == ("drop", 0.6, 0.1)
-    assert likelier_command([0.9, 0.05, 0.05]) == ("pick", 0.05, 0.9)   # a tie goes to pick
+    assert likelier_command([0.9, 0.05, 0.05]) == ("pick", 0.05, 0.9)  # a tie goes to pick
 
 
 @pytest.fixture(scope="module")
@@ -60,6 +61,7 @@ def write_pcm(path, samples, rate, width=2, channels=1):
 
 
 # -- WAV files -----------------------------------------------------------------------------------------------
+
 
 def test_wav_round_trip_and_resampling(tmp_path):
     tone = (8000 * np.sin(2 * np.pi * 440 * np.arange(SAMPLE_RATE_HZ) / SAMPLE_RATE_HZ)).astype(np.int16)
@@ -85,12 +87,15 @@ def test_wav_stereo_8_and_32_bit(tmp_path):
     assert np.all(read_wav(tmp_path / "i32.wav") == 1000)
 
 
-@pytest.mark.parametrize("make, message", [
-    (lambda p: None, "file not found"),
-    (lambda p: p.write_bytes(b"RIFF not really a wave file"), "not a PCM WAV file"),
-    (lambda p: write_pcm(p, np.zeros(0, "<i2"), SAMPLE_RATE_HZ), "no audio samples"),
-    (lambda p: p.mkdir(), "is a folder"),
-])
+@pytest.mark.parametrize(
+    "make, message",
+    [
+        (lambda p: None, "file not found"),
+        (lambda p: p.write_bytes(b"RIFF not really a wave file"), "not a PCM WAV file"),
+        (lambda p: write_pcm(p, np.zeros(0, "<i2"), SAMPLE_RATE_HZ), "no audio samples"),
+        (lambda p: p.mkdir(), "is a folder"),
+    ],
+)
 def test_bad_wav_files_name_the_file(tmp_path, make, message):
     path = tmp_path / "x.wav"
     make(path)
@@ -103,8 +108,10 @@ def test_to_16k_keeps_16k_audio_and_clips():
     assert np.array_equal(to_16k(np.array([1.0, -2.0, 40000.0]), SAMPLE_RATE_HZ), [1, -2, 32767])
 
 
-@pytest.mark.parametrize("field, value", [("min_confidence", 1.5), ("endpoint_ratio", 1.5),
-                                          ("endpoint_window_s", float("nan")), ("vad_mode", 7)])
+@pytest.mark.parametrize(
+    "field, value",
+    [("min_confidence", 1.5), ("endpoint_ratio", 1.5), ("endpoint_window_s", float("nan")), ("vad_mode", 7)],
+)
 def test_bad_speech_settings(field, value):
     with pytest.raises(SpeechError, match=field):
         SpeechSettings(**{field: value})
@@ -112,10 +119,20 @@ def test_bad_speech_settings(field, value):
 
 # -- the recogniser ------------------------------------------------------------------------------------------
 
-@pytest.mark.parametrize("a, b, apart", [
-    ("P IH K", "K IH K", True), ("P IH K", "P IH", True), ("D R AA P", "D AA P", True),
-    ("P IH K", "P IH K S", True), ("P IH K", "P IH K", False), ("P IH K", "K IH T", False),
-    ("D R AA P", "D R AA P T S", False), ("P IH K", "S P IH K", True)])
+
+@pytest.mark.parametrize(
+    "a, b, apart",
+    [
+        ("P IH K", "K IH K", True),
+        ("P IH K", "P IH", True),
+        ("D R AA P", "D AA P", True),
+        ("P IH K", "P IH K S", True),
+        ("P IH K", "P IH K", False),
+        ("P IH K", "K IH T", False),
+        ("D R AA P", "D R AA P T S", False),
+        ("P IH K", "S P IH K", True),
+    ],
+)
 def test_one_phone_apart(a, b, apart):
     from armcli.speech.recognizer import _one_phone_apart
 
@@ -127,10 +144,28 @@ def test_competitors_are_near_misses_but_not_the_command_plus_a_sound(tmp_path):
     from armcli.speech.recognizer import competitor_words, grip_grammar
 
     dictionary = tmp_path / "dict"
-    dictionary.write_text("\n".join([
-        "pick P IH K", "drop D R AA P", "kick K IH K", "tick T IH K", "crop K R AA P", "drip D R IH P",
-        "picks P IH K S", "dropped D R AA P T", "picht P IH K T", "prop P R AA P", "rock R AA K",
-        "sick S IH K", "sick(2) S IY K", "o'pick OW P IH K", "hello HH AH L OW"]) + "\n")
+    dictionary.write_text(
+        "\n".join(
+            [
+                "pick P IH K",
+                "drop D R AA P",
+                "kick K IH K",
+                "tick T IH K",
+                "crop K R AA P",
+                "drip D R IH P",
+                "picks P IH K S",
+                "dropped D R AA P T",
+                "picht P IH K T",
+                "prop P R AA P",
+                "rock R AA K",
+                "sick S IH K",
+                "sick(2) S IY K",
+                "o'pick OW P IH K",
+                "hello HH AH L OW",
+            ]
+        )
+        + "\n"
+    )
     words = competitor_words(dictionary)
     assert words == ["crop", "drip", "kick", "prop", "sick", "tick"]
     assert "<other> = crop | drip | kick | prop | sick | tick;" in grip_grammar(words)
@@ -139,8 +174,9 @@ def test_competitors_are_near_misses_but_not_the_command_plus_a_sound(tmp_path):
 # Clean speech from voices the verifier was trained on (rms, kal16); how it does on voices it never heard is
 # measured by benchmarks/bench_speech.py on the corpus's held-out half.
 @needs_flite
-@pytest.mark.parametrize("phrase, command", [("pick", "pick"), ("pick it up", "pick"), ("drop", "drop"),
-                                             ("drop it", "drop")])
+@pytest.mark.parametrize(
+    "phrase, command", [("pick", "pick"), ("pick it up", "pick"), ("drop", "drop"), ("drop it", "drop")]
+)
 @pytest.mark.parametrize("voice", ["rms", "kal16"])
 def test_clean_commands_are_recognised(recognizer, phrase, command, voice):
     heard = recognizer.recognize(spoken(phrase, voice=voice))
@@ -179,8 +215,9 @@ def test_streaming_in_any_chunk_size_gives_the_same_verdict(recognizer):
     assert [h.command for h in whole] == ["drop", "", "pick"]
     for chunk_s in (0.01, 0.02, 0.037, 0.5, len(audio) / SAMPLE_RATE_HZ):
         again = recognizer.recognize(audio, chunk_s=chunk_s)
-        assert [(h.command, h.grammar_text, h.start_s, h.end_s) for h in again] == \
-            [(h.command, h.grammar_text, h.start_s, h.end_s) for h in whole]
+        assert [(h.command, h.grammar_text, h.start_s, h.end_s) for h in again] == [
+            (h.command, h.grammar_text, h.start_s, h.end_s) for h in whole
+        ]
         # The verdict comes at the end of the chunk in which the endpointer closed the utterance.
         assert all(0 <= a.known_s - b.known_s < chunk_s + 1e-9 for a, b in zip(again, whole))
 
@@ -188,7 +225,7 @@ def test_streaming_in_any_chunk_size_gives_the_same_verdict(recognizer):
 @needs_flite
 def test_a_stream_ended_mid_utterance_still_gives_its_verdict(recognizer):
     audio = spoken("drop it")
-    cut = audio[: int(len(audio) - 0.75 * SAMPLE_RATE_HZ)]   # the stream stops right after the speech
+    cut = audio[: int(len(audio) - 0.75 * SAMPLE_RATE_HZ)]  # the stream stops right after the speech
     stream = recognizer.stream()
     assert stream.feed(cut) == []
     heard = stream.close()
@@ -229,13 +266,24 @@ def test_missing_pocketsphinx_is_a_hint(monkeypatch):
 
 # -- recordings whose speech is audio ------------------------------------------------------------------------
 
+
 def recording_with_audio(tmp_path, wav_name="say.wav"):
     from armcli.formats.toml_files import arm_to_mapping, load_arm, load_world
     from armcli.sim.layout import layout_to_mapping
 
-    header = {"format": "armcli.recording", "version": 1, "interface": "depth", "task": 1, "trials": 1,
-              "time_limit_s": 5.0, "seed": 0, "participant": "P01", "dt_s": 1 / 60,
-              "arm": arm_to_mapping(load_arm()), "world": layout_to_mapping(load_world())}
+    header = {
+        "format": "armcli.recording",
+        "version": 1,
+        "interface": "depth",
+        "task": 1,
+        "trials": 1,
+        "time_limit_s": 5.0,
+        "seed": 0,
+        "participant": "P01",
+        "dt_s": 1 / 60,
+        "arm": arm_to_mapping(load_arm()),
+        "world": layout_to_mapping(load_world()),
+    }
     events = [HandSample(0.0, 0.0, 0.05, 0.75), SpeechAudio(1.0, wav_name)]
     path = tmp_path / "rec.jsonl"
     write_recording(path, header, events)
@@ -260,8 +308,9 @@ def test_a_session_runs_the_recogniser_on_speech_audio(tmp_path, recognizer):
     assert resolved == [HandSample(0.0, 0.0, 0.05, 0.75), Speech(expected_t, "pick")]
     # Through the CLI the session sees the command at that time and saves it in its own recording.
     saved = tmp_path / "saved.jsonl"
-    result = CliRunner().invoke(app, ["session", "--interface", "depth", "--recording", str(path),
-                                      "--save-recording", str(saved), "--json"])
+    result = CliRunner().invoke(
+        app, ["session", "--interface", "depth", "--recording", str(path), "--save-recording", str(saved), "--json"]
+    )
     assert result.exit_code == 0, result.output
     assert Speech(expected_t, "pick") in read_recording(saved)[1]
 
@@ -276,6 +325,7 @@ def test_missing_speech_audio_is_one_line(tmp_path):
 
 
 # -- scripted participants that speak ------------------------------------------------------------------------
+
 
 def speaking_session(listener):
     from armcli.formats.toml_files import load_arm, load_world
@@ -312,7 +362,7 @@ def test_participants_say_it_again_when_not_understood():
     result = speaking_session(deaf)
     assert not any(r.success for r in result.trials)
     assert not [e for e in result.events if isinstance(e, Speech)]
-    assert len(calls) >= 3 * 3   # not understood, they say it again (and again) in every trial
+    assert len(calls) >= 3 * 3  # not understood, they say it again (and again) in every trial
 
 
 @needs_espeak
@@ -327,6 +377,7 @@ def test_synthetic_listener_is_repeatable():
 
 
 # -- synthesis and the corpus --------------------------------------------------------------------------------
+
 
 def test_missing_synthesiser_names_the_package(monkeypatch):
     monkeypatch.setattr(synth.shutil, "which", lambda name: None)
@@ -351,13 +402,13 @@ def test_corpus_halves_are_disjoint_in_voices_and_held_out_words():
     assert not tune_words & set(speech_corpus.HELD_OUT_WORDS)
     assert {c.text for c in clips if c.half == "held"} >= set(speech_corpus.HELD_OUT_WORDS)
     assert len({c.name for c in clips}) == len(clips)
-    assert clips == speech_corpus.corpus_clips()   # the same seeds every time
+    assert clips == speech_corpus.corpus_clips()  # the same seeds every time
 
 
 def test_noise_has_the_asked_level():
     for kind in speech_corpus.NOISES:
         sound = speech_corpus.noise(kind, 1000.0, np.random.default_rng(1)).astype(float)
-        assert np.sqrt(np.mean(sound ** 2)) == pytest.approx(1000.0, rel=0.01)
+        assert np.sqrt(np.mean(sound**2)) == pytest.approx(1000.0, rel=0.01)
     with pytest.raises(ValueError, match="unknown noise"):
         speech_corpus.noise("purple", 1.0, np.random.default_rng(1))
 
@@ -366,11 +417,12 @@ def test_placed_speech_has_the_asked_snr():
     tone = 10000 * np.sin(np.arange(8000) / 5.0)
     clip = place_speech(tone, 1.0, 20.0, np.random.default_rng(2)).astype(float)
     lead = clip[: int(0.4 * SAMPLE_RATE_HZ)]
-    speech_power = np.mean(clip[int(0.4 * SAMPLE_RATE_HZ):int(0.4 * SAMPLE_RATE_HZ) + 8000] ** 2)
-    assert 10 * np.log10(speech_power / np.mean(lead ** 2)) == pytest.approx(20.0, abs=0.5)
+    speech_power = np.mean(clip[int(0.4 * SAMPLE_RATE_HZ) : int(0.4 * SAMPLE_RATE_HZ) + 8000] ** 2)
+    assert 10 * np.log10(speech_power / np.mean(lead**2)) == pytest.approx(20.0, abs=0.5)
 
 
 # -- the CLI -------------------------------------------------------------------------------------------------
+
 
 @needs_flite
 def test_speech_command_prints_what_it_heard(tmp_path):
@@ -379,8 +431,9 @@ def test_speech_command_prints_what_it_heard(tmp_path):
     write_wav(tmp_path / "hello.wav", spoken("hello robot", voice="rms"))
     write_wav(tmp_path / "quiet.wav", np.zeros(SAMPLE_RATE_HZ, np.int16))
     runner = CliRunner()
-    result = runner.invoke(app, ["speech", str(tmp_path / "drop.wav"), str(tmp_path / "hello.wav"),
-                                 str(tmp_path / "quiet.wav")])
+    result = runner.invoke(
+        app, ["speech", str(tmp_path / "drop.wav"), str(tmp_path / "hello.wav"), str(tmp_path / "quiet.wav")]
+    )
     assert result.exit_code == 0, result.output
     lines = result.output.splitlines()
     assert "grammar heard " in lines[0] and " drop 1.00 -> drop, known at" in lines[0] and "s after speech)" in lines[0]
@@ -399,6 +452,7 @@ def test_speech_command_bad_input_is_one_line(tmp_path):
 
 
 # -- the microphone ------------------------------------------------------------------------------------------
+
 
 class FakeSoundDevice:
     """Stands in for sounddevice: its input stream plays ``audio`` to the callback from another thread."""
@@ -422,7 +476,7 @@ class FakeSoundDevice:
 
                 def play():
                     for start in range(0, len(fake.audio), blocksize):
-                        callback(fake.audio[start:start + blocksize].tobytes(), blocksize, None, None)
+                        callback(fake.audio[start : start + blocksize].tobytes(), blocksize, None, None)
                     fake.done = True
 
                 self.thread = threading.Thread(target=play)
@@ -458,12 +512,13 @@ def test_no_microphone_is_one_line(monkeypatch):
 
 def test_missing_portaudio_is_a_hint(monkeypatch):
     require_speech()
-    monkeypatch.setitem(__import__("sys").modules, "sounddevice", None)   # import fails
+    monkeypatch.setitem(__import__("sys").modules, "sounddevice", None)  # import fails
     result = CliRunner().invoke(app, ["speech", "--mic"])
     assert result.exit_code == 2 and "apt install libportaudio2" in result.output
 
 
 # -- studies -------------------------------------------------------------------------------------------------
+
 
 def test_recordings_with_speech_audio_must_be_recognised_first():
     from armcli.sim.session import RecordedSource
@@ -481,8 +536,9 @@ def test_a_study_can_make_its_participants_speak(tmp_path):
     (tmp_path / "study.toml").write_text(
         'format_version = 1\nname = "talk"\ninterfaces = ["depth"]\ntasks = [1]\ntrials = 1\n'
         'time_limit_s = 60.0\ncounterbalance = "none"\n'
-        '[participants]\ncount = 1\nseed = 6\nspeech_audio = true\n'
-        '[participants.population]\nmisrecognition = { uniform = [0.99, 0.999] }\n')
+        "[participants]\ncount = 1\nseed = 6\nspeech_audio = true\n"
+        "[participants.population]\nmisrecognition = { uniform = [0.99, 0.999] }\n"
+    )
     spec = load_study(tmp_path)
     [job] = plan_runs(spec)
     assert job.voice_seed == 6
@@ -500,8 +556,9 @@ def test_study_speech_audio_must_be_true_or_false(tmp_path):
     from armcli.errors import StudyError
     from armcli.study.spec import load_study
 
-    (tmp_path / "study.toml").write_text('format_version = 1\nname = "x"\n[participants]\ncount = 1\n'
-                                         'speech_audio = "yes"\n')
+    (tmp_path / "study.toml").write_text(
+        'format_version = 1\nname = "x"\n[participants]\ncount = 1\nspeech_audio = "yes"\n'
+    )
     with pytest.raises(StudyError, match="participants.speech_audio"):
         load_study(tmp_path)
 
@@ -548,8 +605,9 @@ def test_a_live_depth_session_hears_the_microphone(tmp_path, monkeypatch):
 
     said = spoken("pick it up")
     out = tmp_path / "talk.jsonl"
-    result = record_live(monkeypatch, StillCamera, FakeSoundDevice(said),
-                         ["-i", "depth", "--mic", "--trials", "1", "--out", str(out)])
+    result = record_live(
+        monkeypatch, StillCamera, FakeSoundDevice(said), ["-i", "depth", "--mic", "--trials", "1", "--out", str(out)]
+    )
     assert result.exit_code == 2 and "went away at" in result.output, result.output
     header, events = read_recording(out, "depth")
     [command] = [e for e in events if isinstance(e, Speech)]

@@ -12,15 +12,17 @@ from armcli.speech import corpus as speech_corpus
 from armcli.speech import training as speech_training
 from armcli.speech.verifier import CLASSES, read_weights
 
-TRAINING_INSTALLED = (all(importlib.util.find_spec(m) for m in ("pocketsphinx", "onnxruntime", "openwakeword",
-                                                                 "sklearn"))
-                      and shutil.which("espeak-ng") and shutil.which("flite"))
+TRAINING_INSTALLED = (
+    all(importlib.util.find_spec(m) for m in ("pocketsphinx", "onnxruntime", "openwakeword", "sklearn"))
+    and shutil.which("espeak-ng")
+    and shutil.which("flite")
+)
 
 
 def test_the_held_out_voices_are_the_corpus_held_out_half():
     variants, languages, flite = speech_training.held_out_voices()
     assert variants == {"m3", "m7", "m2"}
-    assert languages == {"en-gb-x-rp", "en-us-nyc"}    # en-us is also a tuning voice's accent
+    assert languages == {"en-gb-x-rp", "en-us-nyc"}  # en-us is also a tuning voice's accent
     assert flite == {"awb", "slt"}
     held = {(c.engine, c.voice) for c in speech_corpus.corpus_clips() if c.half == "held"}
     assert {v for e, v in held if e == "flite"} == flite
@@ -37,16 +39,49 @@ def test_training_draws_no_held_out_voice():
 
 
 def test_training_says_no_held_out_word_and_nothing_that_starts_a_command():
-    words = ["sick", "sicks", "clicked", "lock", "locking", "pickle", "pickup", "dropout", "stockpile", "tock",
-             "hello", "kick", "opener"]
+    words = [
+        "sick",
+        "sicks",
+        "clicked",
+        "lock",
+        "locking",
+        "pickle",
+        "pickup",
+        "dropout",
+        "stockpile",
+        "tock",
+        "hello",
+        "kick",
+        "opener",
+    ]
     others = speech_training.other_words(words, ["kick", "prop", "tick"], seed=0)
     assert "tock" in others and "kick" in others and "tick" in others and "stockpile" in others
-    for banned in ("sick", "sicks", "clicked", "lock", "locking", "pickle", "pickup", "dropout", "prop", "hello",
-                   "opener", "open it"):
+    for banned in (
+        "sick",
+        "sicks",
+        "clicked",
+        "lock",
+        "locking",
+        "pickle",
+        "pickup",
+        "dropout",
+        "prop",
+        "hello",
+        "opener",
+        "open it",
+    ):
         assert banned not in others
     assert set(speech_corpus.OTHER_WORDS) - {"hello robot"} <= set(others) and "move it" in others
-    assert not {w for t in others for w in t.split()} & {"sick", "click", "stock", "prop", "pickle", "hello",
-                                                          "open", "lock"}
+    assert not {w for t in others for w in t.split()} & {
+        "sick",
+        "click",
+        "stock",
+        "prop",
+        "pickle",
+        "hello",
+        "open",
+        "lock",
+    }
 
 
 def test_training_clips_are_seeded_and_mixed():
@@ -64,7 +99,7 @@ def test_training_clips_are_seeded_and_mixed():
 def test_colouring_tilts_and_boosts_the_spectrum():
     x = np.random.default_rng(0).normal(size=16000)
     y = speech_training.colour(x, 3.0, ((1000.0, 6.0),))
-    power = lambda s, lo, hi: np.mean(np.abs(np.fft.rfft(s))[lo:hi] ** 2)   # 1 Hz bins
+    power = lambda s, lo, hi: np.mean(np.abs(np.fft.rfft(s))[lo:hi] ** 2)  # 1 Hz bins
     gain = lambda lo, hi: 10 * np.log10(power(y, lo, hi) / power(x, lo, hi))
     # Relative to 1 kHz (+6 dB resonance): 250 Hz is two octaves down the +3 dB/octave tilt, 4 kHz two up.
     assert gain(200, 300) - gain(900, 1100) == pytest.approx(-12, abs=0.5)
@@ -81,7 +116,7 @@ def test_training_slices_are_moved_at_most_three_embeddings_and_keep_their_label
     # Each row's first value tells which embedding its slice starts at.
     starts = (flat[:, 0] % (21 * 96)) // 96
     assert set(starts) <= set(range(5 - 3, 5 + 4)) and len(set(starts)) > 1
-    assert np.array_equal(flat[0].reshape(11, 96), windows[0, int(starts[0]):int(starts[0]) + 11])
+    assert np.array_equal(flat[0].reshape(11, 96), windows[0, int(starts[0]) : int(starts[0]) + 11])
     again, _ = speech_training.moved_slices(windows, labels, seed=5)
     assert np.array_equal(flat, again)
 

@@ -20,20 +20,41 @@ import pytest
 
 from armcli.analysis import stats
 
-ROUNDING = np.array([
-    [5.40, 5.50, 5.55], [5.85, 5.70, 5.75], [5.20, 5.60, 5.50], [5.55, 5.50, 5.40], [5.90, 5.85, 5.70],
-    [5.45, 5.55, 5.60], [5.40, 5.40, 5.35], [5.45, 5.50, 5.35], [5.25, 5.15, 5.00], [5.85, 5.80, 5.70],
-    [5.25, 5.20, 5.10], [5.65, 5.55, 5.45], [5.60, 5.35, 5.45], [5.05, 5.00, 4.95], [5.50, 5.50, 5.40],
-    [5.45, 5.55, 5.50], [5.55, 5.55, 5.35], [5.45, 5.50, 5.55], [5.50, 5.45, 5.25], [5.65, 5.60, 5.40],
-    [5.70, 5.65, 5.55], [6.30, 6.30, 6.25]])
+ROUNDING = np.array(
+    [
+        [5.40, 5.50, 5.55],
+        [5.85, 5.70, 5.75],
+        [5.20, 5.60, 5.50],
+        [5.55, 5.50, 5.40],
+        [5.90, 5.85, 5.70],
+        [5.45, 5.55, 5.60],
+        [5.40, 5.40, 5.35],
+        [5.45, 5.50, 5.35],
+        [5.25, 5.15, 5.00],
+        [5.85, 5.80, 5.70],
+        [5.25, 5.20, 5.10],
+        [5.65, 5.55, 5.45],
+        [5.60, 5.35, 5.45],
+        [5.05, 5.00, 4.95],
+        [5.50, 5.50, 5.40],
+        [5.45, 5.55, 5.50],
+        [5.55, 5.55, 5.35],
+        [5.45, 5.50, 5.55],
+        [5.50, 5.45, 5.25],
+        [5.65, 5.60, 5.40],
+        [5.70, 5.65, 5.55],
+        [6.30, 6.30, 6.25],
+    ]
+)
 DEPRESSION_X = [1.83, 0.50, 1.62, 2.48, 1.68, 1.88, 1.55, 3.06, 1.30]
 DEPRESSION_Y = [0.878, 0.647, 0.598, 2.05, 1.06, 1.29, 1.06, 3.14, 1.29]
 DRUGS = np.array([[30, 28, 16, 34], [14, 18, 10, 22], [24, 20, 18, 30], [38, 34, 20, 44], [26, 28, 14, 30]], float)
 
 
 def long(matrix, names):
-    return pd.DataFrame([{"s": i, "c": names[j], "y": matrix[i, j]} for i in range(len(matrix))
-                         for j in range(matrix.shape[1])])
+    return pd.DataFrame(
+        [{"s": i, "c": names[j], "y": matrix[i, j]} for i in range(len(matrix)) for j in range(matrix.shape[1])]
+    )
 
 
 def test_friedman_rounding_first_base():
@@ -53,10 +74,17 @@ def test_wilcoxon_depression_scale():
     assert result["rank_biserial"] == pytest.approx((40 - 5) / 45, abs=1e-12)
 
 
-@pytest.mark.parametrize(("k", "n", "low", "high"), [
-    (81, 263, 0.2553, 0.3662), (15, 148, 0.0624, 0.1605), (0, 20, 0.0000, 0.1611), (1, 29, 0.0061, 0.1718),
-    (29, 29, 0.8830, 1.0000), (0, 10, 0.0000, 0.2775),
-])
+@pytest.mark.parametrize(
+    ("k", "n", "low", "high"),
+    [
+        (81, 263, 0.2553, 0.3662),
+        (15, 148, 0.0624, 0.1605),
+        (0, 20, 0.0000, 0.1611),
+        (1, 29, 0.0061, 0.1718),
+        (29, 29, 0.8830, 1.0000),
+        (0, 10, 0.0000, 0.2775),
+    ],
+)
 def test_wilson_interval_newcombe_table_1(k, n, low, high):
     lo, hi = stats.wilson_ci(k, n)
     assert lo == pytest.approx(low, abs=5e-5) and hi == pytest.approx(high, abs=5e-5)
@@ -74,7 +102,7 @@ def gg_epsilon_formula(matrix):
     mean_diag, mean_all = np.trace(s) / k, s.mean()
     row_means = s.mean(axis=1)
     num = k * k * (mean_diag - mean_all) ** 2
-    den = (k - 1) * ((s ** 2).sum() - 2 * k * (row_means ** 2).sum() + k * k * mean_all ** 2)
+    den = (k - 1) * ((s**2).sum() - 2 * k * (row_means**2).sum() + k * k * mean_all**2)
     return num / den
 
 
@@ -119,8 +147,15 @@ def test_two_way_rm_anova_against_statsmodels():
 
 
 def test_summaries_do_not_modify_input_and_count_right():
-    frame = pd.DataFrame({"p": ["a", "a", "b", "b"], "c": ["k"] * 4, "t": [1] * 4,
-                          "time": [2.0, 8.0, 4.0, 60.0], "ok": [True, True, True, False]})
+    frame = pd.DataFrame(
+        {
+            "p": ["a", "a", "b", "b"],
+            "c": ["k"] * 4,
+            "t": [1] * 4,
+            "time": [2.0, 8.0, 4.0, 60.0],
+            "ok": [True, True, True, False],
+        }
+    )
     before = frame.copy()
     out = stats.summarise_cells(frame, dv="time", subject="p", condition="c", task="t", success="ok").iloc[0]
     pd.testing.assert_frame_equal(frame, before)
@@ -132,8 +167,15 @@ def test_summaries_do_not_modify_input_and_count_right():
 
 def test_learning_power_law_recovers_exponent():
     trials = np.arange(1, 16)
-    frame = pd.DataFrame({"c": "k", "trial": np.tile(trials, 3), "p": np.repeat([1, 2, 3], 15),
-                          "time": np.tile(12.0 * trials ** -0.4, 3), "ok": True})
+    frame = pd.DataFrame(
+        {
+            "c": "k",
+            "trial": np.tile(trials, 3),
+            "p": np.repeat([1, 2, 3], 15),
+            "time": np.tile(12.0 * trials**-0.4, 3),
+            "ok": True,
+        }
+    )
     curve, fits = stats.learning_curves(frame, dv="time", subject="p", condition="c", trial="trial", success="ok")
     assert fits.iloc[0]["b"] == pytest.approx(0.4, abs=1e-12) and fits.iloc[0]["a"] == pytest.approx(12.0)
     assert len(curve) == 15
@@ -147,10 +189,19 @@ def test_mixed_model_recovers_ratios():
         for c, effect in (("a", 0.0), ("b", math.log(1.5)), ("c", math.log(2.0))):
             for task, te in ((1, 0.0), (2, math.log(1.3))):
                 for trial in range(1, 11):
-                    rows.append({"p": s, "c": c, "task": task, "trial": trial, "ok": True,
-                                 "time": math.exp(2 + u + effect + te - 0.01 * trial + rng.normal(0, 0.2))})
-    result = stats.mixed_model(pd.DataFrame(rows), dv="time", subject="p", condition="c", task="task", trial="trial",
-                               success="ok")
+                    rows.append(
+                        {
+                            "p": s,
+                            "c": c,
+                            "task": task,
+                            "trial": trial,
+                            "ok": True,
+                            "time": math.exp(2 + u + effect + te - 0.01 * trial + rng.normal(0, 0.2)),
+                        }
+                    )
+    result = stats.mixed_model(
+        pd.DataFrame(rows), dv="time", subject="p", condition="c", task="task", trial="trial", success="ok"
+    )
     terms = result["terms"].set_index("term")
     assert terms.loc["c=b", "ratio"] == pytest.approx(1.5, rel=0.05)
     assert terms.loc["c=c", "ratio"] == pytest.approx(2.0, rel=0.05)

@@ -3,7 +3,6 @@ and a trials table that survives bad sessions."""
 
 from __future__ import annotations
 
-import csv
 import filecmp
 import itertools
 import shutil
@@ -11,13 +10,12 @@ from collections import Counter
 from pathlib import Path
 
 import pytest
+from helpers import ROOT
 
 from armcli.errors import FormatError
 from armcli.study.runner import plan_runs, run_job, run_study
 from armcli.study.spec import balanced_latin_square, load_study, session_folder
 from armcli.study.table import load_study_trials
-
-from helpers import ROOT
 
 SMALL = """
 format_version = 1
@@ -52,17 +50,20 @@ def make_study(tmp_path: Path, text: str = SMALL) -> Path:
     return folder
 
 
-@pytest.mark.parametrize(("old", "new", "message"), [
-    ('"depth"]', '"mouse"]', "unknown interface 'mouse'"),
-    ("trials = 2", "trials = 0", "field 'trials'"),
-    ("count = 2", "count = -1", "field 'participants.count'"),
-    ("seed = 5", "seed = 5\nwho = 1", "field 'participants.who'"),
-    ('name = "small"', 'name = "small"\ncolour = 1', "field 'colour'"),
-    ("tasks = [1]", "tasks = [3]", "field 'tasks'"),
-    ("tasks = [1]", "tasks = [1]\nsettings = 5", "field 'settings'"),
-    ("tasks = [1]", 'tasks = [1]\n[settings]\nmouse = "m.toml"', "field 'settings.mouse'"),
-    ("tasks = [1]", 'tasks = [1]\n[settings]\nkeyboard = "none.toml"', "none.toml: file not found"),
-])
+@pytest.mark.parametrize(
+    ("old", "new", "message"),
+    [
+        ('"depth"]', '"mouse"]', "unknown interface 'mouse'"),
+        ("trials = 2", "trials = 0", "field 'trials'"),
+        ("count = 2", "count = -1", "field 'participants.count'"),
+        ("seed = 5", "seed = 5\nwho = 1", "field 'participants.who'"),
+        ('name = "small"', 'name = "small"\ncolour = 1', "field 'colour'"),
+        ("tasks = [1]", "tasks = [3]", "field 'tasks'"),
+        ("tasks = [1]", "tasks = [1]\nsettings = 5", "field 'settings'"),
+        ("tasks = [1]", 'tasks = [1]\n[settings]\nmouse = "m.toml"', "field 'settings.mouse'"),
+        ("tasks = [1]", 'tasks = [1]\n[settings]\nkeyboard = "none.toml"', "none.toml: file not found"),
+    ],
+)
 def test_bad_study_file_names_the_file_and_field(tmp_path, old, new, message):
     folder = make_study(tmp_path, SMALL.replace(old, new))
     with pytest.raises(FormatError, match=message) as info:
@@ -142,7 +143,7 @@ def test_a_study_runs_with_its_interface_settings(tmp_path):
     run_study(load_study(folder))
     shipped = trials_csv.read_bytes()
     text = (folder / "study.toml").read_text()
-    for step, same in (("0.004", True), ("0.002", False)):   # 0.004: the shipped file's value
+    for step, same in (("0.004", True), ("0.002", False)):  # 0.004: the shipped file's value
         (folder / "keys.toml").write_text(f'format_version = 1\ninterface = "keyboard"\nstep_m = {step}\n')
         (folder / "study.toml").write_text(text + '[settings]\nkeyboard = "keys.toml"\n')
         spec = load_study(folder)

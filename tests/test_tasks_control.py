@@ -7,11 +7,11 @@ import math
 import numpy as np
 import pytest
 
-from armcli.sim.control import ArmController
 from armcli.errors import ArmcliError
 from armcli.formats.toml_files import load_arm, load_world
 from armcli.interfaces import Command
 from armcli.kinematics import solve
+from armcli.sim.control import ArmController
 from armcli.sim.tasks import TaskRules, TrialTracker, grab_point, spawn_positions
 from armcli.sim.world import WorldEvent
 

@@ -2,15 +2,23 @@
 
 from __future__ import annotations
 
-import re
 import importlib.util
+import re
 
 import numpy as np
 import pytest
 
-from armcli.speech import verifier
 from armcli.errors import VerifierError
-from armcli.speech.verifier import CLASSES, EMBEDDING_SHAPE, VerifierWeights, denoise, read_weights, speech_window, write_weights
+from armcli.speech import verifier
+from armcli.speech.verifier import (
+    CLASSES,
+    EMBEDDING_SHAPE,
+    VerifierWeights,
+    denoise,
+    read_weights,
+    speech_window,
+    write_weights,
+)
 
 EMBEDDING_INSTALLED = all(importlib.util.find_spec(m) for m in ("onnxruntime", "openwakeword"))
 needs_embedding = pytest.mark.skipif(not EMBEDDING_INSTALLED, reason="onnxruntime and openwakeword are not installed")
@@ -20,12 +28,19 @@ RATE = verifier.SAMPLE_RATE_HZ
 def tiny_weights(hidden=4, seed=0) -> VerifierWeights:
     rng = np.random.default_rng(seed)
     n = int(np.prod(EMBEDDING_SHAPE))
-    return VerifierWeights(mean=rng.normal(size=n), scale=rng.uniform(0.5, 2, n),
-                           hidden_w=rng.normal(size=(n, hidden)) / 30, hidden_b=rng.normal(size=hidden),
-                           out_w=rng.normal(size=(hidden, 3)), out_b=rng.normal(size=3), description="tiny")
+    return VerifierWeights(
+        mean=rng.normal(size=n),
+        scale=rng.uniform(0.5, 2, n),
+        hidden_w=rng.normal(size=(n, hidden)) / 30,
+        hidden_b=rng.normal(size=hidden),
+        out_w=rng.normal(size=(hidden, 3)),
+        out_b=rng.normal(size=3),
+        description="tiny",
+    )
 
 
 # -- signal preparation -------------------------------------------------------------------------------------
+
 
 def test_denoise_takes_out_stationary_noise_and_keeps_a_tone():
     rng = np.random.default_rng(1)
@@ -35,7 +50,7 @@ def test_denoise_takes_out_stationary_noise_and_keeps_a_tone():
     cleaned = denoise(tone + hiss)
     out = cleaned.astype(float)
     quiet = slice(0, int(0.6 * RATE))
-    assert np.sqrt(np.mean(out[quiet] ** 2)) < 0.5 * np.sqrt(np.mean(hiss[quiet] ** 2))   # -6 dB or better
+    assert np.sqrt(np.mean(out[quiet] ** 2)) < 0.5 * np.sqrt(np.mean(hiss[quiet] ** 2))  # -6 dB or better
     loud = slice(int(0.85 * RATE), int(1.15 * RATE))
     assert np.sqrt(np.mean(out[loud] ** 2)) == pytest.approx(8000 / np.sqrt(2), rel=0.05)
     assert cleaned.dtype == np.float32 and len(cleaned) == len(t)
@@ -55,13 +70,13 @@ def test_the_window_is_centred_on_the_speech(at_s, length_s):
     loud = np.flatnonzero(window > 1000)
     assert len(loud) == burst.stop - burst.start
     assert (loud[0] + loud[-1]) / 2 == pytest.approx(len(window) / 2, abs=160)
-    assert np.all(window[window <= 1000] == 5.0)   # padded with the quiet the utterance has
+    assert np.all(window[window <= 1000] == 5.0)  # padded with the quiet the utterance has
 
 
 @pytest.mark.parametrize("offset_s", [-0.08, 0.04, 0.3])
 def test_an_offset_moves_the_window_by_that_much(offset_s):
     x = np.full(3 * RATE, 5.0, np.float32)
-    x[int(1.4 * RATE):int(1.6 * RATE)] = 10000
+    x[int(1.4 * RATE) : int(1.6 * RATE)] = 10000
     centred, moved = (np.flatnonzero(speech_window(x, offset_s=o) > 1000) for o in (0.0, offset_s))
     assert moved[0] == centred[0] - int(round(offset_s * RATE))
 
@@ -80,6 +95,7 @@ def test_utterances_shorter_than_the_padding_search_still_give_a_window(frames):
 
 # -- the weights file ---------------------------------------------------------------------------------------
 
+
 def test_weights_round_trip_and_probabilities(tmp_path):
     weights = tiny_weights()
     write_weights(tmp_path / "w.npz", weights)
@@ -93,7 +109,7 @@ def test_weights_round_trip_and_probabilities(tmp_path):
     hidden = np.maximum((flat - weights.mean) / weights.scale @ weights.hidden_w + weights.hidden_b, 0)
     logits = hidden @ weights.out_w + weights.out_b
     expected = np.exp(logits) / np.exp(logits).sum(axis=1, keepdims=True)
-    assert np.allclose(p, expected, atol=1e-4)   # (the file keeps float32)
+    assert np.allclose(p, expected, atol=1e-4)  # (the file keeps float32)
     assert np.allclose(back.probabilities(embeddings[0]), p[0])
 
 
@@ -102,7 +118,7 @@ def test_a_window_is_judged_by_the_mean_of_five_slices_around_its_centre():
     window = np.random.default_rng(3).normal(size=(verifier.WINDOW_EMBEDDINGS, 96))
     assert np.array_equal(verifier.window_slice(window), window[5:16])
     assert np.array_equal(verifier.window_slice(window, -2), window[3:14])
-    expected = np.mean([weights.probabilities(window[start:start + 11]) for start in range(3, 8)], axis=0)
+    expected = np.mean([weights.probabilities(window[start : start + 11]) for start in range(3, 8)], axis=0)
     assert np.allclose(verifier.judge_window(weights, window), expected)
     with pytest.raises(ValueError, match="falls outside"):
         verifier.window_slice(window, 6)
@@ -116,15 +132,18 @@ def _save(path, **fields):
     np.savez(path, **{k: v for k, v in base.items() if v is not None})
 
 
-@pytest.mark.parametrize("fields, message", [
-    ({"format": np.array("something")}, "not a verifier weights file"),
-    ({"version": np.array(7)}, "weights version 7 is not 2"),
-    ({"out_b": None}, "field 'out_b' is missing"),
-    ({"hidden_b": np.zeros(5)}, r"field 'hidden_b' has shape \(5,\), expected \(4,\)"),
-    ({"mean": np.zeros(10)}, "field 'mean' has shape"),
-    ({"out_w": np.full((4, 3), np.nan)}, "field 'out_w' has non-finite values"),
-    ({"scale": np.zeros(1056)}, "field 'scale' must be > 0"),
-])
+@pytest.mark.parametrize(
+    "fields, message",
+    [
+        ({"format": np.array("something")}, "not a verifier weights file"),
+        ({"version": np.array(7)}, "weights version 7 is not 2"),
+        ({"out_b": None}, "field 'out_b' is missing"),
+        ({"hidden_b": np.zeros(5)}, r"field 'hidden_b' has shape \(5,\), expected \(4,\)"),
+        ({"mean": np.zeros(10)}, "field 'mean' has shape"),
+        ({"out_w": np.full((4, 3), np.nan)}, "field 'out_w' has non-finite values"),
+        ({"scale": np.zeros(1056)}, "field 'scale' must be > 0"),
+    ],
+)
 def test_bad_weights_files_name_the_file_and_field(tmp_path, fields, message):
     path = tmp_path / "w.npz"
     _save(path, **fields)
@@ -147,6 +166,7 @@ def test_the_shipped_weights_are_valid():
 
 
 # -- the embedding network ----------------------------------------------------------------------------------
+
 
 def test_missing_openwakeword_is_a_hint(monkeypatch):
     monkeypatch.setattr(verifier.importlib.util, "find_spec", lambda name: None)
@@ -175,11 +195,11 @@ def test_embeddings_have_their_shape_and_repeat():
     window = speech_window(np.random.default_rng(3).normal(0, 300, 2 * RATE))
     first = embedder(window)
     assert first.shape == (verifier.WINDOW_EMBEDDINGS, 96) and np.all(np.isfinite(first))
-    assert embedder(window[:int(1.6 * RATE)]).shape == EMBEDDING_SHAPE
+    assert embedder(window[: int(1.6 * RATE)]).shape == EMBEDDING_SHAPE
     assert np.array_equal(first, embedder(window))
 
 
 @needs_embedding
 def test_the_verifier_gives_probabilities_of_the_three_classes():
     p = verifier.CommandVerifier()(np.random.default_rng(4).normal(0, 300, 2 * RATE).astype(np.int16))
-    assert p.shape == (len(CLASSES),) and p.sum() == pytest.approx(1) and p.argmax() == 0   # noise: no command
+    assert p.shape == (len(CLASSES),) and p.sum() == pytest.approx(1) and p.argmax() == 0  # noise: no command

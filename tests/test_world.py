@@ -136,8 +136,9 @@ def test_collisions_with_obstacles_and_walls_are_counted_once_per_contact():
     events, _ = move(world, end, start, 1.0, t)
     assert len([e for e in events if e.kind == "collision"]) == 1
     # Above the obstacle: no contact.
-    events, _ = move(world, (start[0], ob.height_m + R + 0.01, start[2]), (end[0], ob.height_m + R + 0.01, end[2]),
-                     1.0, t)
+    events, _ = move(
+        world, (start[0], ob.height_m + R + 0.01, start[2]), (end[0], ob.height_m + R + 0.01, end[2]), 1.0, t
+    )
     assert not [e for e in events if e.kind == "collision"]
 
 

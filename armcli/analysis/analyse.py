@@ -10,6 +10,7 @@ import pandas as pd
 from armcli.analysis import stats
 from armcli.errors import ArmcliError
 
+
 @dataclass(frozen=True)
 class Columns:
     """Which columns of the trials table mean what."""
@@ -64,8 +65,12 @@ def prepare_table(df: pd.DataFrame, cols: Columns, source: str) -> pd.DataFrame:
         cols_success = cols.success
         values = out[cols_success]
         if values.dtype != bool:
-            mapped = values.astype(str).str.strip().str.lower().map(
-                {"true": True, "false": False, "1": True, "0": False, "yes": True, "no": False})
+            mapped = (
+                values.astype(str)
+                .str.strip()
+                .str.lower()
+                .map({"true": True, "false": False, "1": True, "0": False, "yes": True, "no": False})
+            )
             if mapped.isna().any():
                 bad = values[mapped.isna()].iloc[0]
                 raise ArmcliError(f"{source}: column '{cols_success}' has a value {bad!r} that is not true/false")
@@ -74,8 +79,10 @@ def prepare_table(df: pd.DataFrame, cols: Columns, source: str) -> pd.DataFrame:
     bad_time = ok & ~(out[cols.time] > 0) | ok & ~np.isfinite(out[cols.time].fillna(np.nan))
     if bad_time.any():
         row = int(np.flatnonzero(bad_time.to_numpy())[0])
-        raise ArmcliError(f"{source}: row {row + 2}: column '{cols.time}' must be a positive time for a "
-                          f"successful trial, got {df[cols.time].iloc[row]!r}")
+        raise ArmcliError(
+            f"{source}: row {row + 2}: column '{cols.time}' must be a positive time for a "
+            f"successful trial, got {df[cols.time].iloc[row]!r}"
+        )
     if cols.trial:
         out[cols.trial] = pd.to_numeric(out[cols.trial], errors="coerce")
         if out[cols.trial].isna().any():
@@ -83,25 +90,41 @@ def prepare_table(df: pd.DataFrame, cols: Columns, source: str) -> pd.DataFrame:
     return out
 
 
-def analyse(df: pd.DataFrame, cols: Columns, title: str, orders: dict | None = None,
-            left_out: list[str] | None = None, condition_order: list | None = None) -> Analysis:
+def analyse(
+    df: pd.DataFrame,
+    cols: Columns,
+    title: str,
+    orders: dict | None = None,
+    left_out: list[str] | None = None,
+    condition_order: list | None = None,
+) -> Analysis:
     """Run the whole analysis. ``df`` is long: one row per trial."""
     success = cols.success or "_success"
     df = df.copy()
     if condition_order:
         df[cols.condition] = pd.Categorical(df[cols.condition], categories=condition_order, ordered=True)
     participants = sorted(df[cols.subject].astype(str).unique())
-    summary = stats.summarise_cells(df, dv=cols.time, subject=cols.subject, condition=cols.condition,
-                                    task=cols.task, success=success, timeout=cols.timeout,
-                                    collisions=cols.collisions)
-    cells = stats.cell_means(df, dv=cols.time, subject=cols.subject, within=[cols.condition, cols.task],
-                             success=success)
+    summary = stats.summarise_cells(
+        df,
+        dv=cols.time,
+        subject=cols.subject,
+        condition=cols.condition,
+        task=cols.task,
+        success=success,
+        timeout=cols.timeout,
+        collisions=cols.collisions,
+    )
+    cells = stats.cell_means(
+        df, dv=cols.time, subject=cols.subject, within=[cols.condition, cols.task], success=success
+    )
     cells[cols.condition] = cells[cols.condition].astype(str)
     levels = {cols.condition: sorted(cells[cols.condition].unique()), cols.task: sorted(cells[cols.task].unique())}
-    keep, dropped = stats.complete_subjects(cells, subject=cols.subject, within=[cols.condition, cols.task],
-                                            levels=levels)
-    analysis = Analysis(title, cols, df, participants, orders or {}, list(left_out or []), summary, cells, None,
-                        keep, dropped)
+    keep, dropped = stats.complete_subjects(
+        cells, subject=cols.subject, within=[cols.condition, cols.task], levels=levels
+    )
+    analysis = Analysis(
+        title, cols, df, participants, orders or {}, list(left_out or []), summary, cells, None, keep, dropped
+    )
     complete = cells[cells[cols.subject].isin(keep)]
     within = [cols.condition, cols.task] if len(levels[cols.task]) > 1 else [cols.condition]
     if len(keep) >= 3 and len(levels[cols.condition]) >= 2:
@@ -119,13 +142,20 @@ def analyse(df: pd.DataFrame, cols: Columns, title: str, orders: dict | None = N
         analysis.per_task[task] = entry
     if cols.trial and df[success].sum() >= 10 and len(participants) >= 3:
         try:
-            analysis.mixed = stats.mixed_model(df, dv=cols.time, subject=cols.subject, condition=cols.condition,
-                                               task=cols.task, trial=cols.trial, success=success)
+            analysis.mixed = stats.mixed_model(
+                df,
+                dv=cols.time,
+                subject=cols.subject,
+                condition=cols.condition,
+                task=cols.task,
+                trial=cols.trial,
+                success=success,
+            )
         except (np.linalg.LinAlgError, ValueError) as exc:
             analysis.left_out.append(f"linear mixed model not fitted: {exc}")
-        analysis.curve, analysis.fits = stats.learning_curves(df, dv=cols.time, subject=cols.subject,
-                                                              condition=cols.condition, trial=cols.trial,
-                                                              success=success)
+        analysis.curve, analysis.fits = stats.learning_curves(
+            df, dv=cols.time, subject=cols.subject, condition=cols.condition, trial=cols.trial, success=success
+        )
     analysis.conventions = conventions(cols)
     analysis.sentences = findings(analysis)
     return analysis
@@ -161,42 +191,54 @@ def _p(p: float) -> str:
 def findings(a: Analysis) -> list[str]:
     """Plain sentences that state what the numbers say."""
     c = a.columns
-    out = [f"{len(a.participants)} participants, {len(a.trials)} trials; "
-           f"{int(a.trials[c.success or '_success'].sum())} successful."]
+    out = [
+        f"{len(a.participants)} participants, {len(a.trials)} trials; "
+        f"{int(a.trials[c.success or '_success'].sum())} successful."
+    ]
     s = a.summary
     for task, group in s.groupby(c.task):
         ranked = group.sort_values("geo_mean")
         fastest, slowest = ranked.iloc[0], ranked.iloc[-1]
-        out.append(f"Task {task}: {fastest[c.condition]} was fastest (geometric mean {fastest['geo_mean']:.2f} s, "
-                   f"95% CI {fastest['geo_ci_low']:.2f} to {fastest['geo_ci_high']:.2f}) and {slowest[c.condition]} "
-                   f"slowest ({slowest['geo_mean']:.2f} s); success rates ranged from "
-                   f"{group['success_rate'].min():.0%} to {group['success_rate'].max():.0%}.")
+        out.append(
+            f"Task {task}: {fastest[c.condition]} was fastest (geometric mean {fastest['geo_mean']:.2f} s, "
+            f"95% CI {fastest['geo_ci_low']:.2f} to {fastest['geo_ci_high']:.2f}) and {slowest[c.condition]} "
+            f"slowest ({slowest['geo_mean']:.2f} s); success rates ranged from "
+            f"{group['success_rate'].min():.0%} to {group['success_rate'].max():.0%}."
+        )
     if a.anova is not None:
         for _, row in a.anova.iterrows():
             corrected = row["df1"] > 1 and row["p_spher"] < 0.05
             p = row["p_gg"] if corrected else row["p"]
             note = f", Greenhouse-Geisser corrected (epsilon = {row['eps_gg']:.2f})" if corrected else ""
-            out.append(f"RM-ANOVA on log time ({len(a.anova_subjects)} participants), {row['effect']}: "
-                       f"F({row['df1']:.0f}, {row['df2']:.0f}) = {row['F']:.2f}, {_p(p)}{note}, "
-                       f"generalized eta squared = {row['ng2']:.3f}.")
+            out.append(
+                f"RM-ANOVA on log time ({len(a.anova_subjects)} participants), {row['effect']}: "
+                f"F({row['df1']:.0f}, {row['df2']:.0f}) = {row['F']:.2f}, {_p(p)}{note}, "
+                f"generalized eta squared = {row['ng2']:.3f}."
+            )
     if a.anova_dropped:
         out.append(f"Left out of the RM-ANOVA for an empty cell: {', '.join(map(str, a.anova_dropped))}.")
     for task, entry in a.per_task.items():
         if "friedman" in entry:
             f = entry["friedman"]
-            out.append(f"Task {task}, Friedman: chi2({f['df']}) = {f['chi2']:.2f}, {_p(f['p'])}, Kendall's W = "
-                       f"{f['kendall_w']:.2f} (n = {f['n']}).")
+            out.append(
+                f"Task {task}, Friedman: chi2({f['df']}) = {f['chi2']:.2f}, {_p(f['p'])}, Kendall's W = "
+                f"{f['kendall_w']:.2f} (n = {f['n']})."
+            )
         if "wilcoxon" in entry:
             for _, w in entry["wilcoxon"].iterrows():
                 faster = w["a"] if w["median_diff"] < 0 else w["b"]
-                out.append(f"Task {task}, {w['a']} vs {w['b']}: Wilcoxon V = {w['V']:.0f}, Holm-corrected "
-                           f"{_p(w['p_holm'])}, r = {w['rank_biserial']:.2f} ({faster} faster by the median).")
+                out.append(
+                    f"Task {task}, {w['a']} vs {w['b']}: Wilcoxon V = {w['V']:.0f}, Holm-corrected "
+                    f"{_p(w['p_holm'])}, r = {w['rank_biserial']:.2f} ({faster} faster by the median)."
+                )
     if a.mixed is not None:
         for _, t in a.mixed["terms"].iterrows():
             if t["term"].startswith("baseline time"):
                 continue
-            out.append(f"Mixed model: {t['term']} multiplies task time by {t['ratio']:.3f} (95% CI "
-                       f"{t['ratio_ci_low']:.3f} to {t['ratio_ci_high']:.3f}), {_p(t['p'])}.")
+            out.append(
+                f"Mixed model: {t['term']} multiplies task time by {t['ratio']:.3f} (95% CI "
+                f"{t['ratio_ci_low']:.3f} to {t['ratio_ci_high']:.3f}), {_p(t['p'])}."
+            )
     if a.fits is not None:
         for _, f in a.fits.iterrows():
             out.append(f"Learning, {f[c.condition]}: T = {f['a']:.2f} * trial^-{f['b']:.3f} (R^2 = {f['r2']:.2f}).")

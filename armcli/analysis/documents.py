@@ -19,6 +19,7 @@ from armcli.analysis.analyse import Analysis
 from armcli.analysis.figures import figure_files
 from armcli.formats.atomic import atomic_folder
 
+
 def _json_safe(value):
     if isinstance(value, dict):
         return {str(k): _json_safe(v) for k, v in value.items()}
@@ -36,23 +37,34 @@ def _json_safe(value):
 
 
 def stats_json(a: Analysis) -> dict:
-    return _json_safe({
-        "title": a.title, "participants": a.participants, "orders": a.orders, "left_out": a.left_out,
-        "summary": a.summary, "anova": {"subjects": a.anova_subjects, "dropped": a.anova_dropped,
-                                         "effects": a.anova if a.anova is not None else []},
-        "per_task": {str(t): {k: v for k, v in e.items()} for t, e in a.per_task.items()},
-        "mixed_model": a.mixed, "learning": {"curve": a.curve if a.curve is not None else [],
-                                             "fits": a.fits if a.fits is not None else []},
-        "findings": a.sentences, "conventions": a.conventions,
-    })
+    return _json_safe(
+        {
+            "title": a.title,
+            "participants": a.participants,
+            "orders": a.orders,
+            "left_out": a.left_out,
+            "summary": a.summary,
+            "anova": {
+                "subjects": a.anova_subjects,
+                "dropped": a.anova_dropped,
+                "effects": a.anova if a.anova is not None else [],
+            },
+            "per_task": {str(t): {k: v for k, v in e.items()} for t, e in a.per_task.items()},
+            "mixed_model": a.mixed,
+            "learning": {"curve": a.curve if a.curve is not None else [], "fits": a.fits if a.fits is not None else []},
+            "findings": a.sentences,
+            "conventions": a.conventions,
+        }
+    )
 
 
 def _fmt_frame(frame: pd.DataFrame, digits: int = 3) -> pd.DataFrame:
     out = frame.copy()
     for col in out.columns:
         if pd.api.types.is_float_dtype(out[col]):
-            out[col] = out[col].map(lambda v: "" if pd.isna(v) else f"{v:.{digits}g}" if abs(v) < 1e-3 and v != 0
-                                    else f"{v:.{digits}f}")
+            out[col] = out[col].map(
+                lambda v: "" if pd.isna(v) else f"{v:.{digits}g}" if abs(v) < 1e-3 and v != 0 else f"{v:.{digits}f}"
+            )
     return out
 
 
@@ -99,24 +111,36 @@ def render_html(a: Analysis, pngs: dict[str, bytes]) -> str:
     parts += [f"<li>{html.escape(s)}</li>" for s in a.sentences] + ["</ul>"]
     parts.append(f"<h2>Participants</h2><p>{len(a.participants)} participants.</p>")
     if a.orders:
-        parts.append("<table><tr><th>participant</th><th>interface order</th></tr>" + "".join(
-            f"<tr><td>{html.escape(str(p))}</td><td>{html.escape(' -> '.join(o))}</td></tr>"
-            for p, o in a.orders.items()) + "</table>")
+        parts.append(
+            "<table><tr><th>participant</th><th>interface order</th></tr>"
+            + "".join(
+                f"<tr><td>{html.escape(str(p))}</td><td>{html.escape(' -> '.join(o))}</td></tr>"
+                for p, o in a.orders.items()
+            )
+            + "</table>"
+        )
     if a.left_out:
         parts.append("<h3>Left out</h3><ul>" + "".join(f"<li>{html.escape(x)}</li>" for x in a.left_out) + "</ul>")
     for stem, frame in report_tables(a).items():
-        parts.append(f"<h2>{html.escape(stem.replace('_', ' '))}</h2>" + _fmt_frame(frame).to_html(index=False,
-                                                                                                  border=0))
+        parts.append(
+            f"<h2>{html.escape(stem.replace('_', ' '))}</h2>" + _fmt_frame(frame).to_html(index=False, border=0)
+        )
     parts.append("<h2>Figures</h2>")
     for name, data in pngs.items():
-        parts.append(f'<figure><img alt="{name}" src="data:image/png;base64,{base64.b64encode(data).decode()}">'
-                     f"<figcaption>{html.escape(name)}</figcaption></figure>")
+        parts.append(
+            f'<figure><img alt="{name}" src="data:image/png;base64,{base64.b64encode(data).decode()}">'
+            f"<figcaption>{html.escape(name)}</figcaption></figure>"
+        )
     parts.append("<h2>Conventions</h2><ul>" + "".join(f"<li>{html.escape(c)}</li>" for c in a.conventions) + "</ul>")
-    style = ("body{font-family:sans-serif;max-width:1100px;margin:2em auto;color:#222}"
-             "table{border-collapse:collapse;margin:0.5em 0;font-size:0.85em}td,th{padding:2px 8px;"
-             "border-bottom:1px solid #ddd;text-align:right}img{max-width:100%}")
-    return (f"<!DOCTYPE html><html><head><meta charset='utf-8'><title>{html.escape(a.title)}</title>"
-            f"<style>{style}</style></head><body>{''.join(parts)}</body></html>\n")
+    style = (
+        "body{font-family:sans-serif;max-width:1100px;margin:2em auto;color:#222}"
+        "table{border-collapse:collapse;margin:0.5em 0;font-size:0.85em}td,th{padding:2px 8px;"
+        "border-bottom:1px solid #ddd;text-align:right}img{max-width:100%}"
+    )
+    return (
+        f"<!DOCTYPE html><html><head><meta charset='utf-8'><title>{html.escape(a.title)}</title>"
+        f"<style>{style}</style></head><body>{''.join(parts)}</body></html>\n"
+    )
 
 
 def write_report(a: Analysis, folder: str | os.PathLike) -> list[Path]:
@@ -131,6 +155,7 @@ def write_report(a: Analysis, folder: str | os.PathLike) -> list[Path]:
             frame.to_csv(staging / f"{stem}.csv", index=False)
         (staging / "stats.json").write_text(json.dumps(stats_json(a), indent=2) + "\n", encoding="utf-8")
         (staging / "report.md").write_text(render_markdown(a, {n: f"{n}.png" for n in files}), encoding="utf-8")
-        (staging / "report.html").write_text(render_html(a, {n: png for n, (png, _) in files.items()}),
-                                             encoding="utf-8")
+        (staging / "report.html").write_text(
+            render_html(a, {n: png for n, (png, _) in files.items()}), encoding="utf-8"
+        )
     return sorted(folder.iterdir())

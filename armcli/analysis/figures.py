@@ -8,6 +8,7 @@ import numpy as np
 
 from armcli.analysis.analyse import Analysis
 
+
 def _pyplot():
     import matplotlib
 
@@ -24,15 +25,23 @@ def make_figures(a: Analysis) -> dict[str, object]:
     c = a.columns
     success = c.success or "_success"
     ok = a.trials[a.trials[success].astype(bool)]
-    conditions = [str(x) for x in (a.trials[c.condition].cat.categories if hasattr(a.trials[c.condition], "cat")
-                                   else sorted(a.trials[c.condition].astype(str).unique()))]
+    conditions = [
+        str(x)
+        for x in (
+            a.trials[c.condition].cat.categories
+            if hasattr(a.trials[c.condition], "cat")
+            else sorted(a.trials[c.condition].astype(str).unique())
+        )
+    ]
     tasks = sorted(a.trials[c.task].unique())
     figs = {}
     rng = np.random.default_rng(0)
 
     fig, axes = plt.subplots(1, len(tasks), figsize=(3.6 * len(tasks), 3.4), sharey=True, squeeze=False)
     for ax, task in zip(axes[0], tasks):
-        data = [ok[(ok[c.task] == task) & (ok[c.condition].astype(str) == cond)][c.time].to_numpy() for cond in conditions]
+        data = [
+            ok[(ok[c.task] == task) & (ok[c.condition].astype(str) == cond)][c.time].to_numpy() for cond in conditions
+        ]
         ax.boxplot([d if len(d) else [np.nan] for d in data], showfliers=False)
         for i, d in enumerate(data, start=1):
             ax.scatter(i + rng.uniform(-0.18, 0.18, len(d)), d, s=4, alpha=0.35, color="tab:blue")
@@ -45,7 +54,9 @@ def make_figures(a: Analysis) -> dict[str, object]:
 
     if a.curve is not None:
         fig, ax = plt.subplots(figsize=(5.5, 3.4))
-        per = ok.assign(_log=np.log(ok[c.time])).groupby([c.subject, c.condition, c.trial], observed=True)["_log"].mean()
+        per = (
+            ok.assign(_log=np.log(ok[c.time])).groupby([c.subject, c.condition, c.trial], observed=True)["_log"].mean()
+        )
         for cond in conditions:
             for subject in per.index.get_level_values(0).unique()[:60]:
                 try:
@@ -59,8 +70,7 @@ def make_figures(a: Analysis) -> dict[str, object]:
             fit = a.fits[a.fits[c.condition].astype(str) == cond]
             if len(fit) and np.isfinite(fit.iloc[0]["a"]):
                 x = np.linspace(1, a.trials[c.trial].max(), 50)
-                ax.plot(x, fit.iloc[0]["a"] * x ** (-fit.iloc[0]["b"]), ls="--", lw=1, zorder=2,
-                        color=line.get_color())
+                ax.plot(x, fit.iloc[0]["a"] * x ** (-fit.iloc[0]["b"]), ls="--", lw=1, zorder=2, color=line.get_color())
         ax.set_yscale("log")
         ax.set_xlabel("trial")
         ax.set_ylabel("task time (s, log; geometric mean)")

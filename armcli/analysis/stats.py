@@ -43,8 +43,9 @@ def wilson_ci(successes: int, n: int, confidence: float = 0.95) -> tuple[float, 
     return (max(0.0, centre - half), min(1.0, centre + half))
 
 
-def cell_means(df: pd.DataFrame, *, dv: str, subject: str, within: list[str], success: str | None = None,
-               log: bool = True) -> pd.DataFrame:
+def cell_means(
+    df: pd.DataFrame, *, dv: str, subject: str, within: list[str], success: str | None = None, log: bool = True
+) -> pd.DataFrame:
     """Per subject and cell: the mean of ``log(dv)`` (or of ``dv``) over successful trials.
 
     Returns columns ``subject, *within, value, n``.
@@ -64,9 +65,18 @@ def complete_subjects(cells: pd.DataFrame, *, subject: str, within: list[str], l
     return keep, dropped
 
 
-def summarise_cells(df: pd.DataFrame, *, dv: str, subject: str, condition: str, task: str, success: str,
-                    timeout: str | None = None, collisions: str | None = None,
-                    confidence: float = 0.95) -> pd.DataFrame:
+def summarise_cells(
+    df: pd.DataFrame,
+    *,
+    dv: str,
+    subject: str,
+    condition: str,
+    task: str,
+    success: str,
+    timeout: str | None = None,
+    collisions: str | None = None,
+    confidence: float = 0.95,
+) -> pd.DataFrame:
     """Per condition x task: trials, successes, success rate with a Wilson CI, timeouts, median and IQR of
     successful task times, geometric mean with a t CI on log time (over participants' cell means), and
     collisions per trial.
@@ -88,16 +98,26 @@ def summarise_cells(df: pd.DataFrame, *, dv: str, subject: str, condition: str, 
         else:
             gm = lo = hi = math.nan
         wl, wh = wilson_ci(len(ok), len(group), confidence)
-        rows.append({
-            condition: cond, task: tk, "trials": len(group), "successes": len(ok),
-            "success_rate": len(ok) / len(group) if len(group) else math.nan, "success_ci_low": wl,
-            "success_ci_high": wh, "timeouts": int(group[timeout].sum()) if timeout else len(group) - len(ok),
-            "median": float(np.median(times)) if len(times) else math.nan,
-            "q1": float(np.percentile(times, 25)) if len(times) else math.nan,
-            "q3": float(np.percentile(times, 75)) if len(times) else math.nan,
-            "geo_mean": gm, "geo_ci_low": lo, "geo_ci_high": hi, "subjects": n_subj,
-            "collisions_per_trial": float(group[collisions].mean()) if collisions else math.nan,
-        })
+        rows.append(
+            {
+                condition: cond,
+                task: tk,
+                "trials": len(group),
+                "successes": len(ok),
+                "success_rate": len(ok) / len(group) if len(group) else math.nan,
+                "success_ci_low": wl,
+                "success_ci_high": wh,
+                "timeouts": int(group[timeout].sum()) if timeout else len(group) - len(ok),
+                "median": float(np.median(times)) if len(times) else math.nan,
+                "q1": float(np.percentile(times, 25)) if len(times) else math.nan,
+                "q3": float(np.percentile(times, 75)) if len(times) else math.nan,
+                "geo_mean": gm,
+                "geo_ci_low": lo,
+                "geo_ci_high": hi,
+                "subjects": n_subj,
+                "collisions_per_trial": float(group[collisions].mean()) if collisions else math.nan,
+            }
+        )
     return pd.DataFrame(rows)
 
 
@@ -130,8 +150,15 @@ def _sphericity(transformed: np.ndarray) -> dict:
     factor = (2 * p * p + p + 2) / (6 * p)
     chi2 = -(n - 1 - factor) * math.log(w) if w > 0 else math.inf
     df = p * (p + 1) // 2 - 1
-    return {"W": float(w), "chi2": float(chi2), "df_spher": df, "p_spher": float(sps.chi2.sf(chi2, df)),
-            "eps_gg": float(eps_gg), "eps_hf": float(eps_hf), "eps_lb": 1.0 / p}
+    return {
+        "W": float(w),
+        "chi2": float(chi2),
+        "df_spher": df,
+        "p_spher": float(sps.chi2.sf(chi2, df)),
+        "eps_gg": float(eps_gg),
+        "eps_hf": float(eps_hf),
+        "eps_lb": 1.0 / p,
+    }
 
 
 def rm_anova(df: pd.DataFrame, *, dv: str, subject: str, within: list[str]) -> pd.DataFrame:
@@ -164,7 +191,7 @@ def rm_anova(df: pd.DataFrame, *, dv: str, subject: str, within: list[str]) -> p
         cond = y.mean(axis=0)
         ss_a = float(n * ((cond - grand) ** 2).sum())
         resid = y - subj_means[:, None] - cond[None, :] + grand
-        ss_err = float((resid ** 2).sum())
+        ss_err = float((resid**2).sum())
         scores = y @ _orthonormal_contrasts(k).T
         rows.append(_effect_row(within[0], ss_a, k - 1, ss_err, (k - 1) * (n - 1), scores, ss_subjects + ss_err))
         return pd.DataFrame(rows)
@@ -186,8 +213,17 @@ def rm_anova(df: pd.DataFrame, *, dv: str, subject: str, within: list[str]) -> p
     rows.append(_effect_row(within[0], ss_a, a - 1, ss_as, (a - 1) * (n - 1), m_sa @ ca.T, all_error))
     rows.append(_effect_row(within[1], ss_b, b - 1, ss_bs, (b - 1) * (n - 1), m_sb @ cb.T, all_error))
     scores = y.reshape(n, a * b) @ np.kron(ca, cb).T
-    rows.append(_effect_row(f"{within[0]} * {within[1]}", ss_ab, (a - 1) * (b - 1), ss_abs,
-                            (a - 1) * (b - 1) * (n - 1), scores, all_error))
+    rows.append(
+        _effect_row(
+            f"{within[0]} * {within[1]}",
+            ss_ab,
+            (a - 1) * (b - 1),
+            ss_abs,
+            (a - 1) * (b - 1) * (n - 1),
+            scores,
+            all_error,
+        )
+    )
     return pd.DataFrame(rows)
 
 
@@ -196,12 +232,24 @@ def _effect_row(name, ss, df1, ss_err, df2, scores, all_error) -> dict:
     f = ms / ms_err if ms_err > 0 else math.inf
     sph = _sphericity(scores)
     return {
-        "effect": name, "SS": ss, "df1": df1, "df2": df2, "MS": ms, "F": f, "p": float(sps.f.sf(f, df1, df2)),
-        "eps_gg": sph["eps_gg"], "eps_hf": sph["eps_hf"], "eps_lb": sph["eps_lb"],
+        "effect": name,
+        "SS": ss,
+        "df1": df1,
+        "df2": df2,
+        "MS": ms,
+        "F": f,
+        "p": float(sps.f.sf(f, df1, df2)),
+        "eps_gg": sph["eps_gg"],
+        "eps_hf": sph["eps_hf"],
+        "eps_lb": sph["eps_lb"],
         "p_gg": float(sps.f.sf(f, df1 * sph["eps_gg"], df2 * sph["eps_gg"])),
         "p_hf": float(sps.f.sf(f, df1 * sph["eps_hf"], df2 * sph["eps_hf"])),
-        "W": sph["W"], "chi2": sph["chi2"], "df_spher": sph["df_spher"], "p_spher": sph["p_spher"],
-        "np2": ss / (ss + ss_err), "ng2": ss / (ss + all_error),
+        "W": sph["W"],
+        "chi2": sph["chi2"],
+        "df_spher": sph["df_spher"],
+        "p_spher": sph["p_spher"],
+        "np2": ss / (ss + ss_err),
+        "ng2": ss / (ss + all_error),
     }
 
 
@@ -254,9 +302,17 @@ def wilcoxon_pairwise(df: pd.DataFrame, *, dv: str, subject: str, within: str) -
         ranks = sps.rankdata(np.abs(nz))
         t_plus, t_minus = float(ranks[nz > 0].sum()), float(ranks[nz < 0].sum())
         p = float(sps.wilcoxon(wide[a], wide[b]).pvalue) if len(nz) else 1.0
-        rows.append({"a": a, "b": b, "n": len(d), "V": t_plus, "p": p,
-                     "rank_biserial": (t_plus - t_minus) / (t_plus + t_minus) if len(nz) else 0.0,
-                     "median_diff": float(np.median(d))})
+        rows.append(
+            {
+                "a": a,
+                "b": b,
+                "n": len(d),
+                "V": t_plus,
+                "p": p,
+                "rank_biserial": (t_plus - t_minus) / (t_plus + t_minus) if len(nz) else 0.0,
+                "median_diff": float(np.median(d)),
+            }
+        )
     out = pd.DataFrame(rows)
     if len(out):
         out["p_holm"] = holm(out["p"].tolist())
@@ -268,8 +324,17 @@ def wilcoxon_pairwise(df: pd.DataFrame, *, dv: str, subject: str, within: str) -
 # ------------------------------------------------------------------------------------------------------
 
 
-def mixed_model(df: pd.DataFrame, *, dv: str, subject: str, condition: str, task: str, trial: str,
-                success: str, confidence: float = 0.95) -> dict:
+def mixed_model(
+    df: pd.DataFrame,
+    *,
+    dv: str,
+    subject: str,
+    condition: str,
+    task: str,
+    trial: str,
+    success: str,
+    confidence: float = 0.95,
+) -> dict:
     """Linear mixed model on log time of successful trials: participant random intercept; condition, task
     (treatment-coded, first level the reference) and trial (linear) fixed. Coefficients are reported as time
     ratios exp(b) with Wald CIs.
@@ -283,7 +348,9 @@ def mixed_model(df: pd.DataFrame, *, dv: str, subject: str, condition: str, task
     rows["log_time"] = np.log(rows[dv])
     rows["_subject"] = rows[subject].astype(str)
     # The reference level: the first condition in the frame's category order (else alphabetical).
-    order = list(rows[condition].cat.categories) if hasattr(rows[condition], "cat") else sorted(rows[condition].unique())
+    order = (
+        list(rows[condition].cat.categories) if hasattr(rows[condition], "cat") else sorted(rows[condition].unique())
+    )
     present = set(rows[condition].astype(str))
     reference = next(str(c) for c in order if str(c) in present)
     rows["_condition"] = rows[condition].astype(str)
@@ -302,19 +369,39 @@ def mixed_model(df: pd.DataFrame, *, dv: str, subject: str, condition: str, task
     terms = []
     for name in fit.fe_params.index:
         b, se = float(fit.fe_params[name]), float(fit.bse_fe[name])
-        label = (name.replace(f"C(_condition, Treatment(reference={reference!r}))[T.", f"{condition}=")
-                 .replace("C(_task)[T.", f"{task}=").replace("]", "").replace("_trial", f"{trial} (per trial)"))
+        label = (
+            name.replace(f"C(_condition, Treatment(reference={reference!r}))[T.", f"{condition}=")
+            .replace("C(_task)[T.", f"{task}=")
+            .replace("]", "")
+            .replace("_trial", f"{trial} (per trial)")
+        )
         if name == "Intercept":  # exp(intercept) is a time, not a ratio: say which
             label = f"baseline time s ({condition}={reference}, {task}={task_reference}, {trial}=0)"
-        terms.append({"term": label, "estimate": b, "se": se, "ratio": math.exp(b), "ratio_ci_low": math.exp(b - z * se),
-                      "ratio_ci_high": math.exp(b + z * se), "p": float(2 * sps.norm.sf(abs(b / se)))})
-    return {"terms": pd.DataFrame(terms), "n_obs": int(fit.nobs), "n_groups": int(rows["_subject"].nunique()),
-            "converged": bool(fit.converged), "group_var": float(fit.cov_re.iloc[0, 0]), "resid_var": float(fit.scale),
-            "reference": {condition: reference, task: task_reference}}
+        terms.append(
+            {
+                "term": label,
+                "estimate": b,
+                "se": se,
+                "ratio": math.exp(b),
+                "ratio_ci_low": math.exp(b - z * se),
+                "ratio_ci_high": math.exp(b + z * se),
+                "p": float(2 * sps.norm.sf(abs(b / se))),
+            }
+        )
+    return {
+        "terms": pd.DataFrame(terms),
+        "n_obs": int(fit.nobs),
+        "n_groups": int(rows["_subject"].nunique()),
+        "converged": bool(fit.converged),
+        "group_var": float(fit.cov_re.iloc[0, 0]),
+        "resid_var": float(fit.scale),
+        "reference": {condition: reference, task: task_reference},
+    }
 
 
-def learning_curves(df: pd.DataFrame, *, dv: str, subject: str, condition: str, trial: str,
-                    success: str) -> tuple[pd.DataFrame, pd.DataFrame]:
+def learning_curves(
+    df: pd.DataFrame, *, dv: str, subject: str, condition: str, trial: str, success: str
+) -> tuple[pd.DataFrame, pd.DataFrame]:
     """Group learning curves and a power-law fit T = a * trial^(-b) per condition.
 
     Returns (curve, fits): ``curve`` has ``condition, trial, n_trials, geo_mean`` (geometric mean over successful
@@ -322,8 +409,12 @@ def learning_curves(df: pd.DataFrame, *, dv: str, subject: str, condition: str, 
     least squares of log time on log trial over the successful trials.
     """
     ok = df[df[success].astype(bool)].assign(_log=lambda d: np.log(d[dv]))
-    curve = (ok.groupby([condition, trial], observed=True)["_log"].agg(["mean", "size"]).reset_index()
-             .rename(columns={"mean": "log_mean", "size": "n_trials"}))
+    curve = (
+        ok.groupby([condition, trial], observed=True)["_log"]
+        .agg(["mean", "size"])
+        .reset_index()
+        .rename(columns={"mean": "log_mean", "size": "n_trials"})
+    )
     curve["geo_mean"] = np.exp(curve.pop("log_mean"))
     fits = []
     for cond, group in ok.groupby(condition, observed=True):

@@ -17,8 +17,20 @@ from typing import Annotated, Optional
 import typer
 
 from armcli import __version__
-from armcli.cli.options import (ArmOption, InterfaceOption, JsonOption, ParticipantOption, SeedOption, StudyDir,
-                                TaskOption, TimeLimitOption, TrialsOption, WorldOption, fail, user_errors)
+from armcli.cli.options import (
+    ArmOption,
+    InterfaceOption,
+    JsonOption,
+    ParticipantOption,
+    SeedOption,
+    StudyDir,
+    TaskOption,
+    TimeLimitOption,
+    TrialsOption,
+    WorldOption,
+    fail,
+    user_errors,
+)
 from armcli.errors import ArmcliError
 
 APP_SETTINGS = dict(
@@ -60,8 +72,9 @@ def solve(
     arm: ArmOption = None,
     start: Annotated[
         Optional[tuple[float, float, float, float]],
-        typer.Option("--from", help="Warm start: YAW P1 P2 P3 in rad. Default: a cold start from home.",
-                     show_default=False),
+        typer.Option(
+            "--from", help="Warm start: YAW P1 P2 P3 in rad. Default: a cold start from home.", show_default=False
+        ),
     ] = None,
     as_json: JsonOption = False,
 ) -> None:
@@ -83,39 +96,77 @@ def solve(
 @app.command()
 def session(
     interface: InterfaceOption = "keyboard",
-    task: Annotated[Optional[int], typer.Option("--task", help="1: reach and grab; 2: pick and drop. Default 1.",
-                                                show_default=False)] = None,
-    trials: Annotated[Optional[int], typer.Option("--trials", help="Trials in the session. Default 15.",
-                                                  show_default=False)] = None,
-    participant: Annotated[str, typer.Option("--participant", help="Participant id (names the scripted "
-                                                                   "operator drawn from the population).")] = "P01",
-    seed: Annotated[Optional[int], typer.Option("--seed", help="Seed: object positions, the participant's "
-                                                               "parameters and noise. Default 0.",
-                                                show_default=False)] = None,
-    time_limit: Annotated[Optional[float], typer.Option("--time-limit", help="Per-trial time limit in s. "
-                                                                             "Default 60.",
-                                                        show_default=False)] = None,
-    recording: Annotated[Optional[Path], typer.Option("--recording", help="Replay this recording (JSON Lines) "
-                                                                          "instead of a scripted participant; a RealSense .bag/.db3 drives the depth interface with the tracked hand.",
-                                                      show_default=False)] = None,
-    save_recording: Annotated[Optional[Path], typer.Option("--save-recording", help="Write the session's input "
-                                                                                    "events as a recording.",
-                                                           show_default=False)] = None,
+    task: Annotated[
+        Optional[int],
+        typer.Option("--task", help="1: reach and grab; 2: pick and drop. Default 1.", show_default=False),
+    ] = None,
+    trials: Annotated[
+        Optional[int], typer.Option("--trials", help="Trials in the session. Default 15.", show_default=False)
+    ] = None,
+    participant: Annotated[
+        str,
+        typer.Option("--participant", help="Participant id (names the scripted operator drawn from the population)."),
+    ] = "P01",
+    seed: Annotated[
+        Optional[int],
+        typer.Option(
+            "--seed",
+            help="Seed: object positions, the participant's parameters and noise. Default 0.",
+            show_default=False,
+        ),
+    ] = None,
+    time_limit: Annotated[
+        Optional[float], typer.Option("--time-limit", help="Per-trial time limit in s. Default 60.", show_default=False)
+    ] = None,
+    recording: Annotated[
+        Optional[Path],
+        typer.Option(
+            "--recording",
+            help="Replay this recording (JSON Lines) instead of a scripted participant; a RealSense "
+            ".bag/.db3 drives the depth interface with the tracked hand.",
+            show_default=False,
+        ),
+    ] = None,
+    save_recording: Annotated[
+        Optional[Path],
+        typer.Option("--save-recording", help="Write the session's input events as a recording.", show_default=False),
+    ] = None,
     arm: ArmOption = None,
     world: WorldOption = None,
-    settings: Annotated[Optional[Path], typer.Option("--settings", help="Interface settings (TOML). Default: "
-                                                                        "data/interfaces/<interface>.toml.",
-                                                     show_default=False)] = None,
-    out: Annotated[Optional[Path], typer.Option("--out", help="Write trials.csv and events.jsonl into this "
-                                                              "folder (atomically).", show_default=False)] = None,
+    settings: Annotated[
+        Optional[Path],
+        typer.Option(
+            "--settings",
+            help="Interface settings (TOML). Default: data/interfaces/<interface>.toml.",
+            show_default=False,
+        ),
+    ] = None,
+    out: Annotated[
+        Optional[Path],
+        typer.Option(
+            "--out", help="Write trials.csv and events.jsonl into this folder (atomically).", show_default=False
+        ),
+    ] = None,
     as_json: Annotated[bool, typer.Option("--json", help="Print the trial records as JSON.")] = False,
-    live: Annotated[bool, typer.Option("--live", help="Drive the arm yourself in real time: the keyboard in this "
-                                                      "terminal, a joystick, or a RealSense camera; Esc Esc ends "
-                                                      "the session.")] = False,
-    speech_audio: Annotated[bool, typer.Option("--speech-audio", help="A scripted depth-interface participant "
-                                                                      "speaks with an espeak-ng voice through "
-                                                                      "the real recogniser (its misses and "
-                                                                      "latency), not a fixed rate.")] = False,
+    live: Annotated[
+        bool,
+        typer.Option(
+            "--live",
+            help="Drive the arm yourself in real time: the keyboard in this "
+            "terminal, a joystick, or a RealSense camera; Esc Esc ends "
+            "the session.",
+        ),
+    ] = False,
+    speech_audio: Annotated[
+        bool,
+        typer.Option(
+            "--speech-audio",
+            help="A scripted depth-interface participant "
+            "speaks with an espeak-ng voice through "
+            "the real recogniser (its misses and "
+            "latency), not a fixed rate.",
+        ),
+    ] = False,
 ) -> None:
     """Run one session (scripted participant, replayed recording, or live) and print its trials."""
     from armcli.cli.render import TrialProgress, make_console, print_session
@@ -125,8 +176,18 @@ def session(
     with user_errors():
         if live and recording is not None:
             raise ArmcliError("--live and --recording exclude each other")
-        plan = prepare_session(interface=interface, task=task, trials=trials, participant=participant, seed=seed,
-                               time_limit=time_limit, recording=recording, arm=arm, world=world, settings=settings)
+        plan = prepare_session(
+            interface=interface,
+            task=task,
+            trials=trials,
+            participant=participant,
+            seed=seed,
+            time_limit=time_limit,
+            recording=recording,
+            arm=arm,
+            world=world,
+            settings=settings,
+        )
         listener = scripted_listener(plan, speech_audio, live)
         lost = None
         if live:
@@ -134,10 +195,18 @@ def session(
 
             result, lost, _ = run_live(plan)
         else:
-            with TrialProgress(f"{plan.config.interface} task {plan.config.rules.task}",
-                               plan.config.rules.trials) as bar:
-                result = run_session(plan.arm, plan.layout, plan.config, recording=plan.events,
-                                     settings=plan.settings, progress=bar.update, listener=listener)
+            with TrialProgress(
+                f"{plan.config.interface} task {plan.config.rules.task}", plan.config.rules.trials
+            ) as bar:
+                result = run_session(
+                    plan.arm,
+                    plan.layout,
+                    plan.config,
+                    recording=plan.events,
+                    settings=plan.settings,
+                    progress=bar.update,
+                    listener=listener,
+                )
         finish_session(result, out, save_recording)
     if lost is not None:
         kept = f"; what was recorded so far is in {save_recording or out}" if (save_recording or out) else ""
@@ -145,8 +214,10 @@ def session(
     if as_json:
         typer.echo(render_session_json(result))
     else:
-        title = (f"{plan.config.participant}, {plan.config.interface}, task {plan.config.rules.task}"
-                 f"{' (replayed)' if plan.events is not None else ''}")
+        title = (
+            f"{plan.config.participant}, {plan.config.interface}, task {plan.config.rules.task}"
+            f"{' (replayed)' if plan.events is not None else ''}"
+        )
         print_session(make_console(), result.trials, title)
 
 
@@ -171,16 +242,19 @@ def study_run(
         with TrialProgress(f"study {spec.name}", max(todo, 1)) as bar:
             done = run_study(spec, workers=workers, force=force, progress=bar.update)
     total = len(spec.sessions())
-    typer.echo(f"{spec.name}: ran {len(done)} session(s); {total - todo + len(done)} of {total} present "
-               f"in {folder / 'sessions'}")
+    typer.echo(
+        f"{spec.name}: ran {len(done)} session(s); {total - todo + len(done)} of {total} present "
+        f"in {folder / 'sessions'}"
+    )
 
 
 @study_app.command("export")
 def study_export(
     folder: StudyDir,
     fmt: Annotated[str, typer.Option("--format", help="csv or parquet.")] = "csv",
-    out: Annotated[Optional[Path], typer.Option("--out", help="Output file. Default: DIR/trials.<format>.",
-                                                show_default=False)] = None,
+    out: Annotated[
+        Optional[Path], typer.Option("--out", help="Output file. Default: DIR/trials.<format>.", show_default=False)
+    ] = None,
 ) -> None:
     """Export the tidy trials table of a study: one row per trial, long format."""
     from armcli.study.spec import load_study
@@ -211,9 +285,15 @@ def record(
     time_limit: TimeLimitOption = 60.0,
     arm: ArmOption = None,
     world: WorldOption = None,
-    mic: Annotated[bool, typer.Option("--mic", help="Depth interface: spoken commands from the microphone go "
-                                                    "through the recogniser; the audio is saved beside the "
-                                                    "recording as OUT.wav.")] = False,
+    mic: Annotated[
+        bool,
+        typer.Option(
+            "--mic",
+            help="Depth interface: spoken commands from the microphone go "
+            "through the recogniser; the audio is saved beside the "
+            "recording as OUT.wav.",
+        ),
+    ] = False,
 ) -> None:
     """Run a live session and write its recording (replay it with armcli session --recording)."""
     from armcli.cli.live import record_live
@@ -222,8 +302,18 @@ def record(
     with user_errors():
         if mic and interface != "depth":
             raise ArmcliError("--mic works the depth interface's gripper; use --interface depth")
-        plan = prepare_session(interface=interface, task=task, trials=trials, participant=participant, seed=seed,
-                               time_limit=time_limit, recording=None, arm=arm, world=world, settings=None)
+        plan = prepare_session(
+            interface=interface,
+            task=task,
+            trials=trials,
+            participant=participant,
+            seed=seed,
+            time_limit=time_limit,
+            recording=None,
+            arm=arm,
+            world=world,
+            settings=None,
+        )
         result, lost = record_live(plan, out, mic)
     if lost is not None:
         raise fail(f"the {interface} device went away at {lost:.2f} s; what was recorded so far is in {out}")
@@ -233,38 +323,59 @@ def record(
 
 @app.command()
 def report(
-    source: Annotated[Path, typer.Argument(help="A study folder (with study.toml), or a trials CSV file.",
-                                           show_default=False)],
+    source: Annotated[
+        Path, typer.Argument(help="A study folder (with study.toml), or a trials CSV file.", show_default=False)
+    ],
     subject: Annotated[str, typer.Option("--subject", help="CSV column: participant id.")] = "participant",
-    condition: Annotated[str, typer.Option("--condition", help="CSV column: interface (the compared condition).")]
-    = "interface",
+    condition: Annotated[
+        str, typer.Option("--condition", help="CSV column: interface (the compared condition).")
+    ] = "interface",
     task: Annotated[str, typer.Option("--task", help="CSV column: task.")] = "task",
     time: Annotated[str, typer.Option("--time", help="CSV column: task time in s.")] = "task_time_s",
-    success: Annotated[Optional[str], typer.Option("--success", help="CSV column: trial succeeded (true/false). "
-                                                                     "Default 'success' if present, else a "
-                                                                     "trial with a time succeeded.",
-                                                   show_default=False)] = None,
-    trial: Annotated[Optional[str], typer.Option("--trial", help="CSV column: trial number (for learning curves "
-                                                                 "and the mixed model). Default 'trial' if "
-                                                                 "present.", show_default=False)] = None,
-    out: Annotated[Optional[Path], typer.Option("--out", help="Report folder. Default: DIR/report, or "
-                                                              "<csv>-report beside a CSV.",
-                                                show_default=False)] = None,
+    success: Annotated[
+        Optional[str],
+        typer.Option(
+            "--success",
+            help="CSV column: trial succeeded (true/false). "
+            "Default 'success' if present, else a "
+            "trial with a time succeeded.",
+            show_default=False,
+        ),
+    ] = None,
+    trial: Annotated[
+        Optional[str],
+        typer.Option(
+            "--trial",
+            help="CSV column: trial number (for learning curves and the mixed model). Default 'trial' if present.",
+            show_default=False,
+        ),
+    ] = None,
+    out: Annotated[
+        Optional[Path],
+        typer.Option(
+            "--out", help="Report folder. Default: DIR/report, or <csv>-report beside a CSV.", show_default=False
+        ),
+    ] = None,
 ) -> None:
     """Analyse a study (or a trials CSV) and write report.md, report.html, figures, tables and stats.json."""
     from armcli.cli.render import make_console, print_report
     from armcli.cli.report import build_report
 
     with user_errors():
-        analysis, target = build_report(source, subject=subject, condition=condition, task=task, time=time,
-                                        success=success, trial=trial, out=out)
+        analysis, target = build_report(
+            source, subject=subject, condition=condition, task=task, time=time, success=success, trial=trial, out=out
+        )
     print_report(make_console(), analysis, str(target / "report.html"))
 
 
 @app.command()
 def gesture(
-    source: Annotated[Path, typer.Argument(help="An image or video (needs the vision adapter), or a JSON file of "
-                                                "landmark frames.", show_default=False)],
+    source: Annotated[
+        Path,
+        typer.Argument(
+            help="An image or video (needs the vision adapter), or a JSON file of landmark frames.", show_default=False
+        ),
+    ],
     as_json: JsonOption = False,
 ) -> None:
     """Classify hand gestures (thumbs-up/down, open hand, fist) frame by frame and show the grip commands."""
@@ -282,15 +393,26 @@ def gesture(
 
 @app.command()
 def speech(
-    files: Annotated[Optional[list[Path]], typer.Argument(
-        help="WAV files (any rate, mono or stereo, 8/16/32-bit PCM).", show_default=False)] = None,
-    mic: Annotated[bool, typer.Option("--mic", help="Listen to the microphone until Ctrl-C (needs PortAudio).")]
-    = False,
-    chunk_ms: Annotated[float, typer.Option("--chunk-ms", help="Stream the audio in chunks of this many ms, "
-                                                                "as a microphone delivers it.")] = 20.0,
-    min_confidence: Annotated[Optional[float], typer.Option(
-        "--min-confidence", help="The verifier's probability a command needs (0-1): lower accepts more "
-                                 "commands, and more false ones. Default 0.8.", show_default=False)] = None,
+    files: Annotated[
+        Optional[list[Path]],
+        typer.Argument(help="WAV files (any rate, mono or stereo, 8/16/32-bit PCM).", show_default=False),
+    ] = None,
+    mic: Annotated[
+        bool, typer.Option("--mic", help="Listen to the microphone until Ctrl-C (needs PortAudio).")
+    ] = False,
+    chunk_ms: Annotated[
+        float,
+        typer.Option("--chunk-ms", help="Stream the audio in chunks of this many ms, as a microphone delivers it."),
+    ] = 20.0,
+    min_confidence: Annotated[
+        Optional[float],
+        typer.Option(
+            "--min-confidence",
+            help="The verifier's probability a command needs (0-1): lower accepts more "
+            "commands, and more false ones. Default 0.8.",
+            show_default=False,
+        ),
+    ] = None,
     as_json: JsonOption = False,
 ) -> None:
     """Recognise the spoken grip commands ("pick", "pick it up", "drop", "drop it") in WAV files or live."""
@@ -309,8 +431,9 @@ def speech(
             return
         results = recognize_files(files or [], min_confidence, chunk_ms / 1000.0)
     if as_json:
-        typer.echo(json.dumps([{"file": str(path), "utterances": [heard_json(h) for h in heard]}
-                               for path, heard in results]))
+        typer.echo(
+            json.dumps([{"file": str(path), "utterances": [heard_json(h) for h in heard]} for path, heard in results])
+        )
         return
     for path, heard in results:
         if not heard:
@@ -321,9 +444,14 @@ def speech(
 
 @app.command("import")
 def import_(
-    source: Annotated[Path, typer.Argument(help="A CSV of timestamped hand positions (columns t, x, y, z; "
-                                                "optional speech, gesture), or a RealSense .bag/.db3 file.",
-                                           show_default=False)],
+    source: Annotated[
+        Path,
+        typer.Argument(
+            help="A CSV of timestamped hand positions (columns t, x, y, z; "
+            "optional speech, gesture), or a RealSense .bag/.db3 file.",
+            show_default=False,
+        ),
+    ],
     out: Annotated[Path, typer.Option("--out", help="The recording to write (JSON Lines).", show_default=False)],
     task: TaskOption = 1,
     trials: TrialsOption = 15,
@@ -337,8 +465,17 @@ def import_(
     from armcli.cli.session import import_hand_recording
 
     with user_errors():
-        count = import_hand_recording(source, out, task=task, trials=trials, seed=seed, time_limit=time_limit,
-                                      participant=participant, arm=arm, world=world)
+        count = import_hand_recording(
+            source,
+            out,
+            task=task,
+            trials=trials,
+            seed=seed,
+            time_limit=time_limit,
+            participant=participant,
+            arm=arm,
+            world=world,
+        )
     typer.echo(f"wrote {count} events to {out}; replay: armcli session --interface depth --recording {out}")
 
 

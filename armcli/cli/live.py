@@ -73,8 +73,9 @@ def run_live(plan, microphone: bool = False):
         try:
             with LiveScreen(plan.arm, plan.layout, plan.config.rules.trials) as screen:
                 pacer = Pacer(screen.draw, stop=lambda: keys.quit or getattr(device, "lost_at", None) is not None)
-                result = run_session(plan.arm, plan.layout, plan.config, settings=plan.settings, source=source,
-                                     observer=pacer)
+                result = run_session(
+                    plan.arm, plan.layout, plan.config, settings=plan.settings, source=source, observer=pacer
+                )
         finally:
             if hasattr(device, "close"):
                 device.close()

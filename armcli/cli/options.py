@@ -18,16 +18,18 @@ ArmOption = Annotated[
 ]
 WorldOption = Annotated[
     Optional[Path],
-    typer.Option("--world", help="World file (TOML). Default: the shipped data/worlds/default.toml.",
-                 show_default=False),
+    typer.Option(
+        "--world", help="World file (TOML). Default: the shipped data/worlds/default.toml.", show_default=False
+    ),
 ]
 JsonOption = Annotated[bool, typer.Option("--json", help="Print one JSON object instead of a table.")]
 InterfaceOption = Annotated[str, typer.Option("--interface", "-i", help="keyboard, joystick or depth.")]
 TaskOption = Annotated[int, typer.Option("--task", help="1: reach and grab; 2: pick and drop.")]
 TrialsOption = Annotated[int, typer.Option("--trials", help="Trials in the session.")]
 ParticipantOption = Annotated[str, typer.Option("--participant", help="Participant id.")]
-SeedOption = Annotated[int, typer.Option("--seed", help="Seed: object positions (and a scripted participant's "
-                                                        "parameters and noise).")]
+SeedOption = Annotated[
+    int, typer.Option("--seed", help="Seed: object positions (and a scripted participant's parameters and noise).")
+]
 TimeLimitOption = Annotated[float, typer.Option("--time-limit", help="Per-trial time limit in s.")]
 StudyDir = Annotated[Path, typer.Argument(help="The study folder (holds study.toml).", show_default=False)]
 

@@ -7,7 +7,7 @@ library function could return, so tests can check the numbers and the text apart
 from __future__ import annotations
 
 import math
-from typing import Sequence
+from collections.abc import Sequence
 
 from rich.console import Console
 from rich.table import Table
@@ -72,14 +72,30 @@ def _seconds(value: float) -> str:
 def trials_table(records, title: str) -> Table:
     """The table ``armcli session`` prints: one row per trial."""
     table = Table(title=title, title_justify="left")
-    for name, justify in (("trial", "right"), ("x m", "right"), ("z m", "right"), ("time s", "right"),
-                          ("result", "left"), ("collisions", "right"), ("picks", "right"), ("drops", "right"),
-                          ("path m", "right")):
+    for name, justify in (
+        ("trial", "right"),
+        ("x m", "right"),
+        ("z m", "right"),
+        ("time s", "right"),
+        ("result", "left"),
+        ("collisions", "right"),
+        ("picks", "right"),
+        ("drops", "right"),
+        ("path m", "right"),
+    ):
         table.add_column(name, justify=justify)
     for r in records:
-        table.add_row(str(r.trial), f"{r.object_x_m:.3f}", f"{r.object_z_m:.3f}", _seconds(r.task_time_s),
-                      "success" if r.success else "timeout", str(r.collisions), str(r.pick_commands),
-                      str(r.drop_commands), f"{r.path_length_m:.2f}")
+        table.add_row(
+            str(r.trial),
+            f"{r.object_x_m:.3f}",
+            f"{r.object_z_m:.3f}",
+            _seconds(r.task_time_s),
+            "success" if r.success else "timeout",
+            str(r.collisions),
+            str(r.pick_commands),
+            str(r.drop_commands),
+            f"{r.path_length_m:.2f}",
+        )
     return table
 
 
@@ -90,8 +106,10 @@ def session_summary(records) -> str:
     done = [r.task_time_s for r in records if r.success]
     median = f"{statistics.median(done):.2f} s" if done else "-"
     collisions = sum(r.collisions for r in records)
-    return (f"{len(records)} trials, {len(done)} succeeded, {len(records) - len(done)} timed out; "
-            f"median task time of successes {median}; {collisions} collisions")
+    return (
+        f"{len(records)} trials, {len(done)} succeeded, {len(records) - len(done)} timed out; "
+        f"median task time of successes {median}; {collisions} collisions"
+    )
 
 
 def print_session(console: Console, records, title: str) -> None:
@@ -106,8 +124,14 @@ class TrialProgress:
     def __init__(self, description: str, total: int) -> None:
         from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
-        self.progress = Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
-                                 TimeElapsedColumn(), console=Console(stderr=True), transient=True)
+        self.progress = Progress(
+            TextColumn("{task.description}"),
+            BarColumn(),
+            MofNCompleteColumn(),
+            TimeElapsedColumn(),
+            console=Console(stderr=True),
+            transient=True,
+        )
         self.task = self.progress.add_task(description, total=total)
 
     def __enter__(self):
@@ -135,25 +159,47 @@ def print_report(console: Console, analysis, written: str | None = None) -> None
     """The key tables of a study report, then its findings."""
     c = analysis.columns
     table = Table(title=f"{analysis.title}: task time by {c.condition} and {c.task}", title_justify="left")
-    for name in (c.condition, c.task, "trials", "success", "95% CI", "median [IQR] s", "geo mean [95% CI] s",
-                 "collisions/trial"):
+    for name in (
+        c.condition,
+        c.task,
+        "trials",
+        "success",
+        "95% CI",
+        "median [IQR] s",
+        "geo mean [95% CI] s",
+        "collisions/trial",
+    ):
         table.add_column(name, justify="left" if name in (c.condition,) else "right")
     for _, r in analysis.summary.iterrows():
-        table.add_row(str(r[c.condition]), str(r[c.task]), str(r["trials"]), f"{r['success_rate']:.0%}",
-                      f"{r['success_ci_low']:.0%}-{r['success_ci_high']:.0%}",
-                      f"{_num(r['median'])} [{_num(r['q1'])}, {_num(r['q3'])}]",
-                      f"{_num(r['geo_mean'])} [{_num(r['geo_ci_low'])}, {_num(r['geo_ci_high'])}]",
-                      _num(r["collisions_per_trial"]))
+        table.add_row(
+            str(r[c.condition]),
+            str(r[c.task]),
+            str(r["trials"]),
+            f"{r['success_rate']:.0%}",
+            f"{r['success_ci_low']:.0%}-{r['success_ci_high']:.0%}",
+            f"{_num(r['median'])} [{_num(r['q1'])}, {_num(r['q3'])}]",
+            f"{_num(r['geo_mean'])} [{_num(r['geo_ci_low'])}, {_num(r['geo_ci_high'])}]",
+            _num(r["collisions_per_trial"]),
+        )
     console.print(table)
     if analysis.anova is not None:
         t = Table(title=f"RM-ANOVA on log time ({len(analysis.anova_subjects)} participants)", title_justify="left")
-        for name in ("effect", "df", "F", "p", "Mauchly W (p)", "eps GG", "p GG", "eps HF", "p HF", "eta2 G",
-                     "eta2 p"):
+        for name in ("effect", "df", "F", "p", "Mauchly W (p)", "eps GG", "p GG", "eps HF", "p HF", "eta2 G", "eta2 p"):
             t.add_column(name, justify="left" if name == "effect" else "right")
         for _, r in analysis.anova.iterrows():
-            t.add_row(str(r["effect"]), f"{r['df1']:.0f}, {r['df2']:.0f}", _num(r["F"]), _pv(r["p"]),
-                      f"{r['W']:.3f} ({_pv(r['p_spher'])})" if r["df1"] > 1 else "-", _num(r["eps_gg"], 3),
-                      _pv(r["p_gg"]), _num(r["eps_hf"], 3), _pv(r["p_hf"]), _num(r["ng2"], 3), _num(r["np2"], 3))
+            t.add_row(
+                str(r["effect"]),
+                f"{r['df1']:.0f}, {r['df2']:.0f}",
+                _num(r["F"]),
+                _pv(r["p"]),
+                f"{r['W']:.3f} ({_pv(r['p_spher'])})" if r["df1"] > 1 else "-",
+                _num(r["eps_gg"], 3),
+                _pv(r["p_gg"]),
+                _num(r["eps_hf"], 3),
+                _pv(r["p_hf"]),
+                _num(r["ng2"], 3),
+                _num(r["np2"], 3),
+            )
         console.print(t)
     for task, entry in analysis.per_task.items():
         if "wilcoxon" not in entry:
@@ -170,13 +216,16 @@ def print_report(console: Console, analysis, written: str | None = None) -> None
         console.print(t)
     if analysis.mixed is not None:
         m = analysis.mixed
-        t = Table(title=f"Linear mixed model on log time ({m['n_obs']} trials, {m['n_groups']} participants)",
-                  title_justify="left")
+        t = Table(
+            title=f"Linear mixed model on log time ({m['n_obs']} trials, {m['n_groups']} participants)",
+            title_justify="left",
+        )
         for name in ("term", "time ratio", "95% CI", "p"):
             t.add_column(name, justify="left" if name == "term" else "right")
         for _, r in m["terms"].iterrows():
-            t.add_row(str(r["term"]), f"{r['ratio']:.3f}", f"{r['ratio_ci_low']:.3f}-{r['ratio_ci_high']:.3f}",
-                      _pv(r["p"]))
+            t.add_row(
+                str(r["term"]), f"{r['ratio']:.3f}", f"{r['ratio_ci_low']:.3f}-{r['ratio_ci_high']:.3f}", _pv(r["p"])
+            )
         console.print(t)
     for sentence in analysis.sentences:
         console.print(f"- {sentence}", highlight=False)
@@ -238,15 +287,20 @@ def live_view(t: float, trial: int, trials: int, spawn_t: float, controller, wor
     _plot(side, end[0] * math.cos(yaw) - end[2] * math.sin(yaw), end[1], side_extent, "@")
     if obj is not None:
         _plot(top, obj[0], -obj[2], top_extent, "X")
-        _plot(side, obj[0] * math.cos(yaw) - obj[2] * math.sin(yaw), obj[1] + layout.obj.height_m / 2,
-              side_extent, "X")
+        _plot(side, obj[0] * math.cos(yaw) - obj[2] * math.sin(yaw), obj[1] + layout.obj.height_m / 2, side_extent, "X")
     for c in range(41):
         side[-1][c] = "_" if side[-1][c] == " " else side[-1][c]
-    views = Columns([Panel(Text("\n".join("".join(r) for r in top)), title="top (x right, z down)"),
-                     Panel(Text("\n".join("".join(r) for r in side)), title="side (arm plane)")])
-    status = (f"trial {trial}/{trials}   time {t - spawn_t:5.1f} s   "
-              f"{'carrying' if world.carrying else 'empty'}   "
-              "W/S up/down  A/D left/right  Z/X near/far  E pick  Q drop  arrows/PgUp/PgDn camera  Esc Esc stop")
+    views = Columns(
+        [
+            Panel(Text("\n".join("".join(r) for r in top)), title="top (x right, z down)"),
+            Panel(Text("\n".join("".join(r) for r in side)), title="side (arm plane)"),
+        ]
+    )
+    status = (
+        f"trial {trial}/{trials}   time {t - spawn_t:5.1f} s   "
+        f"{'carrying' if world.carrying else 'empty'}   "
+        "W/S up/down  A/D left/right  Z/X near/far  E pick  Q drop  arrows/PgUp/PgDn camera  Esc Esc stop"
+    )
     from rich.console import Group
 
     return Group(views, Text(status))
@@ -273,5 +327,6 @@ class LiveScreen:
     def draw(self, t: float, trial: int, controller, world) -> None:
         if trial != self.trial:
             self.trial, self.spawn_t = trial, t
-        self.live.update(live_view(t, trial, self.trials, self.spawn_t, controller, world, self.arm, self.layout),
-                         refresh=True)
+        self.live.update(
+            live_view(t, trial, self.trials, self.spawn_t, controller, world, self.arm, self.layout), refresh=True
+        )

@@ -7,8 +7,17 @@ from pathlib import Path
 from armcli.errors import ArmcliError
 
 
-def build_report(source: Path, *, subject: str, condition: str, task: str, time: str, success: str | None,
-                 trial: str | None, out: Path | None):
+def build_report(
+    source: Path,
+    *,
+    subject: str,
+    condition: str,
+    task: str,
+    time: str,
+    success: str | None,
+    trial: str | None,
+    out: Path | None,
+):
     """Returns (analysis, report folder)."""
     import pandas as pd
 
@@ -23,19 +32,30 @@ def build_report(source: Path, *, subject: str, condition: str, task: str, time:
         data = load_study_trials(spec)
         left_out = list(data.problems)
         if data.missing:
-            left_out.append(f"{len(data.missing)} session(s) missing: " + ", ".join(
-                f"{p}/{i}-task{t}" for p, i, t in data.missing[:12]) + (" ..." if len(data.missing) > 12 else "")
-                + f" (run `armcli study run {source}`)")
+            left_out.append(
+                f"{len(data.missing)} session(s) missing: "
+                + ", ".join(f"{p}/{i}-task{t}" for p, i, t in data.missing[:12])
+                + (" ..." if len(data.missing) > 12 else "")
+                + f" (run `armcli study run {source}`)"
+            )
         if not spec.balanced():
-            left_out.append(f"the design is unbalanced: {len(spec.participants)} participants is not a multiple "
-                            f"of the {2 * len(spec.interfaces) if len(spec.interfaces) % 2 else len(spec.interfaces)}"
-                            " interface orders of the balanced Latin square")
+            left_out.append(
+                f"the design is unbalanced: {len(spec.participants)} participants is not a multiple "
+                f"of the {2 * len(spec.interfaces) if len(spec.interfaces) % 2 else len(spec.interfaces)}"
+                " interface orders of the balanced Latin square"
+            )
         if data.trials.empty:
             raise ArmcliError(f"{source}: no valid sessions to report on")
         cols = Columns()
         table = prepare_table(data.trials, cols, str(source))
-        analysis = analyse(table, cols, f"Study '{spec.name}'", orders=data.orders, left_out=left_out,
-                           condition_order=list(spec.interfaces))
+        analysis = analyse(
+            table,
+            cols,
+            f"Study '{spec.name}'",
+            orders=data.orders,
+            left_out=left_out,
+            condition_order=list(spec.interfaces),
+        )
         target = out or source / "report"
     else:
         if not source.exists():
@@ -46,12 +66,30 @@ def build_report(source: Path, *, subject: str, condition: str, task: str, time:
             raise ArmcliError(f"{source}: cannot read as CSV: {str(exc).splitlines()[0]}") from None
         success_col = success if success is not None else ("success" if "success" in frame.columns else None)
         trial_col = trial if trial is not None else ("trial" if "trial" in frame.columns else None)
-        cols = Columns(subject=subject, condition=condition, task=task, time=time, success=success_col,
-                       trial=trial_col, timeout=None, collisions=None, order=None)
+        cols = Columns(
+            subject=subject,
+            condition=condition,
+            task=task,
+            time=time,
+            success=success_col,
+            trial=trial_col,
+            timeout=None,
+            collisions=None,
+            order=None,
+        )
         table = prepare_table(frame, cols, str(source))
         if cols.success is None:
-            cols = Columns(subject=subject, condition=condition, task=task, time=time, success="_success",
-                           trial=trial_col, timeout=None, collisions=None, order=None)
+            cols = Columns(
+                subject=subject,
+                condition=condition,
+                task=task,
+                time=time,
+                success="_success",
+                trial=trial_col,
+                timeout=None,
+                collisions=None,
+                order=None,
+            )
         analysis = analyse(table, cols, f"Trials from {source.name}")
         target = out or source.with_name(f"{source.stem}-report")
     write_report(analysis, target)

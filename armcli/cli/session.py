@@ -10,8 +10,7 @@ from pathlib import Path
 
 from armcli.errors import ArmcliError
 from armcli.formats.recording import recording_header, session_header, write_recording
-from armcli.formats.toml_files import (arm_from_mapping, arm_to_mapping, load_arm, load_interface_settings,
-                                       load_world)
+from armcli.formats.toml_files import arm_from_mapping, arm_to_mapping, load_arm, load_interface_settings, load_world
 from armcli.formats.trials import write_session
 from armcli.interfaces import INTERFACES
 from armcli.kinematics import ArmSpec
@@ -32,8 +31,9 @@ class SessionPlan:
     events: list | None
 
 
-def prepare_session(*, interface, task, trials, participant, seed, time_limit, recording, arm, world,
-                    settings) -> SessionPlan:
+def prepare_session(
+    *, interface, task, trials, participant, seed, time_limit, recording, arm, world, settings
+) -> SessionPlan:
     """Check every option and file; a recording's header supplies what was not given, and must agree with
     what was."""
     if interface not in INTERFACES:
@@ -51,9 +51,12 @@ def prepare_session(*, interface, task, trials, participant, seed, time_limit, r
         header, events = read_replay(recording, interface)
         recorded_arm = arm_from_mapping(header["arm"], f"{recording}:1: header 'arm'")
         recorded_world = layout_from_mapping(header["world"], f"{recording}:1: header 'world'")
-        for name, given, recorded in (("--task", task, header["task"]), ("--trials", trials, header["trials"]),
-                                      ("--seed", seed, header["seed"]),
-                                      ("--time-limit", time_limit, header["time_limit_s"])):
+        for name, given, recorded in (
+            ("--task", task, header["task"]),
+            ("--trials", trials, header["trials"]),
+            ("--seed", seed, header["seed"]),
+            ("--time-limit", time_limit, header["time_limit_s"]),
+        ):
             if given is not None and given != recorded:
                 raise ArmcliError(f"{recording}: recorded with {name} {recorded}, not {given}")
         if arm is not None and arm_to_mapping(load_arm(arm)) != arm_to_mapping(recorded_arm):
@@ -67,10 +70,14 @@ def prepare_session(*, interface, task, trials, participant, seed, time_limit, r
     else:
         spec, layout = load_arm(arm), load_world(world)
         dt = DEFAULT_DT_S
-    rules = TaskRules(task=1 if task is None else task, trials=15 if trials is None else trials,
-                      time_limit_s=60.0 if time_limit is None else float(time_limit))
-    config = SessionConfig(interface=interface, rules=rules, participant=participant,
-                           seed=0 if seed is None else seed, dt_s=dt)
+    rules = TaskRules(
+        task=1 if task is None else task,
+        trials=15 if trials is None else trials,
+        time_limit_s=60.0 if time_limit is None else float(time_limit),
+    )
+    config = SessionConfig(
+        interface=interface, rules=rules, participant=participant, seed=0 if seed is None else seed, dt_s=dt
+    )
     return SessionPlan(spec, layout, config, load_interface_settings(interface, settings), events)
 
 
@@ -110,8 +117,18 @@ def finish_session(result: SessionResult, out: Path | None, save_recording: Path
         raise ArmcliError(str(exc)) from None
 
 
-def import_hand_recording(source: Path, out: Path, *, task: int, trials: int, seed: int, time_limit: float,
-                          participant: str, arm: Path | None, world: Path | None) -> int:
+def import_hand_recording(
+    source: Path,
+    out: Path,
+    *,
+    task: int,
+    trials: int,
+    seed: int,
+    time_limit: float,
+    participant: str,
+    arm: Path | None,
+    world: Path | None,
+) -> int:
     """Write hand positions (a CSV, or a RealSense file's tracked hand) as a depth-interface recording;
     returns how many events it holds."""
     suffix = source.suffix.lower()
@@ -124,8 +141,9 @@ def import_hand_recording(source: Path, out: Path, *, task: int, trials: int, se
 
         events = read_hand_csv(source)
     else:
-        raise ArmcliError(f"{source}: armcli imports hand positions from CSV (.csv) or RealSense recordings "
-                          "(.bag, .db3)")
+        raise ArmcliError(
+            f"{source}: armcli imports hand positions from CSV (.csv) or RealSense recordings (.bag, .db3)"
+        )
     config = SessionConfig("depth", TaskRules(task, trials, time_limit), participant, seed)
     write_recording(out, recording_header(load_arm(arm), load_world(world), config), events)
     return len(events)

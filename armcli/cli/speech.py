@@ -15,8 +15,7 @@ def _recognizer(min_confidence: float | None) -> Recognizer:
     return Recognizer(settings)
 
 
-def recognize_files(files: list[Path], min_confidence: float | None, chunk_s: float
-                    ) -> list[tuple[Path, list[Heard]]]:
+def recognize_files(files: list[Path], min_confidence: float | None, chunk_s: float) -> list[tuple[Path, list[Heard]]]:
     """Every file's utterances, streamed in chunks of ``chunk_s`` s; all files are read before any is judged,
     so a bad file fails before the recogniser loads."""
     audio = [(path, read_wav(path)) for path in files]
@@ -34,14 +33,24 @@ def listen_live(min_confidence: float | None, block_s: float) -> Iterator[Heard]
 def heard_line(name: str, h: Heard) -> str:
     """One utterance as a line of text: when, what the grammar heard, the verdict and its latency."""
     verdict = h.command if h.command else f"rejected (no command {h.other_prob:.2f})"
-    return (f"{name}: {h.start_s:.2f}-{h.end_s:.2f} s  grammar heard {h.grammar_text or 'nothing'!r}"
-            f"  {h.candidate} {h.confidence:.2f} -> {verdict}, known at {h.known_s:.2f} s "
-            f"({h.latency_s:.2f} s after speech)")
+    return (
+        f"{name}: {h.start_s:.2f}-{h.end_s:.2f} s  grammar heard {h.grammar_text or 'nothing'!r}"
+        f"  {h.candidate} {h.confidence:.2f} -> {verdict}, known at {h.known_s:.2f} s "
+        f"({h.latency_s:.2f} s after speech)"
+    )
 
 
 def heard_json(h: Heard) -> dict:
     """One utterance as a JSON-ready mapping (rounded to what the measurement supports)."""
-    return {"command": h.command, "candidate": h.candidate, "confidence": round(h.confidence, 4),
-            "no_command_prob": round(h.other_prob, 4), "heard": h.grammar_text,
-            "grammar_score": round(h.grammar_score, 4), "start_s": round(h.start_s, 3), "end_s": round(h.end_s, 3),
-            "known_s": round(h.known_s, 3), "latency_s": round(h.latency_s, 3)}
+    return {
+        "command": h.command,
+        "candidate": h.candidate,
+        "confidence": round(h.confidence, 4),
+        "no_command_prob": round(h.other_prob, 4),
+        "heard": h.grammar_text,
+        "grammar_score": round(h.grammar_score, 4),
+        "start_s": round(h.start_s, 3),
+        "end_s": round(h.end_s, 3),
+        "known_s": round(h.known_s, 3),
+        "latency_s": round(h.latency_s, 3),
+    }

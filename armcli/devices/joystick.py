@@ -40,8 +40,10 @@ def _pygame():
 def layout_from_settings(settings) -> StickLayout:
     """The device layout a joystick settings file gives (see ``data/interfaces/joystick.toml``): the Y axis
     is multiplied by ``device_y_sign`` so that pushed forward is +1."""
-    return StickLayout(axes={"x": (settings.device_axis_x, 1.0), "y": (settings.device_axis_y, float(settings.device_y_sign))},
-                       buttons={i + 1: b for i, b in enumerate(settings.device_buttons)})
+    return StickLayout(
+        axes={"x": (settings.device_axis_x, 1.0), "y": (settings.device_axis_y, float(settings.device_y_sign))},
+        buttons={i + 1: b for i, b in enumerate(settings.device_buttons)},
+    )
 
 
 class JoystickSource:

@@ -8,23 +8,22 @@ they arrive; nothing is kept once it has been recognised.
 from __future__ import annotations
 
 import queue
-from typing import Callable, Iterator
+from collections.abc import Callable, Iterator
 
 import numpy as np
 
-from armcli.events import Speech
 from armcli.errors import SpeechError
+from armcli.events import Speech
 from armcli.speech.audio import SAMPLE_RATE_HZ
 from armcli.speech.recognizer import Heard, SpeechStream
 
-HINT = ("the microphone needs sounddevice and PortAudio: pip install 'armcli[speech]' and "
-        "apt install libportaudio2")
+HINT = "the microphone needs sounddevice and PortAudio: pip install 'armcli[speech]' and apt install libportaudio2"
 
 
 def _sounddevice():
     try:
         import sounddevice
-    except (ImportError, OSError):   # OSError: sounddevice is there but PortAudio is not
+    except (ImportError, OSError):  # OSError: sounddevice is there but PortAudio is not
         raise SpeechError(HINT) from None
     return sounddevice
 
@@ -38,15 +37,22 @@ def _open_input(block_s: float, device) -> tuple:
         blocks.put(bytes(data))
 
     try:
-        source = sd.RawInputStream(samplerate=SAMPLE_RATE_HZ, channels=1, dtype="int16", device=device,
-                                   blocksize=int(round(block_s * SAMPLE_RATE_HZ)), callback=arrived)
+        source = sd.RawInputStream(
+            samplerate=SAMPLE_RATE_HZ,
+            channels=1,
+            dtype="int16",
+            device=device,
+            blocksize=int(round(block_s * SAMPLE_RATE_HZ)),
+            callback=arrived,
+        )
     except (sd.PortAudioError, ValueError) as exc:
         raise SpeechError(f"no microphone: {exc}") from None
     return source, blocks
 
 
-def listen(stream: SpeechStream, block_s: float = 0.02, device=None,
-           stop: Callable[[], bool] = lambda: False) -> Iterator[Heard]:
+def listen(
+    stream: SpeechStream, block_s: float = 0.02, device=None, stop: Callable[[], bool] = lambda: False
+) -> Iterator[Heard]:
     """Open the default (or the given) input device; iterate the result for each utterance judged.
 
     Runs until ``stop()`` is true or Ctrl-C; the utterance open at that moment is judged on what was heard
@@ -121,6 +127,6 @@ def _utterances(source, blocks: queue.Queue, stream: SpeechStream, stop) -> Iter
                 yield from stream.feed(np.frombuffer(block, np.int16))
         except KeyboardInterrupt:
             pass
-    while not blocks.empty():   # the device has stopped: what it delivered is still heard
+    while not blocks.empty():  # the device has stopped: what it delivered is still heard
         yield from stream.feed(np.frombuffer(blocks.get(), np.int16))
     yield from stream.close()

@@ -17,13 +17,14 @@ from armcli.events import HandSample
 from armcli.vision.handtrack import Intrinsics, track_hand
 
 
-
 def _rs():
     try:
         import pyrealsense2 as rs
     except ImportError as exc:
         hint = " (and Debian's libusb-1.0-0)" if "libusb" in str(exc) else ""
-        raise DeviceError(f"reading RealSense files needs pyrealsense2{hint}: pip install 'armcli[realsense]'") from None
+        raise DeviceError(
+            f"reading RealSense files needs pyrealsense2{hint}: pip install 'armcli[realsense]'"
+        ) from None
     return rs
 
 
@@ -89,16 +90,20 @@ def hand_samples(path: str | Path) -> list[HandSample]:
         raise FormatError(f"{path}: file not found")
     _rs()  # the hint for a missing extra, from this process
     for _ in range(2):
-        done = subprocess.run([sys.executable, "-c", "from armcli.devices.realsense import _child; _child()", str(path)],
-                              capture_output=True, text=True)
+        done = subprocess.run(
+            [sys.executable, "-c", "from armcli.devices.realsense import _child; _child()", str(path)],
+            capture_output=True,
+            text=True,
+        )
         lines = done.stdout.splitlines()
         if lines and lines[-1] == "END":
             reply = json.loads(lines[-2])
             if "error" in reply:
                 raise FormatError(reply["error"])
             return [HandSample(*row) for row in reply["samples"]]
-    raise FormatError(f"{path}: the RealSense reader crashed on this file (exit {done.returncode}); "
-                      "is it a complete recording?")
+    raise FormatError(
+        f"{path}: the RealSense reader crashed on this file (exit {done.returncode}); is it a complete recording?"
+    )
 
 
 def _track_all(path: Path) -> list[HandSample]:

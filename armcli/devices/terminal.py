@@ -22,9 +22,16 @@ from armcli.events import KeyDown, KeyUp
 
 #: Byte sequences of the keys armcli uses, as xterm-like terminals send them.
 SEQUENCES = {
-    "\x1b[A": "up", "\x1b[B": "down", "\x1b[C": "right", "\x1b[D": "left",
-    "\x1bOA": "up", "\x1bOB": "down", "\x1bOC": "right", "\x1bOD": "left",
-    "\x1b[5~": "page_up", "\x1b[6~": "page_down",
+    "\x1b[A": "up",
+    "\x1b[B": "down",
+    "\x1b[C": "right",
+    "\x1b[D": "left",
+    "\x1bOA": "up",
+    "\x1bOB": "down",
+    "\x1bOC": "right",
+    "\x1bOD": "left",
+    "\x1b[5~": "page_up",
+    "\x1b[6~": "page_down",
 }
 
 

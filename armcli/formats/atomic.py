@@ -5,9 +5,11 @@ from __future__ import annotations
 import os
 import shutil
 import tempfile
+from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
-from typing import Any, Iterator
+from typing import Any
+
 
 @contextmanager
 def atomic_folder(path: str | os.PathLike) -> Iterator[Path]:
@@ -33,7 +35,7 @@ def atomic_folder(path: str | os.PathLike) -> Iterator[Path]:
 
 
 def _read_umask() -> int:
-    current = os.umask(0)   # reading the umask means setting it; it is put back at once
+    current = os.umask(0)  # reading the umask means setting it; it is put back at once
     os.umask(current)
     return current
 

@@ -42,8 +42,9 @@ def read_hand_csv(path: str | Path) -> list:
     header = [h.strip() for h in next(reader, [])]
     missing = [c for c in REQUIRED if c not in header]
     if missing:
-        raise FormatError(f"{path}:1: missing column '{missing[0]}' (need {', '.join(REQUIRED)}; "
-                          f"optional {', '.join(OPTIONAL)})")
+        raise FormatError(
+            f"{path}:1: missing column '{missing[0]}' (need {', '.join(REQUIRED)}; optional {', '.join(OPTIONAL)})"
+        )
     unknown = [c for c in header if c not in REQUIRED + OPTIONAL]
     if unknown:
         raise FormatError(f"{path}:1: unknown column '{unknown[0]}'")
@@ -67,8 +68,11 @@ def read_hand_csv(path: str | Path) -> list:
             values[name] = value
         t = values["t"]
         if t < 0 or t < last:
-            raise FormatError(f"{path}:{number}: time {t} goes back (after {last})" if t >= 0 else
-                              f"{path}:{number}: time {t} is negative")
+            raise FormatError(
+                f"{path}:{number}: time {t} goes back (after {last})"
+                if t >= 0
+                else f"{path}:{number}: time {t} is negative"
+            )
         last = t
         events.append(HandSample(t, values["x"], values["y"], values["z"]))
         if "speech" in index and row[index["speech"]].strip():
@@ -76,8 +80,9 @@ def read_hand_csv(path: str | Path) -> list:
         if "gesture" in index and row[index["gesture"]].strip():
             name = row[index["gesture"]].strip()
             if name not in GESTURES:
-                raise FormatError(f"{path}:{number}: column 'gesture' must be one of {', '.join(GESTURES)}, "
-                                  f"got {name!r}")
+                raise FormatError(
+                    f"{path}:{number}: column 'gesture' must be one of {', '.join(GESTURES)}, got {name!r}"
+                )
             events.append(Gesture(t, name))
     if not events:
         raise FormatError(f"{path}: no rows")

@@ -22,7 +22,7 @@ def read_landmark_file(path: Path) -> list[tuple[float, list]]:
     except (OSError, UnicodeDecodeError, ValueError) as exc:
         raise FormatError(f"{path}: not a JSON landmarks file ({exc})") from None
     if not isinstance(data, dict) or data.get("format") != "armcli.landmarks" or data.get("version") != 1:
-        raise FormatError(f"{path}: expected {{\"format\": \"armcli.landmarks\", \"version\": 1, \"frames\": [...]}}")
+        raise FormatError(f'{path}: expected {{"format": "armcli.landmarks", "version": 1, "frames": [...]}}')
     frames = []
     for i, frame in enumerate(data.get("frames", [])):
         where = f"{path}: frames[{i}]"
@@ -30,9 +30,16 @@ def read_landmark_file(path: Path) -> list[tuple[float, list]]:
             raise FormatError(f"{where}: needs a finite time 't'")
         hands = frame.get("hands", [])
         for hand in hands:
-            if not (isinstance(hand, list) and len(hand) == 21 and all(
-                    isinstance(p, list) and len(p) in (2, 3) and all(
-                        isinstance(v, (int, float)) and math.isfinite(v) for v in p) for p in hand)):
+            if not (
+                isinstance(hand, list)
+                and len(hand) == 21
+                and all(
+                    isinstance(p, list)
+                    and len(p) in (2, 3)
+                    and all(isinstance(v, (int, float)) and math.isfinite(v) for v in p)
+                    for p in hand
+                )
+            ):
                 raise FormatError(f"{where}: each hand must be 21 points of 2 or 3 finite numbers")
         frames.append((float(frame["t"]), hands))
     return frames

@@ -40,9 +40,19 @@ _EVENT_FIELDS = {
 }
 
 
-_HEADER_FIELDS = {"format": str, "version": int, "interface": str, "task": int, "trials": int,
-                  "time_limit_s": float, "seed": int, "participant": str, "dt_s": float, "arm": dict,
-                  "world": dict}
+_HEADER_FIELDS = {
+    "format": str,
+    "version": int,
+    "interface": str,
+    "task": int,
+    "trials": int,
+    "time_limit_s": float,
+    "seed": int,
+    "participant": str,
+    "dt_s": float,
+    "arm": dict,
+    "world": dict,
+}
 
 
 def _reject_constant(name: str):
@@ -51,16 +61,21 @@ def _reject_constant(name: str):
 
 def _landmarks(value, path, number) -> tuple:
     """21 points of 2 or 3 finite numbers each, as a tuple of tuples."""
-    ok = isinstance(value, list) and len(value) == 21 and all(
-        isinstance(p, list) and len(p) in (2, 3) and all(check_type(v, float) for v in p) for p in value)
+    ok = (
+        isinstance(value, list)
+        and len(value) == 21
+        and all(isinstance(p, list) and len(p) in (2, 3) and all(check_type(v, float) for v in p) for p in value)
+    )
     if not ok:
-        raise RecordingError(f"{path}:{number}: hand_landmarks field 'landmarks' must be 21 points of 2 or 3 "
-                             "finite numbers")
+        raise RecordingError(
+            f"{path}:{number}: hand_landmarks field 'landmarks' must be 21 points of 2 or 3 finite numbers"
+        )
     return tuple(tuple(float(v) for v in p) for p in value)
 
 
-def recording_header(arm: ArmSpec, layout: WorldLayout, config: SessionConfig, params=None,
-                     listener: dict | None = None) -> dict:
+def recording_header(
+    arm: ArmSpec, layout: WorldLayout, config: SessionConfig, params=None, listener: dict | None = None
+) -> dict:
     """A recording's header line: what the session ran (interface, task, seed, arm, world ...), the scripted
     participant's parameters if there was one, and the voice it spoke through (``speech_listener``)."""
     header = {
@@ -79,7 +94,7 @@ def recording_header(arm: ArmSpec, layout: WorldLayout, config: SessionConfig, p
     if params is not None:
         header["participant_params"] = params.as_dict()
     if listener is not None:
-        header["speech_listener"] = listener   # which voice spoke through the recogniser
+        header["speech_listener"] = listener  # which voice spoke through the recogniser
     return header
 
 
@@ -164,8 +179,9 @@ def read_recording(path: str | os.PathLike, interface: str | None = None) -> tup
     if header.get("format") != RECORDING_FORMAT:
         raise RecordingError(f"{path}:1: not an armcli recording (format {header.get('format')!r})")
     if header.get("version") != RECORDING_VERSION:
-        raise RecordingError(f"{path}:1: schema version {header.get('version')!r}; armcli reads version "
-                             f"{RECORDING_VERSION}")
+        raise RecordingError(
+            f"{path}:1: schema version {header.get('version')!r}; armcli reads version {RECORDING_VERSION}"
+        )
     for name, kind in _HEADER_FIELDS.items():
         if not check_type(header.get(name), kind):
             raise RecordingError(f"{path}:1: header field '{name}' missing or not a {kind.__name__}")
@@ -187,8 +203,10 @@ def read_recording(path: str | os.PathLike, interface: str | None = None) -> tup
         fields = _EVENT_FIELDS[kind]
         for name, ftype in fields.items():
             if not check_type(data.get(name), ftype):
-                raise RecordingError(f"{path}:{number}: {kind} field '{name}' missing or not a finite "
-                                     f"{ftype.__name__}, got {data.get(name)!r}")
+                raise RecordingError(
+                    f"{path}:{number}: {kind} field '{name}' missing or not a finite "
+                    f"{ftype.__name__}, got {data.get(name)!r}"
+                )
         extra = sorted(set(data) - set(fields) - {"t", "type"})
         if extra:
             raise RecordingError(f"{path}:{number}: {kind} has unknown field '{extra[0]}'")
@@ -197,6 +215,9 @@ def read_recording(path: str | os.PathLike, interface: str | None = None) -> tup
         if kind == "hand_landmarks":
             events.append(EVENT_TYPES[kind](float(t), _landmarks(data["landmarks"], path, number)))
             continue
-        events.append(EVENT_TYPES[kind](float(t), *(data[name] if ftype is not float else float(data[name])
-                                                    for name, ftype in fields.items())))
+        events.append(
+            EVENT_TYPES[kind](
+                float(t), *(data[name] if ftype is not float else float(data[name]) for name, ftype in fields.items())
+            )
+        )
     return header, events

@@ -193,8 +193,9 @@ def settings_from_mapping(interface: str, data: dict, source: str):
                 raise FormatError(f"{source}: field '{f.name}': must be a table of action = \"key\"")
             unknown = sorted(set(value) - set(default))
             if unknown:
-                raise FormatError(f"{source}: field '{f.name}.{unknown[0]}': unknown action "
-                                  f"(expected: {', '.join(default)})")
+                raise FormatError(
+                    f"{source}: field '{f.name}.{unknown[0]}': unknown action (expected: {', '.join(default)})"
+                )
             merged = {**default, **value}
             if len(set(merged.values())) != len(merged):
                 raise FormatError(f"{source}: field '{f.name}': two actions share one key")
@@ -208,8 +209,12 @@ def settings_from_mapping(interface: str, data: dict, source: str):
                 raise FormatError(f"{source}: field 'device_y_sign': must be 1 or -1, got {value!r}")
             values[f.name] = value
         elif isinstance(default, tuple):
-            if (not isinstance(value, list) or len(value) != 2 or not all(check_type(v, float) for v in value)
-                    or not value[0] < value[1]):
+            if (
+                not isinstance(value, list)
+                or len(value) != 2
+                or not all(check_type(v, float) for v in value)
+                or not value[0] < value[1]
+            ):
                 raise FormatError(f"{source}: field '{f.name}': must be [lower, upper] with lower < upper")
             values[f.name] = (float(value[0]), float(value[1]))
         elif isinstance(default, int):

@@ -14,6 +14,7 @@ from armcli.formats.recording import session_header, write_recording
 from armcli.sim.session import SessionResult
 from armcli.sim.tasks import TRIAL_FIELDS
 
+
 def trials_csv_text(records: list) -> str:
     """Trial records as CSV text (header row, one row per trial; floats as Python writes them)."""
     out = io.StringIO()
@@ -34,6 +35,7 @@ def write_session(folder: str | os.PathLike, result: SessionResult, compress: bo
     with atomic_write(trials) as handle:
         handle.write(trials_csv_text(result.trials))
     return trials, events
+
 
 _INT_FIELDS = {"task", "trial", "collisions", "pick_commands", "drop_commands", "ik_failures"}
 

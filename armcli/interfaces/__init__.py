@@ -36,6 +36,19 @@ def make_interface(name: str, settings: Any = None) -> Interface:
     return interface
 
 
-__all__ = ["Command", "IDLE", "INTERFACES", "Interface", "SETTINGS", "make_interface", "view_axes",
-           "KeyboardInterface", "KeyboardSettings", "CameraPose", "JoystickInterface", "JoystickSettings",
-           "DepthInterface", "DepthSettings"]
+__all__ = [
+    "Command",
+    "IDLE",
+    "INTERFACES",
+    "Interface",
+    "SETTINGS",
+    "make_interface",
+    "view_axes",
+    "KeyboardInterface",
+    "KeyboardSettings",
+    "CameraPose",
+    "JoystickInterface",
+    "JoystickSettings",
+    "DepthInterface",
+    "DepthSettings",
+]

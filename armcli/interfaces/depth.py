@@ -77,8 +77,11 @@ class DepthInterface:
     def handle(self, event) -> None:
         if isinstance(event, HandSample):
             st = self.settings
-            self.cell = (cell_of(event.x, st.x_range_m), cell_of(event.y, st.y_range_m),
-                         -cell_of(event.z, st.z_range_m))  # toward the camera = far
+            self.cell = (
+                cell_of(event.x, st.x_range_m),
+                cell_of(event.y, st.y_range_m),
+                -cell_of(event.z, st.z_range_m),
+            )  # toward the camera = far
             self.last_hand_t = event.t
         elif isinstance(event, Speech):
             self._grip = GRIP_WORDS.get(event.token.strip().lower(), self._grip)

@@ -15,9 +15,20 @@ from armcli.events import KeyDown, KeyUp
 from armcli.interfaces.command import Command, view_axes
 
 DEFAULT_KEYS = {
-    "up": "w", "down": "s", "left": "a", "right": "d", "near": "z", "far": "x", "pick": "e", "drop": "q",
-    "camera_left": "left", "camera_right": "right", "camera_up": "up", "camera_down": "down",
-    "zoom_in": "page_up", "zoom_out": "page_down",
+    "up": "w",
+    "down": "s",
+    "left": "a",
+    "right": "d",
+    "near": "z",
+    "far": "x",
+    "pick": "e",
+    "drop": "q",
+    "camera_left": "left",
+    "camera_right": "right",
+    "camera_up": "up",
+    "camera_down": "down",
+    "zoom_in": "page_up",
+    "zoom_out": "page_down",
 }
 
 CAMERA_ACTIONS = frozenset({"camera_left", "camera_right", "camera_up", "camera_down", "zoom_in", "zoom_out"})
@@ -84,9 +95,9 @@ class KeyboardInterface:
         held = self.held
         if held & CAMERA_ACTIONS:
             self._move_camera(dt_s)
-        right = (("right" in held) - ("left" in held))
-        up = (("up" in held) - ("down" in held))
-        far = (("far" in held) - ("near" in held))
+        right = ("right" in held) - ("left" in held)
+        up = ("up" in held) - ("down" in held)
+        far = ("far" in held) - ("near" in held)
         grip, self._grip = self._grip, None
         if not (right or up or far):
             return Command(grip=grip)
@@ -98,7 +109,13 @@ class KeyboardInterface:
     def _move_camera(self, dt_s: float) -> None:
         held, cam, st = self.held, self.camera, self.settings
         cam.yaw_rad += st.camera_yaw_rate_rad_s * dt_s * (("camera_left" in held) - ("camera_right" in held))
-        cam.pitch_rad = min(max(cam.pitch_rad + st.camera_pitch_rate_rad_s * dt_s * (
-            ("camera_up" in held) - ("camera_down" in held)), -0.2), math.pi / 2 - 0.05)
-        cam.distance_m = min(max(cam.distance_m + st.zoom_rate_m_s * dt_s * (
-            ("zoom_out" in held) - ("zoom_in" in held)), 0.5), 6.0)
+        cam.pitch_rad = min(
+            max(
+                cam.pitch_rad + st.camera_pitch_rate_rad_s * dt_s * (("camera_up" in held) - ("camera_down" in held)),
+                -0.2,
+            ),
+            math.pi / 2 - 0.05,
+        )
+        cam.distance_m = min(
+            max(cam.distance_m + st.zoom_rate_m_s * dt_s * (("zoom_out" in held) - ("zoom_in" in held)), 0.5), 6.0
+        )

@@ -34,6 +34,20 @@ from armcli.kinematics.forward import forward, forward_tuple, joint_positions
 from armcli.kinematics.results import DEFAULT_SOLVER, SOLVERS, BatchIKResult, IKResult
 from armcli.kinematics.solve import solve, track
 
-__all__ = ["AnalyticOptions", "ArmSpec", "BatchIKResult", "CCDOptions", "DEFAULT_SOLVER", "IKResult",
-           "LIMIT_ROUNDING_RAD", "SOLVERS", "default_arm", "forward", "forward_tuple", "joint_positions",
-           "solve", "solve_batch", "track"]
+__all__ = [
+    "AnalyticOptions",
+    "ArmSpec",
+    "BatchIKResult",
+    "CCDOptions",
+    "DEFAULT_SOLVER",
+    "IKResult",
+    "LIMIT_ROUNDING_RAD",
+    "SOLVERS",
+    "default_arm",
+    "forward",
+    "forward_tuple",
+    "joint_positions",
+    "solve",
+    "solve_batch",
+    "track",
+]

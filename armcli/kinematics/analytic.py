@@ -9,13 +9,14 @@ rules it out.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Sequence
 
 from armcli.kinematics.arm import LIMIT_ROUNDING_RAD, TWO_PI
 from armcli.kinematics.forward import planar_end, world_point
 from armcli.kinematics.results import IKResult
 from armcli.kinematics.workspace import _Model, _nearest_on_boundary, _wrap_pi
+
 
 def _pitch_window(model: _Model, pr: float, ph: float, branch: int):
     """Pitches (absolute, rad) for which the wrist lies within the elbow's reach on one branch.
@@ -186,9 +187,9 @@ def _polish(model: _Model, pr: float, ph: float, q: Sequence[float], iterations:
         det = a * d - b * b
         ux = (d * dx - b * dy) / det
         uy = (a * dy - b * dx) / det
-        q1, q2, q3 = _clip_pose(model, (q1 + j1[0] * ux + j1[1] * uy,
-                                        q2 + j2[0] * ux + j2[1] * uy,
-                                        q3 + j3[0] * ux + j3[1] * uy))
+        q1, q2, q3 = _clip_pose(
+            model, (q1 + j1[0] * ux + j1[1] * uy, q2 + j2[0] * ux + j2[1] * uy, q3 + j3[0] * ux + j3[1] * uy)
+        )
         error = _planar_error(model, pr, ph, (q1, q2, q3))
         if error < best_error:
             best, best_error = (q1, q2, q3), error
@@ -197,8 +198,9 @@ def _polish(model: _Model, pr: float, ph: float, q: Sequence[float], iterations:
     return best, best_error
 
 
-def _limit_edge(model: _Model, pr: float, ph: float, phi0: float, branch: int, window, floor: bool,
-                iterations: int = 40):
+def _limit_edge(
+    model: _Model, pr: float, ph: float, phi0: float, branch: int, window, floor: bool, iterations: int = 40
+):
     """The pose at the pitch nearest ``phi0`` where the one joint limit it breaks stops being broken.
 
     A warm start that runs into a joint limit (a shape drifting to a fully bent wrist, say) wants the pitch

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import math
-from typing import Sequence
+from collections.abc import Sequence
 
 import numpy as np
 
@@ -11,10 +11,10 @@ from armcli.errors import SolverOptionError, TargetError
 from armcli.kinematics.analytic import _ANALYTIC_DEFAULT, AnalyticOptions
 from armcli.kinematics.arm import TWO_PI, ArmSpec
 from armcli.kinematics.results import DEFAULT_SOLVER, SOLVERS, BatchIKResult, IKResult
-from armcli.kinematics.solve import _check_tolerance
-from armcli.kinematics.solve import solve
+from armcli.kinematics.solve import _check_tolerance, solve
 from armcli.kinematics.vectorised import _solve_rows_in_plane, _warm_pitch_vec, _window
 from armcli.kinematics.workspace import _model
+
 
 def solve_batch(
     spec: ArmSpec,
@@ -84,8 +84,7 @@ def _stack_results(results: list[IKResult], solver: str) -> BatchIKResult:
     return BatchIKResult(angles, positions, error, np.array([r.reachable for r in results], dtype=bool), solver)
 
 
-def _solve_batch_analytic(spec: ArmSpec, targets: np.ndarray, starts: np.ndarray, cold: bool,
-                          options: AnalyticOptions):
+def _solve_batch_analytic(spec: ArmSpec, targets: np.ndarray, starts: np.ndarray, cold: bool, options: AnalyticOptions):
     """Vectorised analytic solve; returns (angles (N, 4), positions (N, 3), solved (N,)).
 
     Each row tries its two planes in the order of :func:`_yaw_candidates`. Rows left unsolved (a yaw limit
@@ -131,8 +130,9 @@ def _solve_batch_analytic(spec: ArmSpec, targets: np.ndarray, starts: np.ndarray
             keep = allowed | axis
             rows, yaw, pr = rows[keep], yaw[keep], pr[keep]
         preferred = phi0[rows] if cold else _warm_pitch_vec(model, starts[rows, 1:], pr, ph[rows])
-        q, ok, end_r, end_h = _solve_rows_in_plane(model, pr, ph[rows], preferred, branch0[rows], floor[rows],
-                                                   cold, options, phi0[rows])
+        q, ok, end_r, end_h = _solve_rows_in_plane(
+            model, pr, ph[rows], preferred, branch0[rows], floor[rows], cold, options, phi0[rows]
+        )
         done = np.flatnonzero(ok) if isinstance(rows, slice) else rows[ok]
         yaw = yaw[ok]
         angles[done, 0] = yaw

@@ -13,6 +13,7 @@ from armcli.kinematics.forward import forward_tuple, planar_end, planar_joints
 from armcli.kinematics.results import IKResult
 from armcli.kinematics.workspace import _Model, _model, _wrap_pi, _yaw_candidates
 
+
 @dataclass(frozen=True)
 class CCDOptions:
     """Options of the CCD solvers.
@@ -106,7 +107,8 @@ def _solve_ccd(spec, x, y, z, start, cold, options: CCDOptions, name: str) -> IK
     model = _model(spec)
     h = y - model.base
     planes = [p for p in _yaw_candidates(model, x, z, start[0], cold) if p[2] == 0.0] or [
-        _yaw_candidates(model, x, z, start[0], cold)[0]]
+        _yaw_candidates(model, x, z, start[0], cold)[0]
+    ]
     limits = model.limits[1:]
     first = tuple(min(max(v, lo), hi) for v, (lo, hi) in zip(start[1:], limits))
     restarting = options.restarts > 0
@@ -119,8 +121,16 @@ def _solve_ccd(spec, x, y, z, start, cold, options: CCDOptions, name: str) -> IK
         if restarting:
             seeds += _reach_seeds(model, r, h) + _restart_poses(spec, options.restarts)
         for seed in seeds:
-            q, err, n = _ccd_planar(model.lengths, limits, r, h, seed, options.tolerance_m, options.max_iterations,
-                                    options.stall_sweeps if restarting else 0)
+            q, err, n = _ccd_planar(
+                model.lengths,
+                limits,
+                r,
+                h,
+                seed,
+                options.tolerance_m,
+                options.max_iterations,
+                options.stall_sweeps if restarting else 0,
+            )
             sweeps += n
             total = math.hypot(err, off)
             if best is None or total < best[0]:

@@ -7,12 +7,13 @@ height; pitch angles are cumulative (joint 1 from the horizontal, joints 2 and 3
 from __future__ import annotations
 
 import math
-from typing import Sequence
+from collections.abc import Sequence
 
 import numpy as np
 
 from armcli.errors import TargetError
 from armcli.kinematics.arm import ArmSpec
+
 
 def joint_positions(spec: ArmSpec, angles_rad: Sequence[float] | np.ndarray) -> np.ndarray:
     """World positions of the base, shoulder, elbow, wrist and end effector.
@@ -43,8 +44,11 @@ def joint_positions(spec: ArmSpec, angles_rad: Sequence[float] | np.ndarray) -> 
     cumulative = np.cumsum(q[:, 1:], axis=1)  # (N, 3) absolute link angles in the arm plane
     r = np.concatenate([np.zeros((len(q), 2)), np.cumsum(lengths * np.cos(cumulative), axis=1)], axis=1)
     y = np.concatenate(
-        [np.zeros((len(q), 1)), spec.base_height_m + np.concatenate(
-            [np.zeros((len(q), 1)), np.cumsum(lengths * np.sin(cumulative), axis=1)], axis=1)],
+        [
+            np.zeros((len(q), 1)),
+            spec.base_height_m
+            + np.concatenate([np.zeros((len(q), 1)), np.cumsum(lengths * np.sin(cumulative), axis=1)], axis=1),
+        ],
         axis=1,
     )
     yaw = q[:, :1]
@@ -72,12 +76,15 @@ def planar_end(lengths: Sequence[float], q1: float, q2: float, q3: float) -> tup
     l1, l2, l3 = lengths
     a2 = q1 + q2
     a3 = a2 + q3
-    return (l1 * math.cos(q1) + l2 * math.cos(a2) + l3 * math.cos(a3),
-            l1 * math.sin(q1) + l2 * math.sin(a2) + l3 * math.sin(a3))
+    return (
+        l1 * math.cos(q1) + l2 * math.cos(a2) + l3 * math.cos(a3),
+        l1 * math.sin(q1) + l2 * math.sin(a2) + l3 * math.sin(a3),
+    )
 
 
-def planar_joints(lengths: Sequence[float], q1: float, q2: float, q3: float
-                  ) -> tuple[tuple[float, float], tuple[float, float], tuple[float, float]]:
+def planar_joints(
+    lengths: Sequence[float], q1: float, q2: float, q3: float
+) -> tuple[tuple[float, float], tuple[float, float], tuple[float, float]]:
     """Elbow, wrist and end effector relative to the shoulder in the arm plane, each ``(r, height)`` in m.
 
     The same arithmetic as :func:`planar_end`, so its end point agrees with it to the last bit.
@@ -90,14 +97,14 @@ def planar_joints(lengths: Sequence[float], q1: float, q2: float, q3: float
     return (er, eh), (wr, wh), (wr + l3 * math.cos(a3), wh + l3 * math.sin(a3))
 
 
-def planar_end_np(lengths: Sequence[float], q1: np.ndarray, q2: np.ndarray, q3: np.ndarray
-                  ) -> tuple[np.ndarray, np.ndarray]:
+def planar_end_np(
+    lengths: Sequence[float], q1: np.ndarray, q2: np.ndarray, q3: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
     """:func:`planar_end` on arrays of pitches (any shape, broadcast together): ``(r, height)`` in m."""
     l1, l2, l3 = lengths
     a2 = q1 + q2
     a3 = a2 + q3
-    return (l1 * np.cos(q1) + l2 * np.cos(a2) + l3 * np.cos(a3),
-            l1 * np.sin(q1) + l2 * np.sin(a2) + l3 * np.sin(a3))
+    return (l1 * np.cos(q1) + l2 * np.cos(a2) + l3 * np.cos(a3), l1 * np.sin(q1) + l2 * np.sin(a2) + l3 * np.sin(a3))
 
 
 def world_point(yaw: float, r: float, y: float) -> tuple[float, float, float]:

@@ -7,18 +7,33 @@ the arm's plane, where the three pitch joints solve the planar problem.
 from __future__ import annotations
 
 import math
-from typing import Sequence
+from collections.abc import Sequence
 
 import numpy as np
 
 from armcli.errors import SolverOptionError, TargetError
-from armcli.kinematics.analytic import _ANALYTIC_DEFAULT, AnalyticOptions, _clip_pose, _closest_pitch, _fast_solve, _feasible_pose, _limit_edge, _nearest_planar, _pitch_window, _planar_pose, _preferred_pitches, _warm_pitch, _world_result
+from armcli.kinematics.analytic import (
+    _ANALYTIC_DEFAULT,
+    AnalyticOptions,
+    _clip_pose,
+    _closest_pitch,
+    _fast_solve,
+    _feasible_pose,
+    _limit_edge,
+    _nearest_planar,
+    _pitch_window,
+    _planar_pose,
+    _preferred_pitches,
+    _warm_pitch,
+    _world_result,
+)
 from armcli.kinematics.arm import ArmSpec
 from armcli.kinematics.ccd import CCDOptions, _solve_ccd
 from armcli.kinematics.forward import planar_end
 from armcli.kinematics.results import DEFAULT_SOLVER, SOLVERS, IKResult
 from armcli.kinematics.vectorised import _search_rows
 from armcli.kinematics.workspace import _model, _yaw_candidates
+
 
 def _check_target(target_m: Sequence[float]) -> tuple[float, float, float]:
     try:
@@ -91,8 +106,9 @@ def solve(
     x, y, z = _check_target(target_m)
     start = _check_pose(spec, start_rad)
     if solver == "analytic":
-        options = _ANALYTIC_DEFAULT if tolerance_m is None else AnalyticOptions(
-            tolerance_m=_check_tolerance(tolerance_m))
+        options = (
+            _ANALYTIC_DEFAULT if tolerance_m is None else AnalyticOptions(tolerance_m=_check_tolerance(tolerance_m))
+        )
         return _solve_analytic(spec, x, y, z, start, start_rad is None, options)
     if solver in ("ccd", "ccd-restart"):
         options = CCDOptions(
@@ -104,8 +120,9 @@ def solve(
     raise SolverOptionError(f"unknown solver {solver!r}; choose one of: {', '.join(SOLVERS)}")
 
 
-def track(spec: ArmSpec, target_m: tuple[float, float, float], start_rad: tuple[float, float, float, float]
-          ) -> IKResult:
+def track(
+    spec: ArmSpec, target_m: tuple[float, float, float], start_rad: tuple[float, float, float, float]
+) -> IKResult:
     """The analytic solve warm-started from ``start_rad``, for a control loop that calls it every tick.
 
     The same result as ``solve(spec, target_m, start_rad)``, without re-checking inputs that the loop
@@ -167,8 +184,7 @@ def _solve_planar(model, pr, ph, warm, cold, floor, options: AnalyticOptions):
             if math.hypot(er - pr, eh - ph) <= tolerance:
                 return (q[0], q[1], q[2], er, eh), evaluations + 1
     one = np.array([0.0])
-    phi, branch, found = _search_rows(model, one + pr, one + ph, one + phi0, one + branch0,
-                                      np.array([floor]), options)
+    phi, branch, found = _search_rows(model, one + pr, one + ph, one + phi0, one + branch0, np.array([floor]), options)
     evaluations += 4 * options.samples * (1 + options.refinements)
     if found[0]:
         q = _clip_pose(model, _planar_pose(model, pr, ph, float(phi[0]), int(branch[0])))
@@ -198,7 +214,7 @@ def _solve_analytic(spec, x, y, z, start, cold, options) -> IKResult:
                 return result
     # Unreachable in every plane: the nearest reachable point over the planes.
     best = None
-    for yaw, r, off in planes:
+    for yaw, r, _ in planes:
         result = _world_result(model, yaw, _nearest_planar(model, r, h, options), (x, y, z), evaluations, options)
         if best is None or result.error_m < best.error_m:
             best = result

@@ -6,10 +6,11 @@ import math
 
 import numpy as np
 
-from armcli.kinematics.arm import LIMIT_ROUNDING_RAD, TWO_PI
 from armcli.kinematics.analytic import AnalyticOptions, _preferred_pitches
+from armcli.kinematics.arm import LIMIT_ROUNDING_RAD, TWO_PI
 from armcli.kinematics.forward import planar_end_np
 from armcli.kinematics.workspace import _Model
+
 
 def _window(angle: np.ndarray, lo: float) -> np.ndarray:
     """Vectorised :func:`_wrap_window`."""
@@ -205,8 +206,7 @@ def _search_rows(model: _Model, pr, ph, phi0, branch0, floor, options: AnalyticO
     return phi, branch, found
 
 
-def _solve_rows_in_plane(model: _Model, pr, ph, phi0, branch0, floor, cold: bool, options: AnalyticOptions,
-                         held=None):
+def _solve_rows_in_plane(model: _Model, pr, ph, phi0, branch0, floor, cold: bool, options: AnalyticOptions, held=None):
     """Vectorised planar solve of M rows: preferred pitches, then the search (as :func:`_solve_planar`).
 
     Returns
@@ -238,7 +238,7 @@ def _solve_rows_in_plane(model: _Model, pr, ph, phi0, branch0, floor, cold: bool
     same_branch = bool(np.all(branch0 == branch0[0])) if m else True
     first = True
     for phi_pref in _preferred_pitches(phi0, theta_all, cold, held):
-        for sign in ((1.0, -1.0) if cold else (1.0,)):
+        for sign in (1.0, -1.0) if cold else (1.0,):
             if first and same_branch and m:
                 attempt(slice(None), phi_pref, int(sign * branch0[0]))  # every row on one branch: no index
                 first = False

@@ -4,12 +4,13 @@ the exactly nearest reachable point on the boundary arcs of the planar workspace
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Sequence
 
 import numpy as np
 
 from armcli.kinematics.arm import TWO_PI, ArmSpec
+
 
 def _nearest_in_window(angle: float, lo: float, hi: float) -> float:
     """The representative of ``angle`` (mod 2 pi) inside [lo, hi], or the nearer end of it."""

@@ -55,8 +55,10 @@ class ArmController:
                 ok = self._move_ball(step)
         elif command.joint_rates_rad_s is not None:
             dt = self.dt_s
-            self.goal = tuple(min(max(q + rate * dt, lo), hi) for q, rate, (lo, hi)
-                              in zip(self.pose, command.joint_rates_rad_s, self.limits))
+            self.goal = tuple(
+                min(max(q + rate * dt, lo), hi)
+                for q, rate, (lo, hi) in zip(self.pose, command.joint_rates_rad_s, self.limits)
+            )
         self._move_joints()
         return ok
 
@@ -77,8 +79,12 @@ class ArmController:
         if pose == goal:
             return
         m0, m1, m2, m3 = self.max_step
-        new = (pose[0] + min(max(goal[0] - pose[0], -m0), m0), pose[1] + min(max(goal[1] - pose[1], -m1), m1),
-               pose[2] + min(max(goal[2] - pose[2], -m2), m2), pose[3] + min(max(goal[3] - pose[3], -m3), m3))
+        new = (
+            pose[0] + min(max(goal[0] - pose[0], -m0), m0),
+            pose[1] + min(max(goal[1] - pose[1], -m1), m1),
+            pose[2] + min(max(goal[2] - pose[2], -m2), m2),
+            pose[3] + min(max(goal[3] - pose[3], -m3), m3),
+        )
         end = forward_tuple(self.arm, new)
         if self.kind == "fk" and end[1] < self.floor_y:
             self.goal = pose  # the floor stops the end effector

@@ -114,15 +114,23 @@ def _table(data: dict, key: str, source: str) -> dict:
 def _only(table: dict, allowed: set[str], prefix: str, source: str) -> None:
     unknown = sorted(set(table) - allowed)
     if unknown:
-        raise FormatError(f"{source}: field '{prefix}{unknown[0]}': unknown key (expected: {', '.join(sorted(allowed))})")
+        raise FormatError(
+            f"{source}: field '{prefix}{unknown[0]}': unknown key (expected: {', '.join(sorted(allowed))})"
+        )
 
 
 def layout_from_mapping(data: dict, source: str = "<world>") -> WorldLayout:
     """Build a :class:`WorldLayout` from a world file's mapping, naming ``source`` and the field on error."""
-    _only(data, {"format_version", "name", "object", "bin", "obstacle", "spawn", "floor_friction", "gravity_m_s2"},
-          "", source)
+    _only(
+        data,
+        {"format_version", "name", "object", "bin", "obstacle", "spawn", "floor_friction", "gravity_m_s2"},
+        "",
+        source,
+    )
     if data.get("format_version") != 1:
-        raise FormatError(f"{source}: field 'format_version': armcli reads version 1, got {data.get('format_version')!r}")
+        raise FormatError(
+            f"{source}: field 'format_version': armcli reads version 1, got {data.get('format_version')!r}"
+        )
     name = data.get("name")
     if not isinstance(name, str) or not name:
         raise FormatError(f"{source}: field 'name': must be a non-empty string")
@@ -130,12 +138,17 @@ def layout_from_mapping(data: dict, source: str = "<world>") -> WorldLayout:
     _only(o, {"shape", "radius_m", "height_m", "mass_kg"}, "object.", source)
     if o.get("shape") not in ("cylinder", "cone"):
         raise FormatError(f"{source}: field 'object.shape': must be 'cylinder' or 'cone', got {o.get('shape')!r}")
-    obj = ObjectSpec(o["shape"], *(_positive(o.get(k), f"object.{k}", source) for k in ("radius_m", "height_m", "mass_kg")))
+    obj = ObjectSpec(
+        o["shape"], *(_positive(o.get(k), f"object.{k}", source) for k in ("radius_m", "height_m", "mass_kg"))
+    )
     b = _table(data, "bin", source)
     keys = ("x_m", "z_m", "inner_half_x_m", "inner_half_z_m", "wall_thickness_m", "wall_height_m")
     _only(b, set(keys), "bin.", source)
-    the_bin = Bin(_finite(b.get("x_m"), "bin.x_m", source), _finite(b.get("z_m"), "bin.z_m", source),
-                  *(_positive(b.get(k), f"bin.{k}", source) for k in keys[2:]))
+    the_bin = Bin(
+        _finite(b.get("x_m"), "bin.x_m", source),
+        _finite(b.get("z_m"), "bin.z_m", source),
+        *(_positive(b.get(k), f"bin.{k}", source) for k in keys[2:]),
+    )
     obstacles = []
     raw = data.get("obstacle", [])
     if not isinstance(raw, list):
@@ -145,9 +158,13 @@ def layout_from_mapping(data: dict, source: str = "<world>") -> WorldLayout:
         if not isinstance(ob, dict):
             raise FormatError(f"{source}: field 'obstacle[{i}]': must be a table")
         _only(ob, set(box_keys), f"obstacle[{i}].", source)
-        obstacles.append(Box(_finite(ob.get("x_m"), f"obstacle[{i}].x_m", source),
-                             _finite(ob.get("z_m"), f"obstacle[{i}].z_m", source),
-                             *(_positive(ob.get(k), f"obstacle[{i}].{k}", source) for k in box_keys[2:])))
+        obstacles.append(
+            Box(
+                _finite(ob.get("x_m"), f"obstacle[{i}].x_m", source),
+                _finite(ob.get("z_m"), f"obstacle[{i}].z_m", source),
+                *(_positive(ob.get(k), f"obstacle[{i}].{k}", source) for k in box_keys[2:]),
+            )
+        )
     s = data.get("spawn", {})
     _only(s, {"min_distance_m", "max_distance_m", "min_yaw_rad", "max_yaw_rad"}, "spawn.", source)
     spawn = SpawnRegion(
@@ -159,7 +176,11 @@ def layout_from_mapping(data: dict, source: str = "<world>") -> WorldLayout:
     if spawn.min_distance_m >= spawn.max_distance_m or spawn.min_yaw_rad >= spawn.max_yaw_rad:
         raise FormatError(f"{source}: field 'spawn': each minimum must be below its maximum")
     return WorldLayout(
-        name=name, obj=obj, bin=the_bin, obstacles=tuple(obstacles), spawn=spawn,
+        name=name,
+        obj=obj,
+        bin=the_bin,
+        obstacles=tuple(obstacles),
+        spawn=spawn,
         floor_friction=_positive(data.get("floor_friction", 0.5), "floor_friction", source),
         gravity_m_s2=_positive(data.get("gravity_m_s2", 9.81), "gravity_m_s2", source),
     )
@@ -167,20 +188,34 @@ def layout_from_mapping(data: dict, source: str = "<world>") -> WorldLayout:
 
 def layout_to_mapping(layout: WorldLayout) -> dict:
     """The inverse of :func:`layout_from_mapping` (for recording headers)."""
+
     def box(b: Box) -> dict:
         return {"x_m": b.x_m, "z_m": b.z_m, "half_x_m": b.half_x_m, "half_z_m": b.half_z_m, "height_m": b.height_m}
 
     return {
         "format_version": 1,
         "name": layout.name,
-        "object": {"shape": layout.obj.shape, "radius_m": layout.obj.radius_m, "height_m": layout.obj.height_m,
-                   "mass_kg": layout.obj.mass_kg},
-        "bin": {"x_m": layout.bin.x_m, "z_m": layout.bin.z_m, "inner_half_x_m": layout.bin.inner_half_x_m,
-                "inner_half_z_m": layout.bin.inner_half_z_m, "wall_thickness_m": layout.bin.wall_thickness_m,
-                "wall_height_m": layout.bin.wall_height_m},
+        "object": {
+            "shape": layout.obj.shape,
+            "radius_m": layout.obj.radius_m,
+            "height_m": layout.obj.height_m,
+            "mass_kg": layout.obj.mass_kg,
+        },
+        "bin": {
+            "x_m": layout.bin.x_m,
+            "z_m": layout.bin.z_m,
+            "inner_half_x_m": layout.bin.inner_half_x_m,
+            "inner_half_z_m": layout.bin.inner_half_z_m,
+            "wall_thickness_m": layout.bin.wall_thickness_m,
+            "wall_height_m": layout.bin.wall_height_m,
+        },
         "obstacle": [box(b) for b in layout.obstacles],
-        "spawn": {"min_distance_m": layout.spawn.min_distance_m, "max_distance_m": layout.spawn.max_distance_m,
-                  "min_yaw_rad": layout.spawn.min_yaw_rad, "max_yaw_rad": layout.spawn.max_yaw_rad},
+        "spawn": {
+            "min_distance_m": layout.spawn.min_distance_m,
+            "max_distance_m": layout.spawn.max_distance_m,
+            "min_yaw_rad": layout.spawn.min_yaw_rad,
+            "max_yaw_rad": layout.spawn.max_yaw_rad,
+        },
         "floor_friction": layout.floor_friction,
         "gravity_m_s2": layout.gravity_m_s2,
     }

@@ -8,8 +8,9 @@ scripted session saved as a recording replays to identical trial records.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Callable, Protocol
+from typing import Protocol
 
 import numpy as np
 
@@ -18,8 +19,15 @@ from armcli.interfaces import INTERFACES, make_interface
 from armcli.kinematics import ArmSpec
 from armcli.sim.control import ArmController
 from armcli.sim.layout import WorldLayout
-from armcli.sim.participants import (STREAM_NOISE, STREAM_SESSION_PARAMS, Observation, ParticipantParams,
-                                     draw_participant, make_participant, participant_rng)
+from armcli.sim.participants import (
+    STREAM_NOISE,
+    STREAM_SESSION_PARAMS,
+    Observation,
+    ParticipantParams,
+    draw_participant,
+    make_participant,
+    participant_rng,
+)
 from armcli.sim.tasks import TaskRules, TrialRecord, TrialTracker, spawn_positions
 from armcli.sim.world import World
 
@@ -97,8 +105,7 @@ class RecordedSource:
         if any(e.type == "speech_audio" for e in events):
             # Audio must go through the recogniser first (armcli.formats.read_replay); skipping it would
             # silently lose the participant's grip commands.
-            raise ArmcliError("a recording's speech_audio events must be recognised before the session replays "
-                              "it")
+            raise ArmcliError("a recording's speech_audio events must be recognised before the session replays it")
         self.events = events
         self.index = 0
 
@@ -110,13 +117,21 @@ class RecordedSource:
         events = self.events
         while self.index < len(events) and events[self.index].t <= t:
             self.index += 1
-        return events[start:self.index]
+        return events[start : self.index]
 
 
-def run_session(arm: ArmSpec, layout: WorldLayout, config: SessionConfig, recording: list | None = None,
-                params=None, settings=None, progress: Callable[[int, int], None] | None = None,
-                source: EventSource | None = None, observer: Callable | None = None,
-                listener: Callable | None = None) -> SessionResult:
+def run_session(
+    arm: ArmSpec,
+    layout: WorldLayout,
+    config: SessionConfig,
+    recording: list | None = None,
+    params=None,
+    settings=None,
+    progress: Callable[[int, int], None] | None = None,
+    source: EventSource | None = None,
+    observer: Callable | None = None,
+    listener: Callable | None = None,
+) -> SessionResult:
     """Run one session of ``config.rules.trials`` trials.
 
     Parameters
@@ -148,9 +163,19 @@ def run_session(arm: ArmSpec, layout: WorldLayout, config: SessionConfig, record
         params = None
     elif recording is None:
         params = params or draw_participant(
-            config.participant, participant_rng(config.seed, config.participant, STREAM_SESSION_PARAMS))
-        source = make_participant(params, config.interface, arm, layout, rules, interface.settings,
-                                  participant_rng(config.seed, config.participant, STREAM_NOISE), dt, listener)
+            config.participant, participant_rng(config.seed, config.participant, STREAM_SESSION_PARAMS)
+        )
+        source = make_participant(
+            params,
+            config.interface,
+            arm,
+            layout,
+            rules,
+            interface.settings,
+            participant_rng(config.seed, config.participant, STREAM_NOISE),
+            dt,
+            listener,
+        )
     else:
         source = RecordedSource(recording)
         params = None
@@ -177,8 +202,15 @@ def run_session(arm: ArmSpec, layout: WorldLayout, config: SessionConfig, record
             t = tick * dt
             observation = None
             if wants_observation(t):
-                observation = Observation(t, controller.end_effector, controller.ball, controller.pose,
-                                          world.object_position(), world.carrying, trial)
+                observation = Observation(
+                    t,
+                    controller.end_effector,
+                    controller.ball,
+                    controller.pose,
+                    world.object_position(),
+                    world.carrying,
+                    trial,
+                )
             for event in events_until(t, observation):
                 handle(event)
                 delivered.append(event)

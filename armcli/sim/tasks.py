@@ -41,8 +41,9 @@ def grab_point(layout: WorldLayout, arm: ArmSpec, x_m: float, z_m: float) -> tup
     return (x_m, layout.obj.height_m + arm.end_effector_radius_m, z_m)
 
 
-def spawn_positions(arm: ArmSpec, layout: WorldLayout, count: int, rng: np.random.Generator,
-                    max_tries: int = 10_000) -> list[tuple[float, float]]:
+def spawn_positions(
+    arm: ArmSpec, layout: WorldLayout, count: int, rng: np.random.Generator, max_tries: int = 10_000
+) -> list[tuple[float, float]]:
     """Random floor positions for ``count`` objects, uniform over the spawn region's area.
 
     Each lies clear of the bin and obstacles (by the object and end-effector radii plus 2 cm) and has a
@@ -62,7 +63,7 @@ def spawn_positions(arm: ArmSpec, layout: WorldLayout, count: int, rng: np.rando
         if tries > max_tries:
             raise ArmcliError(f"world '{layout.name}': no reachable free floor position in the spawn region")
         # Uniform in area: the radius goes as the square root of a uniform draw between the squared bounds.
-        d = math.sqrt(rng.uniform(s.min_distance_m ** 2, s.max_distance_m ** 2))
+        d = math.sqrt(rng.uniform(s.min_distance_m**2, s.max_distance_m**2))
         yaw = rng.uniform(s.min_yaw_rad, s.max_yaw_rad)
         x, z = d * math.cos(yaw), -d * math.sin(yaw)
         if layout.blocked(x, z, margin):
@@ -112,8 +113,7 @@ class TrialTracker:
         self.interface = interface
         self.rules = rules
 
-    def start(self, trial: int, t_s: float, object_xz: tuple[float, float],
-              ee_m: tuple[float, float, float]) -> None:
+    def start(self, trial: int, t_s: float, object_xz: tuple[float, float], ee_m: tuple[float, float, float]) -> None:
         self.trial = trial
         self.spawn_t = t_s
         self.object_xz = object_xz
@@ -156,10 +156,21 @@ class TrialTracker:
 
     def finish(self, t_s: float, success: bool) -> TrialRecord:
         return TrialRecord(
-            participant=self.participant, interface=self.interface, task=self.rules.task, trial=self.trial,
-            object_x_m=self.object_xz[0], object_z_m=self.object_xz[1], spawn_time_s=self.spawn_t,
-            grab_time_s=self.grab_t, drop_time_s=self.drop_t,
+            participant=self.participant,
+            interface=self.interface,
+            task=self.rules.task,
+            trial=self.trial,
+            object_x_m=self.object_xz[0],
+            object_z_m=self.object_xz[1],
+            spawn_time_s=self.spawn_t,
+            grab_time_s=self.grab_t,
+            drop_time_s=self.drop_t,
             task_time_s=(t_s - self.spawn_t) if success else self.rules.time_limit_s,
-            success=success, timeout=not success, collisions=self.collisions, path_length_m=self.path,
-            pick_commands=self.picks, drop_commands=self.drops, ik_failures=self.ik_failures,
+            success=success,
+            timeout=not success,
+            collisions=self.collisions,
+            path_length_m=self.path,
+            pick_commands=self.picks,
+            drop_commands=self.drops,
+            ik_failures=self.ik_failures,
         )

@@ -91,13 +91,21 @@ class World:
         self.boxes: list[tuple[Box, str]] = [(w, "bin_wall") for w in self.walls]
         self.boxes += [(b, "obstacle") for b in layout.obstacles]
         grow = max(self.ee_radius, layout.obj.radius_m) + 0.001
-        self.near_bounds = [(b.x_m - b.half_x_m - grow, b.x_m + b.half_x_m + grow,
-                             b.z_m - b.half_z_m - grow, b.z_m + b.half_z_m + grow) for b, _ in self.boxes]
+        self.near_bounds = [
+            (b.x_m - b.half_x_m - grow, b.x_m + b.half_x_m + grow, b.z_m - b.half_z_m - grow, b.z_m + b.half_z_m + grow)
+            for b, _ in self.boxes
+        ]
         for box, _ in self.boxes:
-            shape = pymunk.Poly(self.space.static_body, [
-                (box.x_m - box.half_x_m, box.z_m - box.half_z_m), (box.x_m + box.half_x_m, box.z_m - box.half_z_m),
-                (box.x_m + box.half_x_m, box.z_m + box.half_z_m), (box.x_m - box.half_x_m, box.z_m + box.half_z_m),
-            ], radius=0.005)
+            shape = pymunk.Poly(
+                self.space.static_body,
+                [
+                    (box.x_m - box.half_x_m, box.z_m - box.half_z_m),
+                    (box.x_m + box.half_x_m, box.z_m - box.half_z_m),
+                    (box.x_m + box.half_x_m, box.z_m + box.half_z_m),
+                    (box.x_m - box.half_x_m, box.z_m + box.half_z_m),
+                ],
+                radius=0.005,
+            )
             shape.collision_type = STATIC_TYPE
             shape.friction = 0.5
             self.space.add(shape)
@@ -252,8 +260,16 @@ class World:
         dt = self.dt_s
         x, y, z = ee_target_m
         ex, ez = self.ee_xz
-        if x == ex and z == ez and y == self.ee_y and not self.ee_low and self.object_body is not None \
-                and self.object_body.is_sleeping and self.falling is None and not self.contacts:
+        if (
+            x == ex
+            and z == ez
+            and y == self.ee_y
+            and not self.ee_low
+            and self.object_body is not None
+            and self.object_body.is_sleeping
+            and self.falling is None
+            and not self.contacts
+        ):
             self.t = self.t + dt if t_s is None else t_s  # nothing moves and nothing touches: nothing to do
             self.ee_velocity = (0.0, 0.0, 0.0)
             return []
@@ -308,7 +324,8 @@ class World:
                     now.add(("carried", i))
         if not now and not self.contacts:
             return []
-        events = [WorldEvent(self.t, "collision", who=who, what=self.boxes[i][1])
-                  for who, i in sorted(now - self.contacts)]
+        events = [
+            WorldEvent(self.t, "collision", who=who, what=self.boxes[i][1]) for who, i in sorted(now - self.contacts)
+        ]
         self.contacts = now
         return events

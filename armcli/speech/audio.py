@@ -52,7 +52,7 @@ def decode_wav(source) -> np.ndarray:
     if not raw:
         raise ValueError("no audio samples")
     kind = {1: np.uint8, 2: "<i2", 4: "<i4"}[width]
-    samples = np.frombuffer(raw[:len(raw) - len(raw) % (width * channels)], kind).astype(np.float64)
+    samples = np.frombuffer(raw[: len(raw) - len(raw) % (width * channels)], kind).astype(np.float64)
     if width == 1:
         samples = (samples - 128.0) * 256.0
     elif width == 4:

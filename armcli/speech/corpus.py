@@ -18,16 +18,38 @@ from armcli.speech.audio import SAMPLE_RATE_HZ
 from armcli.speech.recognizer import COMMAND_PHRASES
 from armcli.speech.synth import Voice, available, place_speech, synthesize
 
-OTHER_WORDS = ("stop", "kick", "shop", "hello robot", "top", "chop", "lick", "tick", "rock", "block", "trip",
-               "quick", "pink", "drip", "crop", "go", "left", "right", "move it", "grab it", "okay", "wait",
-               "yes", "no")
+OTHER_WORDS = (
+    "stop",
+    "kick",
+    "shop",
+    "hello robot",
+    "top",
+    "chop",
+    "lick",
+    "tick",
+    "rock",
+    "block",
+    "trip",
+    "quick",
+    "pink",
+    "drip",
+    "crop",
+    "go",
+    "left",
+    "right",
+    "move it",
+    "grab it",
+    "okay",
+    "wait",
+    "yes",
+    "no",
+)
 #: Only in the held-out half.
 HELD_OUT_WORDS = ("sick", "click", "stock", "prop", "pickle", "hello", "open it", "lock")
-ESPEAK_VOICES = ("en-us", "en-us+m3", "en-us+f2", "en-us+m7", "en-us+f4", "en-gb-x-rp", "en-us+klatt",
-                 "en-us-nyc+m2")
+ESPEAK_VOICES = ("en-us", "en-us+m3", "en-us+f2", "en-us+m7", "en-us+f4", "en-gb-x-rp", "en-us+klatt", "en-us-nyc+m2")
 FLITE_VOICES = ("kal16", "awb", "rms", "slt")
 NOISES = ("white", "pink", "brown", "hum", "bursts")
-NOISE_LEVELS = (100.0, 1000.0, 3000.0, 10000.0)   # rms, int16 units (speech peaks at 4000-20000)
+NOISE_LEVELS = (100.0, 1000.0, 3000.0, 10000.0)  # rms, int16 units (speech peaks at 4000-20000)
 SNRS_DB = (None, 30.0, 20.0, 12.0)
 
 
@@ -37,42 +59,71 @@ class Clip:
 
     name: str
     half: str
-    kind: str          # "command", "other" or "noise"
+    kind: str  # "command", "other" or "noise"
     text: str
     label: str
     engine: str
     voice: str
     rate: float
     pitch: int
-    warp: float        # vocal-tract scale: the audio is resampled as if recorded at rate * warp
+    warp: float  # vocal-tract scale: the audio is resampled as if recorded at rate * warp
     snr_db: float | None
     seed: int
-    noise_rms: float = 0.0   # a noise clip's level (int16 units)
+    noise_rms: float = 0.0  # a noise clip's level (int16 units)
 
 
 def corpus_clips(engines=("espeak", "flite")) -> list[Clip]:
     """The corpus's clips, in a fixed order (without their audio)."""
     clips = []
-    voices = [(e, v) for e, names in (("espeak", ESPEAK_VOICES), ("flite", FLITE_VOICES)) if e in engines
-              for v in names]
+    voices = [
+        (e, v) for e, names in (("espeak", ESPEAK_VOICES), ("flite", FLITE_VOICES)) if e in engines for v in names
+    ]
     for engine, voice in voices:
         index = (ESPEAK_VOICES if engine == "espeak" else FLITE_VOICES).index(voice)
         half = "tune" if index % 2 == 0 else "held"
         rng = np.random.default_rng([index, len(engine)])
         words = OTHER_WORDS + (HELD_OUT_WORDS if half == "held" else ())
-        takes = 4 if engine == "flite" else 3   # each voice says everything several times, differently
+        takes = 4 if engine == "flite" else 3  # each voice says everything several times, differently
         for take in range(takes):
             for text in list(COMMAND_PHRASES) + list(words):
                 rate, pitch = float(rng.uniform(0.75, 1.25)), int(rng.integers(20, 80))
                 warp, snr = float(rng.uniform(0.9, 1.1)), SNRS_DB[int(rng.integers(len(SNRS_DB)))]
                 kind = "command" if text in COMMAND_PHRASES else "other"
-                clips.append(Clip(f"{engine}-{voice}-{take}-{text.replace(' ', '_')}", half, kind, text,
-                                  COMMAND_PHRASES.get(text, ""), engine, voice, round(rate, 3), pitch,
-                                  round(warp, 3), snr, int(rng.integers(2**31))))
+                clips.append(
+                    Clip(
+                        f"{engine}-{voice}-{take}-{text.replace(' ', '_')}",
+                        half,
+                        kind,
+                        text,
+                        COMMAND_PHRASES.get(text, ""),
+                        engine,
+                        voice,
+                        round(rate, 3),
+                        pitch,
+                        round(warp, 3),
+                        snr,
+                        int(rng.integers(2**31)),
+                    )
+                )
         for noise in NOISES:
             for level in NOISE_LEVELS:
-                clips.append(Clip(f"{engine}-{voice}-noise-{noise}-{int(level)}", half, "noise", noise, "",
-                                  engine, voice, 0.0, 0, 1.0, None, int(rng.integers(2**31)), level))
+                clips.append(
+                    Clip(
+                        f"{engine}-{voice}-noise-{noise}-{int(level)}",
+                        half,
+                        "noise",
+                        noise,
+                        "",
+                        engine,
+                        voice,
+                        0.0,
+                        0,
+                        1.0,
+                        None,
+                        int(rng.integers(2**31)),
+                        level,
+                    )
+                )
     return clips
 
 
@@ -109,5 +160,5 @@ def noise(kind: str, rms: float, rng: np.random.Generator, seconds: float = 2.0)
         sound = white * (np.sin(2 * np.pi * 3 * t) > 0.7)
     else:
         raise ValueError(f"unknown noise {kind!r}; choose one of: {', '.join(NOISES)}")
-    sound *= rms / np.sqrt(np.mean(sound ** 2))
+    sound *= rms / np.sqrt(np.mean(sound**2))
     return np.clip(np.round(sound), -32768, 32767).astype(np.int16)

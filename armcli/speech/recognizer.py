@@ -152,7 +152,7 @@ def _one_phone_apart(a: tuple, b: tuple) -> bool:
         return False
     short, long = (a, b) if len(a) < len(b) else (b, a)
     i = next((k for k, (x, y) in enumerate(zip(short, long)) if x != y), len(short))
-    return short[i:] == long[i + 1:]
+    return short[i:] == long[i + 1 :]
 
 
 def competitor_words(dictionary: str | os.PathLike) -> list[str]:
@@ -167,9 +167,14 @@ def competitor_words(dictionary: str | os.PathLike) -> list[str]:
         word, *phones = line.split()
         pronunciations.setdefault(word.split("(")[0], []).append(tuple(phones))
     commands = [p for word in COMMAND_WORDS for p in pronunciations[word]]
-    return sorted(word for word, prons in pronunciations.items()
-                  if word.isalpha() and len(word) > 1 and word not in COMMAND_WORDS
-                  and any(_one_phone_apart(p, c) and p[:len(c)] != c for p in prons for c in commands))
+    return sorted(
+        word
+        for word, prons in pronunciations.items()
+        if word.isalpha()
+        and len(word) > 1
+        and word not in COMMAND_WORDS
+        and any(_one_phone_apart(p, c) and p[: len(c)] != c for p in prons for c in commands)
+    )
 
 
 def dictionary_path() -> Path:
@@ -179,9 +184,11 @@ def dictionary_path() -> Path:
 
 def grip_grammar(competitors: list[str]) -> str:
     """The JSGF grammar: a command phrase, or one competitor word."""
-    return ("#JSGF V1.0;\ngrammar grip;\npublic <utterance> = <command> | <other>;\n"
-            "<command> = pick [it up] | drop [it];\n"
-            f"<other> = {' | '.join(competitors)};\n")
+    return (
+        "#JSGF V1.0;\ngrammar grip;\npublic <utterance> = <command> | <other>;\n"
+        "<command> = pick [it up] | drop [it];\n"
+        f"<other> = {' | '.join(competitors)};\n"
+    )
 
 
 @dataclass(frozen=True)
@@ -214,16 +221,20 @@ class UtteranceCutter:
 
     def __init__(self, settings: SpeechSettings | None = None):
         settings = settings or SpeechSettings()
-        self._endpointer = _pocketsphinx().Endpointer(window=settings.endpoint_window_s,
-                                                      ratio=settings.endpoint_ratio, vad_mode=settings.vad_mode,
-                                                      sample_rate=SAMPLE_RATE_HZ)
+        self._endpointer = _pocketsphinx().Endpointer(
+            window=settings.endpoint_window_s,
+            ratio=settings.endpoint_ratio,
+            vad_mode=settings.vad_mode,
+            sample_rate=SAMPLE_RATE_HZ,
+        )
         self._frame = self._endpointer.frame_bytes // 2
         self._pending = np.zeros(0, np.int16)
         self._samples_in = 0
         self._open = False
         self._start_s = 0.0
         self._recent: collections.deque = collections.deque(
-            maxlen=max(1, int(self.LEAD_IN_S * SAMPLE_RATE_HZ / self._frame)))
+            maxlen=max(1, int(self.LEAD_IN_S * SAMPLE_RATE_HZ / self._frame))
+        )
         self._utterance: list[bytes] = []
 
     @property
@@ -240,7 +251,7 @@ class UtteranceCutter:
         self._pending = np.concatenate([self._pending, chunk.ravel()])
         ended = []
         while len(self._pending) >= self._frame:
-            frame, self._pending = self._pending[:self._frame].tobytes(), self._pending[self._frame:]
+            frame, self._pending = self._pending[: self._frame].tobytes(), self._pending[self._frame :]
             utterance = self._step(frame)
             if utterance is not None:
                 ended.append(utterance)
@@ -285,8 +296,9 @@ class UtteranceCutter:
         return Utterance(samples, float(self._start_s), float(end_s), self._now_s())
 
 
-def cut_utterances(samples: np.ndarray, settings: SpeechSettings | None = None,
-                   chunk_s: float = 0.02) -> list[Utterance]:
+def cut_utterances(
+    samples: np.ndarray, settings: SpeechSettings | None = None, chunk_s: float = 0.02
+) -> list[Utterance]:
     """The utterances in a whole recording, streamed in ``chunk_s`` chunks.
 
     Parameters
@@ -298,7 +310,7 @@ def cut_utterances(samples: np.ndarray, settings: SpeechSettings | None = None,
     step = max(1, int(round(chunk_s * SAMPLE_RATE_HZ)))
     cut = []
     for start in range(0, len(samples), step):
-        cut += cutter.feed(samples[start:start + step])
+        cut += cutter.feed(samples[start : start + step])
     return cut + cutter.close()
 
 
@@ -336,7 +348,7 @@ class Recognizer:
         # every stream starts from the same state, so the same audio always gives the same result.
         self._initial_cmn = self._grammar.get_cmn(False)
 
-    def stream(self) -> "SpeechStream":
+    def stream(self) -> SpeechStream:
         """A new stream that takes chunks of 16 kHz int16 samples."""
         self._reset()
         return SpeechStream(self)
@@ -369,9 +381,17 @@ class Recognizer:
         text, score = (best.hypstr, float(best.score)) if best is not None else ("", 0.0)
         candidate, confidence, other = likelier_command(self._verifier(utterance.samples))
         accepted = self.settings.accepts(confidence, other)
-        return Heard(command=candidate if accepted else "", candidate=candidate, confidence=confidence,
-                     other_prob=other, grammar_text=text, grammar_score=score, start_s=utterance.start_s,
-                     end_s=utterance.end_s, known_s=utterance.known_s)
+        return Heard(
+            command=candidate if accepted else "",
+            candidate=candidate,
+            confidence=confidence,
+            other_prob=other,
+            grammar_text=text,
+            grammar_score=score,
+            start_s=utterance.start_s,
+            end_s=utterance.end_s,
+            known_s=utterance.known_s,
+        )
 
 
 class SpeechStream:

@@ -11,8 +11,10 @@ from armcli.formats.recording import read_recording
 from armcli.speech.audio import read_wav
 from armcli.speech.recognizer import Recognizer
 
-def resolve_speech_audio(events: list, folder: str | os.PathLike, source: str,
-                         recognizer: Recognizer | None = None) -> list:
+
+def resolve_speech_audio(
+    events: list, folder: str | os.PathLike, source: str, recognizer: Recognizer | None = None
+) -> list:
     """Replace every ``speech_audio`` event by the commands the recogniser accepts in its WAV file.
 
     Each accepted command becomes ``Speech(t + known_s, command)``: the recogniser's latency is part of the

@@ -68,14 +68,34 @@ def synthesize(text: str, voice: Voice) -> np.ndarray:
         raise SynthError(f"{program} is not installed (Debian: apt install {program})")
     try:
         if voice.engine == "espeak":
-            command = [program, "-v", voice.name, "-s", str(int(round(175 * voice.rate))), "-p",
-                       str(int(voice.pitch)), "--stdout", text]
+            command = [
+                program,
+                "-v",
+                voice.name,
+                "-s",
+                str(int(round(175 * voice.rate))),
+                "-p",
+                str(int(voice.pitch)),
+                "--stdout",
+                text,
+            ]
             data = subprocess.run(command, capture_output=True, check=True, timeout=60).stdout
         else:
             with tempfile.TemporaryDirectory() as folder:
                 out = Path(folder) / "speech.wav"
-                command = [program, "-voice", voice.name, "--setf", f"duration_stretch={1.0 / voice.rate:g}",
-                           "--setf", f"int_f0_target_mean={70 + 2 * voice.pitch:g}", "-t", text, "-o", str(out)]
+                command = [
+                    program,
+                    "-voice",
+                    voice.name,
+                    "--setf",
+                    f"duration_stretch={1.0 / voice.rate:g}",
+                    "--setf",
+                    f"int_f0_target_mean={70 + 2 * voice.pitch:g}",
+                    "-t",
+                    text,
+                    "-o",
+                    str(out),
+                ]
                 subprocess.run(command, capture_output=True, check=True, timeout=60)
                 data = out.read_bytes()
     except subprocess.CalledProcessError as exc:
@@ -99,17 +119,27 @@ def place_speech(speech: np.ndarray, warp: float, snr_db: float | None, rng: np.
         speech = to_16k(speech, int(round(SAMPLE_RATE_HZ * warp / 50)) * 50).astype(np.float64)
     if len(speech):
         loud = np.flatnonzero(np.abs(speech) > 0.01 * np.abs(speech).max())
-        speech = speech[loud[0]:loud[-1] + 1] * rng.uniform(4000, 20000) / np.abs(speech).max()
+        speech = speech[loud[0] : loud[-1] + 1] * rng.uniform(4000, 20000) / np.abs(speech).max()
     audio = np.concatenate([np.zeros(int(LEAD_IN_S * SAMPLE_RATE_HZ)), speech, np.zeros(int(0.8 * SAMPLE_RATE_HZ))])
-    power = np.mean(speech ** 2) if len(speech) else 1.0
+    power = np.mean(speech**2) if len(speech) else 1.0
     hiss = rng.standard_normal(len(audio))
-    hiss *= np.sqrt(power / 10 ** ((60.0 if snr_db is None else snr_db) / 10) / np.mean(hiss ** 2))
+    hiss *= np.sqrt(power / 10 ** ((60.0 if snr_db is None else snr_db) / 10) / np.mean(hiss**2))
     return np.clip(np.round(audio + hiss), -32768, 32767).astype(np.int16)
 
 
 #: Voices a scripted participant may get: espeak-ng's US and British English variants.
-PARTICIPANT_VOICES = ("en-us", "en-us+m3", "en-us+f2", "en-us+m7", "en-us+f4", "en-gb-x-rp", "en-us+klatt",
-                      "en-us-nyc+m2", "en-us+f1", "en-us+m5")
+PARTICIPANT_VOICES = (
+    "en-us",
+    "en-us+m3",
+    "en-us+f2",
+    "en-us+m7",
+    "en-us+f4",
+    "en-gb-x-rp",
+    "en-us+klatt",
+    "en-us-nyc+m2",
+    "en-us+f1",
+    "en-us+m5",
+)
 
 
 class SyntheticListener:
@@ -122,8 +152,12 @@ class SyntheticListener:
 
     def __init__(self, participant: str, seed: int, recognizer: Recognizer | None = None):
         rng = participant_rng(seed, participant, STREAM_VOICE)
-        self.voice = Voice("espeak", PARTICIPANT_VOICES[int(rng.integers(len(PARTICIPANT_VOICES)))],
-                           float(rng.uniform(0.8, 1.2)), int(rng.integers(25, 75)))
+        self.voice = Voice(
+            "espeak",
+            PARTICIPANT_VOICES[int(rng.integers(len(PARTICIPANT_VOICES)))],
+            float(rng.uniform(0.8, 1.2)),
+            int(rng.integers(25, 75)),
+        )
         self.snr_db = float(rng.uniform(15, 35))
         self._seed = int(rng.integers(2**31))
         self._recognizer = recognizer or Recognizer()
@@ -131,9 +165,14 @@ class SyntheticListener:
 
     def description(self) -> dict:
         """The voice, the room's SNR and the recogniser's settings, for a recording's header."""
-        return {"engine": self.voice.engine, "voice": self.voice.name, "rate": self.voice.rate,
-                "pitch": self.voice.pitch, "snr_db": self.snr_db,
-                "recognizer": dataclasses.asdict(self._recognizer.settings)}
+        return {
+            "engine": self.voice.engine,
+            "voice": self.voice.name,
+            "rate": self.voice.rate,
+            "pitch": self.voice.pitch,
+            "snr_db": self.snr_db,
+            "recognizer": dataclasses.asdict(self._recognizer.settings),
+        }
 
     def __call__(self, phrase: str) -> list:
         # Every time they speak it comes out a little different: rate within 5%, fresh room noise.

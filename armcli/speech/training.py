@@ -31,16 +31,31 @@ from typing import NamedTuple
 
 import numpy as np
 
-from armcli.errors import SpeechError, TrainingError
+from armcli.errors import SpeechError, SynthError, TrainingError
+from armcli.speech.corpus import ESPEAK_VOICES, FLITE_VOICES, HELD_OUT_WORDS, NOISE_LEVELS, NOISES, OTHER_WORDS, noise
 from armcli.speech.recognizer import COMMAND_PHRASES, competitor_words, cut_utterances, dictionary_path
-from armcli.speech.corpus import ESPEAK_VOICES, FLITE_VOICES, HELD_OUT_WORDS, NOISES, NOISE_LEVELS, OTHER_WORDS, noise
-from armcli.errors import SynthError
 from armcli.speech.synth import Voice, place_speech, synthesize
-from armcli.speech.verifier import CLASSES, EMBEDDING_SHAPE, WEIGHTS_PATH, WINDOW_EMBEDDINGS, VerifierWeights, window_slice, write_weights
+from armcli.speech.verifier import (
+    CLASSES,
+    EMBEDDING_SHAPE,
+    WEIGHTS_PATH,
+    WINDOW_EMBEDDINGS,
+    VerifierWeights,
+    window_slice,
+    write_weights,
+)
 
 #: espeak-ng accents to draw from (those of the held-out half alone are dropped by ``training_voices``).
-ESPEAK_LANGUAGES = ("en-us", "en", "en-gb-scotland", "en-gb-x-gbclan", "en-gb-x-gbcwmd", "en-029",
-                    "en-gb-x-rp", "en-us-nyc")
+ESPEAK_LANGUAGES = (
+    "en-us",
+    "en",
+    "en-gb-scotland",
+    "en-gb-x-gbclan",
+    "en-gb-x-gbcwmd",
+    "en-029",
+    "en-gb-x-rp",
+    "en-us-nyc",
+)
 FLITE_TRAINING_VOICES = ("kal", "kal16", "rms")
 SNRS_DB = (None, 35.0, 25.0, 18.0, 12.0, 9.0)
 #: Short phrases that are no command, some sharing a command's words.
@@ -68,8 +83,9 @@ def espeak_variants() -> list[str]:
     """espeak-ng's voice variants installed here (``m1``, ``f2``, ``klatt``, ``Andy``, ...), whispers left
     out."""
     try:
-        listing = subprocess.run(["espeak-ng", "--voices=variant"], capture_output=True, text=True,
-                                 check=True, timeout=60).stdout
+        listing = subprocess.run(
+            ["espeak-ng", "--voices=variant"], capture_output=True, text=True, check=True, timeout=60
+        ).stdout
     except (OSError, subprocess.SubprocessError) as exc:
         raise TrainingError(f"cannot list espeak-ng's voices ({exc}); Debian: apt install espeak-ng") from None
     names = [line.split()[4].split("/")[-1] for line in listing.splitlines()[1:] if len(line.split()) >= 5]
@@ -79,9 +95,11 @@ def espeak_variants() -> list[str]:
 def training_voices(variants: list[str]) -> tuple[list[str], list[str], list[str]]:
     """(espeak-ng accents, espeak-ng variants, flite voices) training draws from."""
     held_variants, held_languages, held_flite = held_out_voices()
-    return ([lang for lang in ESPEAK_LANGUAGES if lang not in held_languages],
-            [v for v in variants if v not in held_variants],
-            [v for v in FLITE_TRAINING_VOICES if v not in held_flite])
+    return (
+        [lang for lang in ESPEAK_LANGUAGES if lang not in held_languages],
+        [v for v in variants if v not in held_variants],
+        [v for v in FLITE_TRAINING_VOICES if v not in held_flite],
+    )
 
 
 def _is_held_out_word(word: str) -> bool:
@@ -96,8 +114,11 @@ def other_words(dictionary_words: list[str], competitors: list[str], seed: int) 
     sample, without the held-out half's words and without anything starting with a command word."""
     sample = random.Random(seed).sample(sorted(dictionary_words), min(DICTIONARY_SAMPLE, len(dictionary_words)))
     texts = list(OTHER_WORDS) + list(competitors) + sample + list(OTHER_PHRASES)
-    return [t for t in dict.fromkeys(texts)
-            if not any(_is_held_out_word(w) for w in t.split()) and not t.startswith(("pick", "drop"))]
+    return [
+        t
+        for t in dict.fromkeys(texts)
+        if not any(_is_held_out_word(w) for w in t.split()) and not t.startswith(("pick", "drop"))
+    ]
 
 
 @dataclass(frozen=True)
@@ -105,7 +126,7 @@ class TrainingClip:
     """One training clip's recipe (``text`` is ``""`` for noise alone)."""
 
     text: str
-    label: int          # index into CLASSES
+    label: int  # index into CLASSES
     engine: str
     voice: str
     rate: float
@@ -116,11 +137,19 @@ class TrainingClip:
     noise_rms: float
     seed: int
     tilt_db_per_octave: float = 0.0
-    peaks: tuple = ()   # ((centre Hz, gain dB), ...)
+    peaks: tuple = ()  # ((centre Hz, gain dB), ...)
 
 
-def training_clips(count: int, seed: int, voices: tuple, others: list[str], near_misses: list[str],
-                   flite_share: float = 0.4, coloured: bool = False, phrase_share: float = 0.0) -> list[TrainingClip]:
+def training_clips(
+    count: int,
+    seed: int,
+    voices: tuple,
+    others: list[str],
+    near_misses: list[str],
+    flite_share: float = 0.4,
+    coloured: bool = False,
+    phrase_share: float = 0.0,
+) -> list[TrainingClip]:
     """``count`` clip recipes: 30% commands, 65% other words (two in five of them near misses; with
     ``phrase_share``, that share of them strings of 2-3 other words), 5% noise. ``coloured`` colours the
     speech at random (see :func:`colour`)."""
@@ -146,20 +175,33 @@ def training_clips(count: int, seed: int, voices: tuple, others: list[str], near
                 text = pool[int(rng.integers(len(pool)))]
         else:
             text = ""
-        clips.append(TrainingClip(
-            text=text, label=CLASSES.index(COMMAND_PHRASES.get(text, "")), engine=engine, voice=voice,
-            rate=float(rng.uniform(0.7, 1.3)), pitch=int(rng.integers(10, 90)), warp=float(rng.uniform(*warps)),
-            snr_db=SNRS_DB[int(rng.integers(len(SNRS_DB)))], noise=NOISES[int(rng.integers(len(NOISES)))],
-            noise_rms=NOISE_LEVELS[int(rng.integers(len(NOISE_LEVELS)))], seed=int(rng.integers(2**31)),
-            **(_colouring(rng) if coloured else {})))
+        clips.append(
+            TrainingClip(
+                text=text,
+                label=CLASSES.index(COMMAND_PHRASES.get(text, "")),
+                engine=engine,
+                voice=voice,
+                rate=float(rng.uniform(0.7, 1.3)),
+                pitch=int(rng.integers(10, 90)),
+                warp=float(rng.uniform(*warps)),
+                snr_db=SNRS_DB[int(rng.integers(len(SNRS_DB)))],
+                noise=NOISES[int(rng.integers(len(NOISES)))],
+                noise_rms=NOISE_LEVELS[int(rng.integers(len(NOISE_LEVELS)))],
+                seed=int(rng.integers(2**31)),
+                **(_colouring(rng) if coloured else {}),
+            )
+        )
     return clips
 
 
 def _colouring(rng: np.random.Generator) -> dict:
     """A random microphone-and-voice colouring: a spectral tilt and two resonances or notches."""
-    return {"tilt_db_per_octave": float(rng.uniform(-4, 4)),
-            "peaks": tuple((float(np.exp(rng.uniform(np.log(300), np.log(4000)))), float(rng.uniform(-8, 8)))
-                           for _ in range(2))}
+    return {
+        "tilt_db_per_octave": float(rng.uniform(-4, 4)),
+        "peaks": tuple(
+            (float(np.exp(rng.uniform(np.log(300), np.log(4000)))), float(rng.uniform(-8, 8))) for _ in range(2)
+        ),
+    }
 
 
 def colour(speech: np.ndarray, tilt_db_per_octave: float, peaks: tuple) -> np.ndarray:
@@ -192,14 +234,14 @@ def clip_examples(clip: TrainingClip) -> list[tuple[np.ndarray, int]]:
     global _EMBEDDER
     from armcli.speech.verifier import Embedder, utterance_embeddings
 
-    if _EMBEDDER is None:   # one per worker process
+    if _EMBEDDER is None:  # one per worker process
         _EMBEDDER = Embedder()
     rng = np.random.default_rng(clip.seed)
     if clip.text:
         try:
             speech = synthesize(clip.text, Voice(clip.engine, clip.voice, clip.rate, clip.pitch))
         except SynthError:
-            return []   # a voice that cannot say this word (rare); the clip is left out
+            return []  # a voice that cannot say this word (rare); the clip is left out
         if clip.tilt_db_per_octave or clip.peaks:
             speech = colour(speech, clip.tilt_db_per_octave, clip.peaks)
         audio = place_speech(speech, clip.warp, clip.snr_db, rng)
@@ -224,11 +266,12 @@ def moved_slices(examples: np.ndarray, labels: np.ndarray, seed: int) -> tuple[n
     which = np.repeat(np.arange(len(examples)), SLICES_PER_UTTERANCE)
     moves = rng.integers(-MAX_SLICE_MOVE, MAX_SLICE_MOVE + 1, size=len(which))
     flat = np.stack([window_slice(examples[i], int(move)).reshape(-1) for i, move in zip(which, moves)])
-    return flat.astype(np.float32, copy=False), labels[which]   # (no second 1 GB copy of float32 slices)
+    return flat.astype(np.float32, copy=False), labels[which]  # (no second 1 GB copy of float32 slices)
 
 
-def fit(examples: np.ndarray, labels: np.ndarray, seed: int, hidden: int = 128,
-        alpha: float = 1e-3) -> tuple[VerifierWeights, float]:
+def fit(
+    examples: np.ndarray, labels: np.ndarray, seed: int, hidden: int = 128, alpha: float = 1e-3
+) -> tuple[VerifierWeights, float]:
     """Standardise and fit the perceptron on moved slices (:func:`moved_slices`) of the windows' embeddings
     (shape (m, 21, 96)); returns its weights and its accuracy on the 10% of slices held back for early
     stopping."""
@@ -240,13 +283,25 @@ def fit(examples: np.ndarray, labels: np.ndarray, seed: int, hidden: int = 128,
     flat, labels = moved_slices(examples, labels, seed)
     scaler = StandardScaler().fit(flat)
     # (Batches of 512 slices, or all the 90% that early stopping does not keep back, in a small run.)
-    model = MLPClassifier((hidden,), alpha=alpha, max_iter=300, early_stopping=True, random_state=seed,
-                          batch_size=min(512, len(flat) * 9 // 10))
+    model = MLPClassifier(
+        (hidden,),
+        alpha=alpha,
+        max_iter=300,
+        early_stopping=True,
+        random_state=seed,
+        batch_size=min(512, len(flat) * 9 // 10),
+    )
     model.fit(scaler.transform(flat), labels)
     if list(model.classes_) != list(range(len(CLASSES))):
         raise TrainingError(f"training examples cover classes {list(model.classes_)} only; use more clips")
-    weights = VerifierWeights(mean=scaler.mean_, scale=scaler.scale_, hidden_w=model.coefs_[0],
-                              hidden_b=model.intercepts_[0], out_w=model.coefs_[1], out_b=model.intercepts_[1])
+    weights = VerifierWeights(
+        mean=scaler.mean_,
+        scale=scaler.scale_,
+        hidden_w=model.coefs_[0],
+        hidden_b=model.intercepts_[0],
+        out_w=model.coefs_[1],
+        out_b=model.intercepts_[1],
+    )
     return weights, float(model.best_validation_score_)
 
 
@@ -287,8 +342,16 @@ def vocabulary() -> Vocabulary:
 def batch_examples(batch: Batch, vocab: Vocabulary, workers: int = 2) -> tuple[np.ndarray, np.ndarray]:
     """The (embeddings, labels) of one batch's utterances: shapes (m, 21, 96) and (m,)."""
     others = other_words(vocab.words, vocab.near_misses, batch.seed)
-    clips = training_clips(batch.clips, batch.seed, vocab.voices, others, vocab.near_misses, batch.flite_share,
-                           batch.coloured, batch.phrase_share)
+    clips = training_clips(
+        batch.clips,
+        batch.seed,
+        vocab.voices,
+        others,
+        vocab.near_misses,
+        batch.flite_share,
+        batch.coloured,
+        batch.phrase_share,
+    )
     if workers > 1:
         with multiprocessing.get_context("spawn").Pool(workers) as pool:
             per_clip = pool.map(clip_examples, clips, chunksize=50)
@@ -308,30 +371,35 @@ def train(recipe: tuple = RECIPE, seed: int = 1, workers: int = 2, log=print) ->
         start = time.perf_counter()
         examples, labels = batch_examples(batch, vocab, workers)
         counts = np.bincount(labels, minlength=len(CLASSES))
-        log(f"{batch.clips} clips (seed {batch.seed}) -> {len(labels)} utterances (other {counts[0]}, "
-            f"pick {counts[1]}, drop {counts[2]}) in {time.perf_counter() - start:.0f} s")
+        log(
+            f"{batch.clips} clips (seed {batch.seed}) -> {len(labels)} utterances (other {counts[0]}, "
+            f"pick {counts[1]}, drop {counts[2]}) in {time.perf_counter() - start:.0f} s"
+        )
         parts.append((examples, labels))
     examples = np.concatenate([e for e, _ in parts])
     labels = np.concatenate([y for _, y in parts])
     if not len(labels):
         raise TrainingError("no training utterances were made")
     weights, accuracy = fit(examples, labels, seed)
-    log(f"perceptron: {weights.hidden_w.shape[1]} hidden units, accuracy {accuracy:.1%} on held-back "
-        "training slices")
-    batches = "; ".join(f"{b.clips} clips seed {b.seed} flite {b.flite_share:g}"
-                        + (" coloured" if b.coloured else "") + (f" phrases {b.phrase_share:g}" if b.phrase_share else "")
-                        for b in recipe)
-    description = (f"armcli.speech.training: {batches}; {len(labels)} utterances; perceptron seed {seed}, "
-                   f"{SLICES_PER_UTTERANCE} slices each moved up to {MAX_SLICE_MOVE * 80} ms; "
-                   f"held-back accuracy {accuracy:.3f}")
+    log(f"perceptron: {weights.hidden_w.shape[1]} hidden units, accuracy {accuracy:.1%} on held-back training slices")
+    batches = "; ".join(
+        f"{b.clips} clips seed {b.seed} flite {b.flite_share:g}"
+        + (" coloured" if b.coloured else "")
+        + (f" phrases {b.phrase_share:g}" if b.phrase_share else "")
+        for b in recipe
+    )
+    description = (
+        f"armcli.speech.training: {batches}; {len(labels)} utterances; perceptron seed {seed}, "
+        f"{SLICES_PER_UTTERANCE} slices each moved up to {MAX_SLICE_MOVE * 80} ms; "
+        f"held-back accuracy {accuracy:.3f}"
+    )
     return dataclasses.replace(weights, description=description)
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m armcli.speech.training", description=__doc__.splitlines()[0])
     parser.add_argument("out", nargs="?", default=str(WEIGHTS_PATH), help="weights file to write (.npz)")
-    parser.add_argument("--clips", type=int, help="make this many clips (one batch) instead of the shipped "
-                                                  "recipe")
+    parser.add_argument("--clips", type=int, help="make this many clips (one batch) instead of the shipped recipe")
     parser.add_argument("--seed", type=int, default=1, help="the perceptron's seed (and the batch's, with --clips)")
     parser.add_argument("--workers", type=int, default=2)
     args = parser.parse_args(argv)

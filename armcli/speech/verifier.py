@@ -55,20 +55,24 @@ WEIGHTS_PATH = package_data("models", "grip_verifier.npz")
 WEIGHTS_FORMAT = "armcli-grip-verifier"
 #: 2: trained on moved slices of 2.4 s windows and judged by their mean (1: on centred 1.6 s windows).
 WEIGHTS_VERSION = 2
-INSTALL_HINT = ("the speech verifier needs onnxruntime and openwakeword 0.5.1's models: "
-                "pip install 'armcli[speech]' (on Python 3.12+: pip install --no-deps openwakeword==0.5.1)")
+INSTALL_HINT = (
+    "the speech verifier needs onnxruntime and openwakeword 0.5.1's models: "
+    "pip install 'armcli[speech]' (on Python 3.12+: pip install --no-deps openwakeword==0.5.1)"
+)
 
-_MEL_FRAMES_PER_EMBEDDING = 76     # the embedding network's input: 76 mel frames of 10 ms
-_MEL_STRIDE = 8                    # one embedding per 8 mel frames (80 ms)
-_FRAME = 160                       # 10 ms at 16 kHz
+_MEL_FRAMES_PER_EMBEDDING = 76  # the embedding network's input: 76 mel frames of 10 ms
+_MEL_STRIDE = 8  # one embedding per 8 mel frames (80 ms)
+_FRAME = 160  # 10 ms at 16 kHz
 
 
 # --------------------------------------------------------------------------------------------------------
 # Signal preparation (pure numpy/scipy)
 # --------------------------------------------------------------------------------------------------------
 
-def denoise(samples: np.ndarray, over_subtraction: float = 2.0, floor: float = 0.05,
-            quiet_fraction: float = 0.15) -> np.ndarray:
+
+def denoise(
+    samples: np.ndarray, over_subtraction: float = 2.0, floor: float = 0.05, quiet_fraction: float = 0.15
+) -> np.ndarray:
     """Spectral subtraction of stationary noise.
 
     Parameters
@@ -93,11 +97,11 @@ def denoise(samples: np.ndarray, over_subtraction: float = 2.0, floor: float = 0
         return x.astype(np.float32)
     _, _, spectrum = stft(x, SAMPLE_RATE_HZ, nperseg=512, noverlap=384)
     power = np.abs(spectrum) ** 2
-    quietest = np.argsort(power.sum(axis=0))[:max(1, int(quiet_fraction * power.shape[1]))]
+    quietest = np.argsort(power.sum(axis=0))[: max(1, int(quiet_fraction * power.shape[1]))]
     noise = power[:, quietest].mean(axis=1, keepdims=True)
     gain = np.maximum(1 - over_subtraction * noise / np.maximum(power, 1e-12), floor)
     _, y = istft(spectrum * np.sqrt(gain), SAMPLE_RATE_HZ, nperseg=512, noverlap=384)
-    return y[:len(x)].astype(np.float32)
+    return y[: len(x)].astype(np.float32)
 
 
 def speech_window(samples: np.ndarray, seconds: float = WINDOW_S, offset_s: float = 0.0) -> np.ndarray:
@@ -120,7 +124,7 @@ def speech_window(samples: np.ndarray, seconds: float = WINDOW_S, offset_s: floa
     """
     x = np.asarray(samples, np.float32)
     n = int(round(seconds * SAMPLE_RATE_HZ))
-    frames = x[:len(x) // _FRAME * _FRAME].reshape(-1, _FRAME)
+    frames = x[: len(x) // _FRAME * _FRAME].reshape(-1, _FRAME)
     if not len(frames):
         return np.zeros(n, np.float32)
     energy = (frames.astype(np.float64) ** 2).mean(axis=1) + 1e-3
@@ -131,13 +135,14 @@ def speech_window(samples: np.ndarray, seconds: float = WINDOW_S, offset_s: floa
     quiet = frames[int(np.argmin(np.convolve(energy, np.ones(min(10, len(energy))), "same")))]
     start = int(centre + offset_s * SAMPLE_RATE_HZ - n / 2)
     before, after = max(0, -start), max(0, start + n - len(x))
-    window = np.concatenate([np.resize(quiet, before), x[max(0, start):start + n], np.resize(quiet, after)])
+    window = np.concatenate([np.resize(quiet, before), x[max(0, start) : start + n], np.resize(quiet, after)])
     return window[:n]
 
 
 # --------------------------------------------------------------------------------------------------------
 # The perceptron's weights (a versioned .npz file)
 # --------------------------------------------------------------------------------------------------------
+
 
 @dataclass(frozen=True)
 class VerifierWeights:
@@ -193,8 +198,13 @@ def write_weights(path: str | os.PathLike, weights: VerifierWeights) -> None:
 
     arrays = {name: np.asarray(getattr(weights, name), np.float32) for name in _WEIGHT_NAMES}
     with atomic_write(path, "wb") as handle:
-        np.savez_compressed(handle, format=np.array(WEIGHTS_FORMAT), version=np.array(WEIGHTS_VERSION),
-                            description=np.array(weights.description), **arrays)
+        np.savez_compressed(
+            handle,
+            format=np.array(WEIGHTS_FORMAT),
+            version=np.array(WEIGHTS_VERSION),
+            description=np.array(weights.description),
+            **arrays,
+        )
 
 
 def read_weights(path: str | os.PathLike = WEIGHTS_PATH) -> VerifierWeights:
@@ -217,8 +227,10 @@ def read_weights(path: str | os.PathLike = WEIGHTS_PATH) -> VerifierWeights:
     if str(fields.get("format", "")) != WEIGHTS_FORMAT:
         raise VerifierError(f"{path}: not a verifier weights file (format {str(fields.get('format', ''))!r})")
     if int(fields.get("version", -1)) != WEIGHTS_VERSION:
-        raise VerifierError(f"{path}: weights version {fields.get('version')} is not {WEIGHTS_VERSION} "
-                            "(make speech-model retrains the verifier)")
+        raise VerifierError(
+            f"{path}: weights version {fields.get('version')} is not {WEIGHTS_VERSION} "
+            "(make speech-model retrains the verifier)"
+        )
     n = int(np.prod(EMBEDDING_SHAPE))
     hidden = np.shape(fields.get("hidden_w", ()))
     h = hidden[1] if len(hidden) == 2 else 0
@@ -242,6 +254,7 @@ def read_weights(path: str | os.PathLike = WEIGHTS_PATH) -> VerifierWeights:
 # The embedding network (onnxruntime)
 # --------------------------------------------------------------------------------------------------------
 
+
 def embedding_model_paths() -> tuple[Path, Path]:
     """The mel-spectrogram and embedding ONNX files inside the installed openwakeword package.
 
@@ -257,8 +270,10 @@ def embedding_model_paths() -> tuple[Path, Path]:
     paths = (folder / "melspectrogram.onnx", folder / "embedding_model.onnx")
     missing = [p.name for p in paths if not p.is_file()]
     if missing:
-        raise VerifierError(f"{folder}: {', '.join(missing)} missing (openwakeword 0.5.1 ships them): "
-                            "pip install --no-deps openwakeword==0.5.1")
+        raise VerifierError(
+            f"{folder}: {', '.join(missing)} missing (openwakeword 0.5.1 ships them): "
+            "pip install --no-deps openwakeword==0.5.1"
+        )
     return paths
 
 
@@ -277,8 +292,7 @@ class Embedder:
         options.log_severity_level = 3
         mel, embedding = embedding_model_paths()
         self._mel = onnxruntime.InferenceSession(str(mel), options, providers=["CPUExecutionProvider"])
-        self._embedding = onnxruntime.InferenceSession(str(embedding), options,
-                                                       providers=["CPUExecutionProvider"])
+        self._embedding = onnxruntime.InferenceSession(str(embedding), options, providers=["CPUExecutionProvider"])
 
     def __call__(self, window: np.ndarray) -> np.ndarray:
         """Embeddings of a window of audio, one per 80 ms.
@@ -293,9 +307,9 @@ class Embedder:
         numpy.ndarray, shape ((n - 12640) // 1280 + 1, 96), float32
         """
         mel = self._mel.run(None, {"input": np.asarray(window, np.float32)[None, :]})[0].squeeze()
-        mel = mel / 10 + 2   # the scaling the embedding network was trained with (openWakeWord's)
+        mel = mel / 10 + 2  # the scaling the embedding network was trained with (openWakeWord's)
         starts = range(0, len(mel) - _MEL_FRAMES_PER_EMBEDDING + 1, _MEL_STRIDE)
-        stack = np.stack([mel[s:s + _MEL_FRAMES_PER_EMBEDDING] for s in starts])[..., None].astype(np.float32)
+        stack = np.stack([mel[s : s + _MEL_FRAMES_PER_EMBEDDING] for s in starts])[..., None].astype(np.float32)
         out = self._embedding.run(None, {"input_1": stack})[0].reshape(len(stack), -1)
         return out
 
@@ -324,10 +338,10 @@ def window_slice(embeddings: np.ndarray, move: int = 0) -> np.ndarray:
     start = CENTRE_SLICE + move
     if not 0 <= start <= len(embeddings) - EMBEDDING_SHAPE[0]:
         raise ValueError(f"slice moved by {move} falls outside {len(embeddings)} embeddings")
-    return embeddings[start:start + EMBEDDING_SHAPE[0]]
+    return embeddings[start : start + EMBEDDING_SHAPE[0]]
 
 
-def judge_window(weights: "VerifierWeights", embeddings: np.ndarray) -> np.ndarray:
+def judge_window(weights: VerifierWeights, embeddings: np.ndarray) -> np.ndarray:
     """P(other), P(pick), P(drop) of a window: the mean over the ``JUDGED_SLICES``.
 
     Parameters

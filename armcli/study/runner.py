@@ -22,6 +22,7 @@ from armcli.sim.participants import ParticipantParams
 from armcli.speech.replay import read_replay
 from armcli.study.spec import SESSION_DIR, StudySpec, participant_params, session_folder, session_seed
 
+
 @dataclass(frozen=True)
 class SessionJob:
     folder: str
@@ -36,8 +37,8 @@ class SessionJob:
     world_path: str | None
     params: dict | None
     recording: str | None
-    voice_seed: int | None = None   # speak through the recogniser with this voice (depth, scripted)
-    settings_path: str | None = None   # the interface's settings file (None: the shipped one)
+    voice_seed: int | None = None  # speak through the recogniser with this voice (depth, scripted)
+    settings_path: str | None = None  # the interface's settings file (None: the shipped one)
 
 
 def plan_runs(spec: StudySpec, force: bool = False) -> list[SessionJob]:
@@ -50,17 +51,24 @@ def plan_runs(spec: StudySpec, force: bool = False) -> list[SessionJob]:
         if target.exists() and not force:
             continue
         recording = recorded.get((participant, interface, task))
-        jobs.append(SessionJob(
-            folder=str(target), participant=participant, interface=interface, task=task,
-            order=orders[participant].index(interface) + 1, seed=session_seed(spec, participant, interface, task),
-            trials=spec.trials, time_limit_s=spec.time_limit_s,
-            arm_path=None if spec.arm_path is None else str(spec.arm_path),
-            world_path=None if spec.world_path is None else str(spec.world_path),
-            params=None if recording else participant_params(spec, participant).as_dict(),
-            recording=None if recording is None else str(recording),
-            voice_seed=spec.seed if spec.speech_audio and interface == "depth" and not recording else None,
-            settings_path=str(spec.settings_paths[interface]) if interface in spec.settings_paths else None,
-        ))
+        jobs.append(
+            SessionJob(
+                folder=str(target),
+                participant=participant,
+                interface=interface,
+                task=task,
+                order=orders[participant].index(interface) + 1,
+                seed=session_seed(spec, participant, interface, task),
+                trials=spec.trials,
+                time_limit_s=spec.time_limit_s,
+                arm_path=None if spec.arm_path is None else str(spec.arm_path),
+                world_path=None if spec.world_path is None else str(spec.world_path),
+                params=None if recording else participant_params(spec, participant).as_dict(),
+                recording=None if recording is None else str(recording),
+                voice_seed=spec.seed if spec.speech_audio and interface == "depth" and not recording else None,
+                settings_path=str(spec.settings_paths[interface]) if interface in spec.settings_paths else None,
+            )
+        )
     return jobs
 
 
@@ -76,24 +84,36 @@ def run_job(job: SessionJob) -> str:
     if job.recording is not None:
         header, events = read_replay(job.recording, job.interface)
         if header["task"] != job.task or header["trials"] != job.trials:
-            raise StudyError(f"{job.recording}: recorded task {header['task']} with {header['trials']} trials; "
-                             f"the study wants task {job.task} with {job.trials}")
-        config = SessionConfig(job.interface, TaskRules(job.task, job.trials, header["time_limit_s"]),
-                               job.participant, header["seed"], header["dt_s"])
+            raise StudyError(
+                f"{job.recording}: recorded task {header['task']} with {header['trials']} trials; "
+                f"the study wants task {job.task} with {job.trials}"
+            )
+        config = SessionConfig(
+            job.interface,
+            TaskRules(job.task, job.trials, header["time_limit_s"]),
+            job.participant,
+            header["seed"],
+            header["dt_s"],
+        )
     params = None if job.params is None else ParticipantParams(**job.params)
     listener = None
     if job.voice_seed is not None:
         from armcli.speech.synth import SyntheticListener
 
         listener = SyntheticListener(job.participant, job.voice_seed)
-    result = run_session(arm, layout, config, recording=events, params=params, settings=settings,
-                         listener=listener)
+    result = run_session(arm, layout, config, recording=events, params=params, settings=settings, listener=listener)
     target = Path(job.folder)
     with atomic_folder(target) as staging:
         write_session(staging, result, compress=True)
-        meta = {"participant": job.participant, "interface": job.interface, "task": job.task,
-                "order": job.order, "seed": config.seed, "source": "recording" if events is not None else "scripted",
-                "simulated_s": result.simulated_s}
+        meta = {
+            "participant": job.participant,
+            "interface": job.interface,
+            "task": job.task,
+            "order": job.order,
+            "seed": config.seed,
+            "source": "recording" if events is not None else "scripted",
+            "simulated_s": result.simulated_s,
+        }
         with atomic_write(staging / "session.json") as handle:
             handle.write(json.dumps(meta, indent=2, sort_keys=True) + "\n")
     return str(target)

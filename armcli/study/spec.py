@@ -96,12 +96,25 @@ class StudySpec:
         return [(p, i, t) for p in self.participants for i in orders[p] for t in self.tasks]
 
 
-_STUDY_KEYS = {"format_version", "name", "arm", "world", "settings", "interfaces", "tasks", "trials",
-               "time_limit_s", "counterbalance", "participants", "recording"}
+_STUDY_KEYS = {
+    "format_version",
+    "name",
+    "arm",
+    "world",
+    "settings",
+    "interfaces",
+    "tasks",
+    "trials",
+    "time_limit_s",
+    "counterbalance",
+    "participants",
+    "recording",
+}
 
 
-_POPULATION_FIELDS = {f for f in ParticipantParams.__dataclass_fields__ if f not in ("participant", "max_keys",
-                                                                                     "grip_mode")}
+_POPULATION_FIELDS = {
+    f for f in ParticipantParams.__dataclass_fields__ if f not in ("participant", "max_keys", "grip_mode")
+}
 
 
 def load_study(folder: str | os.PathLike) -> StudySpec:
@@ -155,8 +168,7 @@ def load_study(folder: str | os.PathLike) -> StudySpec:
         raise bad("participants", "missing or not a table")
     extra = sorted(set(people) - {"count", "seed", "prefix", "population", "speech_audio"})
     if extra:
-        raise bad(f"participants.{extra[0]}", "unknown key (expected: count, seed, prefix, population, "
-                                              "speech_audio)")
+        raise bad(f"participants.{extra[0]}", "unknown key (expected: count, seed, prefix, population, speech_audio)")
     speech_audio = people.get("speech_audio", False)
     if not isinstance(speech_audio, bool):
         raise bad("participants.speech_audio", f"must be true or false, got {speech_audio!r}")
@@ -191,7 +203,7 @@ def load_study(folder: str | os.PathLike) -> StudySpec:
         recordings.append(RecordedSession(entry["participant"], entry["interface"], entry["task"], file))
     settings = data.get("settings", {})
     if not isinstance(settings, dict):
-        raise bad("settings", "must be a table of interface = \"settings file\"")
+        raise bad("settings", 'must be a table of interface = "settings file"')
     settings_paths = {}
     for interface, file in settings.items():
         if interface not in interfaces:
@@ -202,12 +214,21 @@ def load_study(folder: str | os.PathLike) -> StudySpec:
         if not settings_paths[interface].is_file():
             raise bad(f"settings.{interface}", f"{settings_paths[interface]}: file not found")
     return StudySpec(
-        folder=folder, name=name,
+        folder=folder,
+        name=name,
         arm_path=(folder / data["arm"]) if "arm" in data else None,
         world_path=(folder / data["world"]) if "world" in data else None,
-        interfaces=tuple(interfaces), tasks=tuple(tasks), trials=trials, time_limit_s=float(limit),
-        participants=participants, seed=seed, population=population, counterbalance=counterbalance,
-        recordings=tuple(recordings), speech_audio=speech_audio, settings_paths=settings_paths,
+        interfaces=tuple(interfaces),
+        tasks=tuple(tasks),
+        trials=trials,
+        time_limit_s=float(limit),
+        participants=participants,
+        seed=seed,
+        population=population,
+        counterbalance=counterbalance,
+        recordings=tuple(recordings),
+        speech_audio=speech_audio,
+        settings_paths=settings_paths,
     )
 
 
@@ -218,9 +239,13 @@ def _check_distribution(key: str, value, bad) -> None:
     if isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value) and value > 0:
         return
     if isinstance(value, dict) and len(value) == 1:
-        (kind, args), = value.items()
-        if kind in ("uniform", "lognormal") and isinstance(args, list) and len(args) == 2 and all(
-                isinstance(a, (int, float)) and not isinstance(a, bool) and math.isfinite(a) for a in args):
+        ((kind, args),) = value.items()
+        if (
+            kind in ("uniform", "lognormal")
+            and isinstance(args, list)
+            and len(args) == 2
+            and all(isinstance(a, (int, float)) and not isinstance(a, bool) and math.isfinite(a) for a in args)
+        ):
             lo, hi = args
             if kind == "uniform" and 0 < lo < hi:
                 return
@@ -238,7 +263,7 @@ def participant_params(spec: StudySpec, participant: str) -> ParticipantParams:
     for key in sorted(spec.population):
         value = spec.population[key]
         if isinstance(value, dict):
-            (kind, (a, b)), = value.items()
+            ((kind, (a, b)),) = value.items()
             overrides[key] = float(rng.uniform(a, b) if kind == "uniform" else rng.lognormal(math.log(a), b))
         else:
             overrides[key] = float(value)
@@ -247,7 +272,7 @@ def participant_params(spec: StudySpec, participant: str) -> ParticipantParams:
 
 def session_seed(spec: StudySpec, participant: str, interface: str, task: int) -> int:
     """A session's seed (object positions and the participant's noise), stable across runs and machines."""
-    return zlib.crc32(f"{spec.seed}/{participant}/{interface}/{task}".encode("utf-8"))
+    return zlib.crc32(f"{spec.seed}/{participant}/{interface}/{task}".encode())
 
 
 def session_folder(spec: StudySpec, participant: str, interface: str, task: int) -> Path:

@@ -11,6 +11,7 @@ from armcli.formats.trials import read_trials_csv
 from armcli.sim.tasks import TRIAL_FIELDS
 from armcli.study.spec import SESSION_DIR, StudySpec, session_folder
 
+
 @dataclass
 class StudyData:
     """The tidy trials table and what was left out, with the reason, file by file."""
@@ -37,8 +38,10 @@ def load_study_trials(spec: StudySpec) -> StudyData:
             for folder in sorted(f for f in person.iterdir() if not f.name.startswith(".")):
                 key = _session_key(person.name, folder.name)
                 if key not in expected:
-                    problems.append(f"{folder}: not a session of this study (expected "
-                                    f"<participant>/<interface>-task<N> from study.toml); left out")
+                    problems.append(
+                        f"{folder}: not a session of this study (expected "
+                        f"<participant>/<interface>-task<N> from study.toml); left out"
+                    )
     for participant, interface, task in spec.sessions():
         folder = session_folder(spec, participant, interface, task)
         if not folder.exists():
@@ -51,8 +54,10 @@ def load_study_trials(spec: StudySpec) -> StudyData:
             continue
         wrong = [r for r in records if (r["participant"], r["interface"], r["task"]) != (participant, interface, task)]
         if wrong:
-            problems.append(f"{folder / 'trials.csv'}: holds trials of {wrong[0]['participant']}/"
-                            f"{wrong[0]['interface']}/task {wrong[0]['task']}, not of this folder; session left out")
+            problems.append(
+                f"{folder / 'trials.csv'}: holds trials of {wrong[0]['participant']}/"
+                f"{wrong[0]['interface']}/task {wrong[0]['task']}, not of this folder; session left out"
+            )
             continue
         trial_numbers = [r["trial"] for r in records]
         if len(set(trial_numbers)) != len(trial_numbers):

@@ -27,8 +27,9 @@ class Intrinsics:
     ppy: float
 
 
-def track_hand(depth_m: np.ndarray, intrinsics: Intrinsics, band_m: float = 0.06, min_pixels: int = 20,
-               max_range_m: float = 2.5) -> tuple[float, float, float] | None:
+def track_hand(
+    depth_m: np.ndarray, intrinsics: Intrinsics, band_m: float = 0.06, min_pixels: int = 20, max_range_m: float = 2.5
+) -> tuple[float, float, float] | None:
     """The hand's position (x right of the operator, y up, z from the camera) in m, or None if no hand.
 
     Parameters

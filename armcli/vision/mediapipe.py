@@ -13,8 +13,10 @@ from pathlib import Path
 
 from armcli.errors import ArmcliError, FormatError
 
-HINT = ("reading hands from images needs mediapipe 0.10.21 (which needs numpy < 2): in a separate "
-        "environment, pip install mediapipe==0.10.21 opencv-python-headless")
+HINT = (
+    "reading hands from images needs mediapipe 0.10.21 (which needs numpy < 2): in a separate "
+    "environment, pip install mediapipe==0.10.21 opencv-python-headless"
+)
 VIDEO_SUFFIXES = {".mp4", ".avi", ".mov", ".mkv", ".webm"}
 
 

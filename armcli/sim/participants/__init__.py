@@ -13,13 +13,20 @@ from armcli.sim.participants.joystick import JoystickParticipant
 from armcli.sim.participants.keyboard import KeyboardParticipant
 from armcli.sim.participants.operator import ScriptedParticipant
 from armcli.sim.participants.perception import Observation
-from armcli.sim.participants.population import (STREAM_NOISE, STREAM_SESSION_PARAMS, STREAM_STUDY_PARAMS,
-                                                 STREAM_VOICE, ParticipantParams, draw_participant,
-                                                 participant_rng)
+from armcli.sim.participants.population import (
+    STREAM_NOISE,
+    STREAM_SESSION_PARAMS,
+    STREAM_STUDY_PARAMS,
+    STREAM_VOICE,
+    ParticipantParams,
+    draw_participant,
+    participant_rng,
+)
 
 #: The policy of each interface.
 POLICIES: dict[str, type[ScriptedParticipant]] = {
-    cls.interface: cls for cls in (KeyboardParticipant, JoystickParticipant, DepthParticipant)}
+    cls.interface: cls for cls in (KeyboardParticipant, JoystickParticipant, DepthParticipant)
+}
 
 
 def make_participant(params: ParticipantParams, interface: str, *args, **kwargs) -> ScriptedParticipant:
@@ -27,6 +34,16 @@ def make_participant(params: ParticipantParams, interface: str, *args, **kwargs)
     return POLICIES[interface](params, *args, **kwargs)
 
 
-__all__ = ["POLICIES", "STREAM_NOISE", "STREAM_SESSION_PARAMS", "STREAM_STUDY_PARAMS", "STREAM_VOICE",
-           "Observation", "ParticipantParams", "ScriptedParticipant", "draw_participant", "make_participant",
-           "participant_rng"]
+__all__ = [
+    "POLICIES",
+    "STREAM_NOISE",
+    "STREAM_SESSION_PARAMS",
+    "STREAM_STUDY_PARAMS",
+    "STREAM_VOICE",
+    "Observation",
+    "ParticipantParams",
+    "ScriptedParticipant",
+    "draw_participant",
+    "make_participant",
+    "participant_rng",
+]

@@ -121,6 +121,11 @@ class DepthParticipant(BallDriver):
             for i in range(3):
                 hand[i] += (target[i] - hand[i]) * gain
             # The camera reports to 0.1 mm (finer than its noise), which also keeps recordings small.
-            self._emit(ts, HandSample, round(hand[0] + jitter[0], 4), round(hand[1] + jitter[1], 4),
-                       round(hand[2] + jitter[2], 4))
+            self._emit(
+                ts,
+                HandSample,
+                round(hand[0] + jitter[0], 4),
+                round(hand[1] + jitter[1], 4),
+                round(hand[2] + jitter[2], 4),
+            )
             self.next_sample = round((ts + period) * HAND_RATE_HZ) / HAND_RATE_HZ

@@ -55,8 +55,14 @@ class JoystickParticipant(ScriptedParticipant):
         st = self.settings
         tolerance = 0.01
         x = self._deflection(joint_error[0], st.yaw_rate_rad_s, tolerance, self.stick["x"])
-        pitch = sorted(((abs(e) * (0.2 if obs.t < self.blocked.get(j, -1.0) else 1.0), j)
-                        for j, e in enumerate(joint_error[1:], start=1) if abs(e) > tolerance), reverse=True)
+        pitch = sorted(
+            (
+                (abs(e) * (0.2 if obs.t < self.blocked.get(j, -1.0) else 1.0), j)
+                for j, e in enumerate(joint_error[1:], start=1)
+                if abs(e) > tolerance
+            ),
+            reverse=True,
+        )
         current = abs(joint_error[self.selected])
         if self._aligned(error, obs.carrying):
             self._stick(0.0, 0.0, act)

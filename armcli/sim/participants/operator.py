@@ -55,8 +55,17 @@ class ScriptedParticipant:
     #: The interface this policy drives (a key of :data:`armcli.interfaces.SETTINGS`).
     interface = ""
 
-    def __init__(self, params: ParticipantParams, arm: ArmSpec, layout: WorldLayout, rules: TaskRules,
-                 settings, rng: np.random.Generator, dt_s: float, listener=None) -> None:
+    def __init__(
+        self,
+        params: ParticipantParams,
+        arm: ArmSpec,
+        layout: WorldLayout,
+        rules: TaskRules,
+        settings,
+        rng: np.random.Generator,
+        dt_s: float,
+        listener=None,
+    ) -> None:
         self.p = params
         self.listener = listener
         self.arm = arm

@@ -10,10 +10,10 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 #: The streams of :func:`participant_rng`, one per purpose, so that no two purposes share random numbers.
-STREAM_SESSION_PARAMS = 2   # a standalone session draws its participant's parameters
-STREAM_NOISE = 3            # the operator's own noise (perception, timing, hand) within a session
-STREAM_STUDY_PARAMS = 7     # a study draws each participant's parameters once, for all their sessions
-STREAM_VOICE = 8            # a scripted participant's synthetic voice
+STREAM_SESSION_PARAMS = 2  # a standalone session draws its participant's parameters
+STREAM_NOISE = 3  # the operator's own noise (perception, timing, hand) within a session
+STREAM_STUDY_PARAMS = 7  # a study draws each participant's parameters once, for all their sessions
+STREAM_VOICE = 8  # a scripted participant's synthetic voice
 
 
 def participant_rng(seed: int, participant: str, stream: int) -> np.random.Generator:

@@ -12,13 +12,19 @@ from typing import NamedTuple
 class KeyDown(NamedTuple):
     t: float
     key: str
-    type = "key_down"
+
+    @property
+    def type(self) -> str:
+        return "key_down"
 
 
 class KeyUp(NamedTuple):
     t: float
     key: str
-    type = "key_up"
+
+    @property
+    def type(self) -> str:
+        return "key_up"
 
 
 class JoyAxis(NamedTuple):
@@ -27,7 +33,10 @@ class JoyAxis(NamedTuple):
     t: float
     axis: str
     value: float
-    type = "joy_axis"
+
+    @property
+    def type(self) -> str:
+        return "joy_axis"
 
 
 class JoyButton(NamedTuple):
@@ -36,7 +45,10 @@ class JoyButton(NamedTuple):
     t: float
     button: int
     pressed: bool
-    type = "joy_button"
+
+    @property
+    def type(self) -> str:
+        return "joy_button"
 
 
 class HandSample(NamedTuple):
@@ -46,7 +58,10 @@ class HandSample(NamedTuple):
     x: float
     y: float
     z: float
-    type = "hand"
+
+    @property
+    def type(self) -> str:
+        return "hand"
 
 
 class Speech(NamedTuple):
@@ -54,7 +69,10 @@ class Speech(NamedTuple):
 
     t: float
     token: str
-    type = "speech"
+
+    @property
+    def type(self) -> str:
+        return "speech"
 
 
 class SpeechAudio(NamedTuple):
@@ -64,7 +82,10 @@ class SpeechAudio(NamedTuple):
 
     t: float
     audio: str
-    type = "speech_audio"
+
+    @property
+    def type(self) -> str:
+        return "speech_audio"
 
 
 class Gesture(NamedTuple):
@@ -72,7 +93,10 @@ class Gesture(NamedTuple):
 
     t: float
     name: str
-    type = "gesture"
+
+    @property
+    def type(self) -> str:
+        return "gesture"
 
 
 class HandLandmarks(NamedTuple):
@@ -80,10 +104,21 @@ class HandLandmarks(NamedTuple):
 
     t: float
     landmarks: tuple
-    type = "hand_landmarks"
+
+    @property
+    def type(self) -> str:
+        return "hand_landmarks"
 
 
-EVENT_TYPES = {
-    cls.type: cls
-    for cls in (KeyDown, KeyUp, JoyAxis, JoyButton, HandSample, Speech, SpeechAudio, Gesture, HandLandmarks)
+#: Each event class by its ``type``, as it is written in a recording.
+EVENT_TYPES: dict[str, type] = {
+    "key_down": KeyDown,
+    "key_up": KeyUp,
+    "joy_axis": JoyAxis,
+    "joy_button": JoyButton,
+    "hand": HandSample,
+    "speech": Speech,
+    "speech_audio": SpeechAudio,
+    "gesture": Gesture,
+    "hand_landmarks": HandLandmarks,
 }

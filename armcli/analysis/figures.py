@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import io
+from typing import Any
 
 import numpy as np
 
@@ -19,7 +20,7 @@ def _pyplot():
     return plt
 
 
-def make_figures(a: Analysis) -> dict[str, object]:
+def make_figures(a: Analysis) -> dict[str, Any]:
     """The report's figures as matplotlib Figures, by name."""
     plt = _pyplot()
     c = a.columns
@@ -52,7 +53,8 @@ def make_figures(a: Analysis) -> dict[str, object]:
     fig.tight_layout()
     figs["task_times"] = fig
 
-    if a.curve is not None:
+    curve, fits = a.curve, a.fits
+    if curve is not None and fits is not None:
         fig, ax = plt.subplots(figsize=(5.5, 3.4))
         per = (
             ok.assign(_log=np.log(ok[c.time])).groupby([c.subject, c.condition, c.trial], observed=True)["_log"].mean()
@@ -65,9 +67,9 @@ def make_figures(a: Analysis) -> dict[str, object]:
                     continue
                 ax.plot(line.index, np.exp(line.to_numpy()), color="0.8", lw=0.5, zorder=1)
         for cond in conditions:
-            cur = a.curve[a.curve[c.condition].astype(str) == cond]
+            cur = curve[curve[c.condition].astype(str) == cond]
             (line,) = ax.plot(cur[c.trial], cur["geo_mean"], marker="o", ms=3, label=cond, zorder=3)
-            fit = a.fits[a.fits[c.condition].astype(str) == cond]
+            fit = fits[fits[c.condition].astype(str) == cond]
             if len(fit) and np.isfinite(fit.iloc[0]["a"]):
                 x = np.linspace(1, a.trials[c.trial].max(), 50)
                 ax.plot(x, fit.iloc[0]["a"] * x ** (-fit.iloc[0]["b"]), ls="--", lw=1, zorder=2, color=line.get_color())

@@ -49,7 +49,7 @@ def read_hand_csv(path: str | Path) -> list:
     if unknown:
         raise FormatError(f"{path}:1: unknown column '{unknown[0]}'")
     index = {name: header.index(name) for name in header}
-    events = []
+    events: list[HandSample | Speech | Gesture] = []
     last = -math.inf
     for number, row in enumerate(reader, start=2):
         if not row or all(not cell.strip() for cell in row):

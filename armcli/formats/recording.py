@@ -10,6 +10,7 @@ import gzip
 import json
 import os
 from pathlib import Path
+from typing import Any
 
 from armcli.errors import RecordingError
 from armcli.events import EVENT_TYPES
@@ -20,13 +21,9 @@ from armcli.sim.layout import WorldLayout, layout_to_mapping
 from armcli.sim.session import SessionConfig, SessionResult
 
 RECORDING_FORMAT = "armcli.recording"
-
-
 RECORDING_VERSION = 1
-
-
 #: Event fields and their types, by event type. ``camera`` lines are logged state, skipped on replay.
-_EVENT_FIELDS = {
+_EVENT_FIELDS: dict[str, dict[str, type]] = {
     "key_down": {"key": str},
     "key_up": {"key": str},
     "joy_axis": {"axis": str, "value": float},
@@ -40,7 +37,7 @@ _EVENT_FIELDS = {
 }
 
 
-_HEADER_FIELDS = {
+_HEADER_FIELDS: dict[str, type] = {
     "format": str,
     "version": int,
     "interface": str,
@@ -105,7 +102,7 @@ def session_header(result: SessionResult) -> dict:
 
 def event_to_json(event) -> str:
     """One input event as a JSON line (without the newline)."""
-    data = {"t": event.t, "type": event.type}
+    data: dict[str, Any] = {"t": event.t, "type": event.type}
     for name in _EVENT_FIELDS[event.type]:
         value = getattr(event, name)
         data[name] = [list(p) for p in value] if name == "landmarks" else value
@@ -182,9 +179,9 @@ def read_recording(path: str | os.PathLike, interface: str | None = None) -> tup
         raise RecordingError(
             f"{path}:1: schema version {header.get('version')!r}; armcli reads version {RECORDING_VERSION}"
         )
-    for name, kind in _HEADER_FIELDS.items():
-        if not check_type(header.get(name), kind):
-            raise RecordingError(f"{path}:1: header field '{name}' missing or not a {kind.__name__}")
+    for name, expected in _HEADER_FIELDS.items():
+        if not check_type(header.get(name), expected):
+            raise RecordingError(f"{path}:1: header field '{name}' missing or not a {expected.__name__}")
     if interface is not None and header["interface"] != interface:
         raise RecordingError(f"{path}:1: recorded with interface '{header['interface']}', not '{interface}'")
     events = []
@@ -194,9 +191,10 @@ def read_recording(path: str | os.PathLike, interface: str | None = None) -> tup
         kind = data.get("type")
         if kind not in _EVENT_FIELDS:
             raise RecordingError(f"{path}:{number}: unknown event type {kind!r}")
-        t = data.get("t")
-        if not check_type(t, float) or t < 0:
-            raise RecordingError(f"{path}:{number}: 't' must be a finite time >= 0, got {t!r}")
+        stamp = data.get("t")
+        t = float(stamp) if isinstance(stamp, (int, float)) and check_type(stamp, float) else -1.0
+        if t < 0:
+            raise RecordingError(f"{path}:{number}: 't' must be a finite time >= 0, got {stamp!r}")
         if t < last_t:
             raise RecordingError(f"{path}:{number}: time goes back ({t} after {last_t})")
         last_t = t
@@ -213,11 +211,11 @@ def read_recording(path: str | os.PathLike, interface: str | None = None) -> tup
         if kind == "camera":
             continue
         if kind == "hand_landmarks":
-            events.append(EVENT_TYPES[kind](float(t), _landmarks(data["landmarks"], path, number)))
+            events.append(EVENT_TYPES[kind](t, _landmarks(data["landmarks"], path, number)))
             continue
         events.append(
             EVENT_TYPES[kind](
-                float(t), *(data[name] if ftype is not float else float(data[name]) for name, ftype in fields.items())
+                t, *(data[name] if ftype is not float else float(data[name]) for name, ftype in fields.items())
             )
         )
     return header, events

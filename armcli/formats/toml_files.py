@@ -94,11 +94,11 @@ def arm_from_mapping(data: dict[str, Any], source: str = "<arm>") -> ArmSpec:
     def number(key: str) -> float:
         return _number(data[key], key, source)
 
-    def numbers(key: str, count: int) -> tuple[float, ...]:
+    def numbers(key: str, count: int) -> list[float]:
         value = data[key]
         if not isinstance(value, list) or len(value) != count:
             raise ArmSpecError(key, f"must be a list of {count} numbers, got {value!r}", source)
-        return tuple(_number(v, f"{key}[{i}]", source) for i, v in enumerate(value))
+        return [_number(v, f"{key}[{i}]", source) for i, v in enumerate(value)]
 
     pitch = data["pitch_limits_rad"]
     if not isinstance(pitch, list) or len(pitch) != 3:
@@ -107,17 +107,20 @@ def arm_from_mapping(data: dict[str, Any], source: str = "<arm>") -> ArmSpec:
     for i, pair in enumerate(pitch):
         if not isinstance(pair, list) or len(pair) != 2:
             raise ArmSpecError(f"pitch_limits_rad[{i}]", f"must be [lower, upper], got {pair!r}", source)
-        pairs.append(tuple(_number(v, f"pitch_limits_rad[{i}]", source) for v in pair))
+        lo, hi = (_number(v, f"pitch_limits_rad[{i}]", source) for v in pair)
+        pairs.append((lo, hi))
+    lengths, yaw = numbers("link_lengths_m", 3), numbers("yaw_limits_rad", 2)
+    speeds, home = numbers("speed_limits_rad_s", 4), numbers("home_rad", 4)
     try:
         return ArmSpec(
             name=data["name"],
             base_height_m=number("base_height_m"),
-            link_lengths_m=numbers("link_lengths_m", 3),
-            yaw_limits_rad=numbers("yaw_limits_rad", 2),
-            pitch_limits_rad=tuple(pairs),
-            speed_limits_rad_s=numbers("speed_limits_rad_s", 4),
+            link_lengths_m=(lengths[0], lengths[1], lengths[2]),
+            yaw_limits_rad=(yaw[0], yaw[1]),
+            pitch_limits_rad=(pairs[0], pairs[1], pairs[2]),
+            speed_limits_rad_s=(speeds[0], speeds[1], speeds[2], speeds[3]),
             end_effector_radius_m=number("end_effector_radius_m"),
-            home_rad=numbers("home_rad", 4),
+            home_rad=(home[0], home[1], home[2], home[3]),
         )
     except ArmSpecError as exc:
         raise ArmSpecError(exc.field, str(exc).split(": ", 1)[1], source) from None
@@ -182,7 +185,7 @@ def settings_from_mapping(interface: str, data: dict, source: str):
         raise FormatError(f"{source}: field 'format_version': armcli reads version 1")
     if data.pop("interface", interface) != interface:
         raise FormatError(f"{source}: field 'interface': this file is not for the {interface} interface")
-    values = {}
+    values: dict[str, Any] = {}
     for f in dataclasses.fields(cls):
         if f.name not in data:
             continue

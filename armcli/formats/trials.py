@@ -61,7 +61,7 @@ def read_trials_csv(path: Path) -> list[dict]:
     for number, row in enumerate(reader, start=2):
         if len(row) != len(TRIAL_FIELDS):
             raise StudyError(f"{path}:{number}: expected {len(TRIAL_FIELDS)} values, got {len(row)}")
-        out = {}
+        out: dict[str, str | bool | int | float] = {}
         for name, value in zip(TRIAL_FIELDS, row):
             try:
                 if name in _STR_FIELDS:
@@ -73,9 +73,10 @@ def read_trials_csv(path: Path) -> list[dict]:
                 elif name in _INT_FIELDS:
                     out[name] = int(value)
                 else:
-                    out[name] = float(value)
-                    if math.isinf(out[name]):
+                    parsed = float(value)
+                    if math.isinf(parsed):
                         raise ValueError(value)
+                    out[name] = parsed
             except ValueError:
                 raise StudyError(f"{path}:{number}: column '{name}' has a bad value {value!r}") from None
         rows.append(out)

@@ -69,7 +69,8 @@ class JoystickInterface:
 
     def tick(self, dt_s: float, now_s: float) -> Command:
         st = self.settings
-        rates = [st.yaw_rate_rad_s * self._shaped(self.axes["x"]), 0.0, 0.0, 0.0]
-        rates[self.selected] = -st.joint_rate_rad_s * self._shaped(self.axes["y"])
+        pitch = [0.0, 0.0, 0.0]
+        pitch[self.selected - 1] = -st.joint_rate_rad_s * self._shaped(self.axes["y"])
         grip, self._grip = self._grip, None
-        return Command(joint_rates_rad_s=tuple(rates), grip=grip)
+        yaw = st.yaw_rate_rad_s * self._shaped(self.axes["x"])
+        return Command(joint_rates_rad_s=(yaw, pitch[0], pitch[1], pitch[2]), grip=grip)

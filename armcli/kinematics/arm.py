@@ -74,7 +74,8 @@ class ArmSpec:
     @property
     def limits_rad(self) -> tuple[tuple[float, float], ...]:
         """Limits of all four joints, ``((yaw_lo, yaw_hi), (q1_lo, q1_hi), ...)``, rad."""
-        return (tuple(self.yaw_limits_rad),) + tuple(tuple(p) for p in self.pitch_limits_rad)
+        (ylo, yhi), pitch = self.yaw_limits_rad, self.pitch_limits_rad
+        return ((ylo, yhi), *((lo, hi) for lo, hi in pitch))
 
     @property
     def reach_m(self) -> float:

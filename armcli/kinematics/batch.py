@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 
@@ -112,6 +113,7 @@ def _solve_batch_analytic(spec: ArmSpec, targets: np.ndarray, starts: np.ndarray
         fwd = _window(forward_yaw, ylo)
         back = _window(forward_yaw + math.pi, ylo)
         first_back = np.abs(back - starts[:, 0]) < np.abs(fwd - starts[:, 0])
+    rows: Any
     for rank in (0, 1):
         if rank == 0 and cold and full_turn and not on_axis.any():
             # The common case, kept free of index arrays: every row's forward plane is allowed.

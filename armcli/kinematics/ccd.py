@@ -81,7 +81,7 @@ def _restart_poses(spec: ArmSpec, count: int) -> list[tuple[float, float, float]
     rng = np.random.default_rng(20240611)
     lows = np.array([p[0] for p in spec.pitch_limits_rad])
     highs = np.array([p[1] for p in spec.pitch_limits_rad])
-    return [tuple(float(v) for v in row) for row in rng.uniform(lows, highs, size=(count, 3))]
+    return [(float(a), float(b), float(c)) for a, b, c in rng.uniform(lows, highs, size=(count, 3))]
 
 
 def _reach_seeds(model: _Model, pr: float, ph: float) -> list[tuple[float, float, float]]:
@@ -114,7 +114,7 @@ def _solve_ccd(spec, x, y, z, start, cold, options: CCDOptions, name: str) -> IK
     restarting = options.restarts > 0
     if not restarting:
         planes = planes[:1]
-    best = None
+    best: tuple[float, tuple[float, float, float, float]] = (math.inf, (start[0], first[0], first[1], first[2]))
     sweeps = 0
     for yaw, r, off in planes:
         seeds = [first]
@@ -133,8 +133,8 @@ def _solve_ccd(spec, x, y, z, start, cold, options: CCDOptions, name: str) -> IK
             )
             sweeps += n
             total = math.hypot(err, off)
-            if best is None or total < best[0]:
-                best = (total, (yaw, *q))
+            if total < best[0]:
+                best = (total, (yaw, q[0], q[1], q[2]))
             if err <= options.tolerance_m:
                 break
         if best[0] <= options.tolerance_m:

@@ -49,14 +49,14 @@ def _check_target(target_m: Sequence[float]) -> tuple[float, float, float]:
 
 def _check_pose(spec: ArmSpec, pose: Sequence[float] | None) -> tuple[float, float, float, float]:
     if pose is None:
-        return tuple(spec.home_rad)
+        return spec.home_rad
     try:
         q = tuple(float(v) for v in pose)
     except (TypeError, ValueError):
         raise TargetError(f"a starting pose needs 4 angles in rad, got {pose!r}") from None
     if len(q) != 4 or not all(math.isfinite(v) for v in q):
         raise TargetError(f"a starting pose needs 4 finite angles (yaw, q1, q2, q3) in rad, got {pose!r}")
-    return q
+    return q[0], q[1], q[2], q[3]
 
 
 def solve(
@@ -106,10 +106,10 @@ def solve(
     x, y, z = _check_target(target_m)
     start = _check_pose(spec, start_rad)
     if solver == "analytic":
-        options = (
+        analytic = (
             _ANALYTIC_DEFAULT if tolerance_m is None else AnalyticOptions(tolerance_m=_check_tolerance(tolerance_m))
         )
-        return _solve_analytic(spec, x, y, z, start, start_rad is None, options)
+        return _solve_analytic(spec, x, y, z, start, start_rad is None, analytic)
     if solver in ("ccd", "ccd-restart"):
         options = CCDOptions(
             tolerance_m=_check_tolerance(1e-6 if tolerance_m is None else tolerance_m),
@@ -120,9 +120,7 @@ def solve(
     raise SolverOptionError(f"unknown solver {solver!r}; choose one of: {', '.join(SOLVERS)}")
 
 
-def track(
-    spec: ArmSpec, target_m: tuple[float, float, float], start_rad: tuple[float, float, float, float]
-) -> IKResult:
+def track(spec: ArmSpec, target_m: tuple[float, float, float], start_rad: Sequence[float]) -> IKResult:
     """The analytic solve warm-started from ``start_rad``, for a control loop that calls it every tick.
 
     The same result as ``solve(spec, target_m, start_rad)``, without re-checking inputs that the loop
@@ -166,9 +164,9 @@ def _solve_planar(model, pr, ph, warm, cold, floor, options: AnalyticOptions):
     order = (branch0, -branch0) if cold else (branch0,)
     for phi_pref in _preferred_pitches(phi0, math.atan2(ph, pr), cold, warm[0] + warm[1] + warm[2]):
         for branch in order:
-            window = windows.get(branch, False)
-            if window is False:
-                window = windows[branch] = _pitch_window(model, pr, ph, branch)
+            if branch not in windows:
+                windows[branch] = _pitch_window(model, pr, ph, branch)
+            window = windows[branch]
             if window is None:
                 continue
             evaluations += 1
@@ -212,10 +210,9 @@ def _solve_analytic(spec, x, y, z, start, cold, options) -> IKResult:
             result = _world_result(model, yaw, found, (x, y, z), evaluations, options)
             if result.reachable:
                 return result
-    # Unreachable in every plane: the nearest reachable point over the planes.
-    best = None
-    for yaw, r, _ in planes:
-        result = _world_result(model, yaw, _nearest_planar(model, r, h, options), (x, y, z), evaluations, options)
-        if best is None or result.error_m < best.error_m:
-            best = result
-    return best
+    # Unreachable in every plane: the nearest reachable point over the planes (the first, on a tie).
+    nearest = (
+        _world_result(model, yaw, _nearest_planar(model, r, h, options), (x, y, z), evaluations, options)
+        for yaw, r, _ in planes
+    )
+    return min(nearest, key=lambda result: result.error_m)

@@ -70,7 +70,7 @@ def _model(spec: ArmSpec) -> _Model:
 
 def _build_model(spec: ArmSpec) -> _Model:
     l1, l2, l3 = spec.link_lengths_m
-    lo2, hi2 = spec.pitch_limits_rad[1]
+    (lo1, hi1), (lo2, hi2), (lo3, hi3) = spec.pitch_limits_rad
     ranges: dict[int, tuple[float, float] | None] = {}
     for branch in (1, -1):
         # Elbow angle within this branch's half-turn and within the limits.
@@ -79,13 +79,14 @@ def _build_model(spec: ArmSpec) -> _Model:
             ranges[branch] = None
             continue
         cos_values = (math.cos(a), math.cos(b))
-        ranges[branch] = tuple(l1 * l1 + l2 * l2 + 2 * l1 * l2 * c for c in sorted(cos_values))
+        c_lo, c_hi = sorted(cos_values)
+        ranges[branch] = (l1 * l1 + l2 * l2 + 2 * l1 * l2 * c_lo, l1 * l1 + l2 * l2 + 2 * l1 * l2 * c_hi)
     return _Model(
         lengths=(l1, l2, l3),
         base=spec.base_height_m,
         limits=spec.limits_rad,
-        pitch_bounds=tuple(v for pair in spec.pitch_limits_rad for v in pair),
-        home=tuple(spec.home_rad),
+        pitch_bounds=(lo1, hi1, lo2, hi2, lo3, hi3),
+        home=spec.home_rad,
         wrist_sq_range=ranges,
         arcs=_boundary_arcs(spec),
     )

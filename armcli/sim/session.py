@@ -93,7 +93,7 @@ class EventSource(Protocol):
         """Whether the source looks at the scene at time ``t`` (s); a recording never does."""
         ...
 
-    def events_until(self, t: float, observation: Observation | None = None) -> list:
+    def events_until(self, t: float, observation: Observation | None) -> list:
         """Every event due by time ``t`` (s), in time order."""
         ...
 
@@ -159,13 +159,14 @@ def run_session(
     rules = config.rules
     interface = make_interface(config.interface, settings)
     spawns = spawn_positions(arm, layout, rules.trials, np.random.default_rng([config.seed, 1]))
+    events: EventSource
     if source is not None:
-        params = None
+        events, params = source, None
     elif recording is None:
         params = params or draw_participant(
             config.participant, participant_rng(config.seed, config.participant, STREAM_SESSION_PARAMS)
         )
-        source = make_participant(
+        events = make_participant(
             params,
             config.interface,
             arm,
@@ -177,8 +178,7 @@ def run_session(
             listener,
         )
     else:
-        source = RecordedSource(recording)
-        params = None
+        events, params = RecordedSource(recording), None
     world = World(arm, layout, dt)
     controller = ArmController(arm, interface.kind, dt)
     tracker = TrialTracker(config.participant, config.interface, rules)
@@ -188,7 +188,7 @@ def run_session(
     tick = 0
     camera = interface.camera
     last_camera = None
-    wants_observation, events_until = source.wants_observation, source.events_until
+    wants_observation, events_until = events.wants_observation, events.events_until
     handle, tick_interface, apply, step_world = interface.handle, interface.tick, controller.apply, world.step
     stopped = False
     for trial, (x, z) in enumerate(spawns, start=1):

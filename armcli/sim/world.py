@@ -218,6 +218,8 @@ class World:
         return "floor"
 
     def _land(self) -> list[WorldEvent]:
+        if self.falling is None:
+            return []
         _, x, z = self.falling
         where = self.classify_landing(x, z)
         self.falling = None

@@ -11,6 +11,7 @@ angles); only the thumb's direction is read against the image's vertical, which 
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -47,7 +48,7 @@ def _angle(a: np.ndarray, b: np.ndarray) -> float:
     na, nb = np.linalg.norm(a), np.linalg.norm(b)
     if na < 1e-12 or nb < 1e-12:
         return 0.0
-    return float(math.acos(max(-1.0, min(1.0, float(a @ b) / (na * nb)))))
+    return math.acos(max(-1.0, min(1.0, float(a @ b) / float(na * nb))))
 
 
 def _bend(points: np.ndarray, chain: tuple[int, ...], base: np.ndarray) -> float:
@@ -61,7 +62,7 @@ def _bend(points: np.ndarray, chain: tuple[int, ...], base: np.ndarray) -> float
     return total
 
 
-def features(landmarks: np.ndarray) -> dict:
+def features(landmarks: np.ndarray | Sequence[Sequence[float]]) -> dict:
     """The quantities the classifier decides on: finger bends (rad), the thumb's bend (rad) and how
     vertical it points (+1 straight up in the image, -1 straight down)."""
     p = np.asarray(landmarks, dtype=float).reshape(21, -1)[:, :3]
@@ -79,7 +80,9 @@ def features(landmarks: np.ndarray) -> dict:
     return {"bends": bends, "thumb_bend": thumb_bend, "thumb_vertical": vertical}
 
 
-def classify(landmarks: np.ndarray, thresholds: GestureThresholds = GestureThresholds()) -> str:
+def classify(
+    landmarks: np.ndarray | Sequence[Sequence[float]], thresholds: GestureThresholds = GestureThresholds()
+) -> str:
     """One of :data:`GESTURES` for one hand.
 
     Parameters
@@ -113,7 +116,7 @@ class Debouncer:
         if frames < 1:
             raise ValueError("frames must be >= 1")
         self.frames = frames
-        self.current = None
+        self.current: str | None = None
         self.count = 0
         self.fired = False
 

@@ -26,8 +26,8 @@ class DepthParticipant(BallDriver):
         st = self.settings
         self.hand = [cell_centre(0, st.x_range_m), cell_centre(0, st.y_range_m), cell_centre(0, st.z_range_m)]
         self._tremor: list = []
-        self._target = None
-        self._gain, self._gain_trial = 0.0, None
+        self._target = (0.0, 0.0, 0.0)  # set at the first sample (its _target_until is -inf)
+        self._gain, self._gain_trial = 0.0, -1
         self.next_sample = 0.0
 
     def _between_looks(self, t: float) -> None:

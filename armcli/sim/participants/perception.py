@@ -12,7 +12,7 @@ class Observation:
     t: float
     end_effector: tuple[float, float, float]
     ball: tuple[float, float, float]
-    pose: tuple[float, float, float, float]
+    pose: tuple[float, ...]
     object: tuple[float, float, float] | None
     carrying: bool
     trial: int

@@ -6,7 +6,7 @@ BIN := $(VENV)/bin
 PIP := $(BIN)/python -m pip --disable-pip-version-check --quiet
 DEPS := pyproject.toml constraints.txt
 
-.PHONY: demo test bench golden speech-model clean
+.PHONY: demo test test-fast lint bench golden speech-model clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -38,9 +38,19 @@ demo: $(VENV)/.installed
 	$(BIN)/armcli report studies/pilot
 	@echo "The pilot's report: studies/pilot/report/report.html (and report.md, figures, stats.json)"
 
-## test: set up with the test extras, then run the whole suite
-test: $(VENV)/.installed-test
+## lint: ruff (lint and format check) on everything, mypy on the typed rooms (see pyproject)
+lint: $(VENV)/.installed-test
+	$(BIN)/ruff check .
+	$(BIN)/ruff format --check .
+	$(BIN)/mypy
+
+## test: set up with the test extras, lint, then run the whole suite (doctests included)
+test: lint
 	$(BIN)/python -m pytest -q
+
+## test-fast: the suite without the tests marked slow (under a minute)
+test-fast: $(VENV)/.installed-test
+	$(BIN)/python -m pytest -q -m "not slow"
 
 ## bench: set up with the bench extras, then print the benchmark tables
 bench: $(VENV)/.installed-bench

@@ -101,6 +101,7 @@ def test_ik_from_any_warm_start(q, start):
 directions = st.tuples(st.floats(-1, 1), st.floats(-1, 1), st.floats(-1, 1)).filter(lambda v: math.hypot(*v) > 0.1)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("solver", K.SOLVERS)
 @given(direction=directions, scale=st.floats(1.001, 3.0))
 @PROPERTY
@@ -128,6 +129,7 @@ def brute_force_nearest(spec, target, samples=40):
     return float(np.min(np.linalg.norm(K.forward(spec, q) - target, axis=1)))
 
 
+@pytest.mark.slow
 def test_nearest_with_narrow_limits_beats_brute_force():
     narrow = replace(
         ARM,
@@ -272,6 +274,7 @@ def test_batch_with_warm_starts_and_ccd():
     assert ccd.solver == "ccd-restart" and ccd.reachable.all()
 
 
+@pytest.mark.slow
 def test_targets_on_the_yaw_axis_against_brute_force():
     for target in [(0.0, 0.3, 0.0), (0.0, 1.0, 0.0), (0.0, 1.45, 0.0), (0.0, 2.0, 0.0), (0.0, -0.5, 0.0)]:
         result = K.solve(ARM, target)

@@ -9,6 +9,8 @@ import subprocess
 import sys
 import time
 
+import pytest
+
 from armcli.devices.terminal import HeldKeys, parse
 from armcli.events import KeyDown, KeyUp
 
@@ -64,6 +66,7 @@ def drive(args, keys_at, timeout=40.0):
     return proc.returncode, screen.decode(errors="replace")
 
 
+@pytest.mark.slow
 def test_a_live_session_driven_in_a_terminal_replays_identically(tmp_path):
     out = tmp_path / "live"
     rec = tmp_path / "live.jsonl"
@@ -130,6 +133,7 @@ def test_live_depth_without_a_camera_is_a_clear_error():
     assert "Traceback" not in screen
 
 
+@pytest.mark.slow
 def test_a_device_lost_mid_session_keeps_what_was_recorded(tmp_path, monkeypatch):
     """The CLI path: the device goes away at 1 s; the recording so far is written, exit 2 says so."""
     import contextlib

@@ -100,6 +100,7 @@ def recorded(tmp_path_factory):
     return path, path_of_hand()
 
 
+@pytest.mark.slow
 def test_tracked_positions_within_5_mm_and_cells_right(recorded):
     """Playback may drop a frame now and then (150, 148, 150 frames on three reads of one file), so each
     sample is checked against the truth of its own frame, found by its time stamp."""
@@ -117,6 +118,7 @@ def test_tracked_positions_within_5_mm_and_cells_right(recorded):
     assert right >= 0.99
 
 
+@pytest.mark.slow
 def test_session_from_a_realsense_file_and_import(recorded, tmp_path):
     path, truth = recorded
     runner = CliRunner()
@@ -154,6 +156,7 @@ def test_session_from_a_realsense_file_and_import(recorded, tmp_path):
     assert wrong.exit_code == 2 and "drives the depth interface" in wrong.output
 
 
+@pytest.mark.slow
 def test_corrupt_or_truncated_file_is_a_clear_error(recorded, tmp_path):
     path, _ = recorded
     truncated = tmp_path / "cut.db3"
@@ -169,6 +172,7 @@ def test_corrupt_or_truncated_file_is_a_clear_error(recorded, tmp_path):
         assert not (tmp_path / "x.jsonl").exists()
 
 
+@pytest.mark.slow
 def test_recording_without_a_depth_stream(tmp_path):
     path = tmp_path / "color.db3"
     write_file(WRITE_COLOR_ONLY, path)

@@ -32,6 +32,7 @@ def synthetic(participants=8, seed=2):
     return pd.DataFrame(rows)
 
 
+@pytest.mark.slow
 def test_analysis_and_files(tmp_path):
     cols = Columns(
         subject="who",
@@ -96,6 +97,7 @@ def test_participant_with_an_empty_cell_is_left_out_of_anova_but_not_the_mixed_m
     assert any("Left out of the RM-ANOVA" in s for s in a.sentences)
 
 
+@pytest.mark.slow
 def test_report_from_a_plain_csv(tmp_path):
     path = tmp_path / "trials.csv"
     synthetic().to_csv(path, index=False)
@@ -162,6 +164,7 @@ def test_missing_source():
     assert result.exit_code == 2 and "nowhere: no such file or study folder" in result.output
 
 
+@pytest.mark.slow
 def test_report_on_the_shipped_pilot(tmp_path):
     result = runner.invoke(app, ["report", str(ROOT / "studies" / "pilot"), "--out", str(tmp_path / "r")])
     assert result.exit_code == 0, result.output

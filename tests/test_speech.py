@@ -177,6 +177,7 @@ def test_competitors_are_near_misses_but_not_the_command_plus_a_sound(tmp_path):
 @pytest.mark.parametrize(
     "phrase, command", [("pick", "pick"), ("pick it up", "pick"), ("drop", "drop"), ("drop it", "drop")]
 )
+@pytest.mark.slow
 @pytest.mark.parametrize("voice", ["rms", "kal16"])
 def test_clean_commands_are_recognised(recognizer, phrase, command, voice):
     heard = recognizer.recognize(spoken(phrase, voice=voice))
@@ -186,6 +187,7 @@ def test_clean_commands_are_recognised(recognizer, phrase, command, voice):
     assert h.candidate == command and 0.9 <= h.confidence <= 1 and h.other_prob < 0.1
 
 
+@pytest.mark.slow
 @needs_flite
 @pytest.mark.parametrize("phrase", ["hello robot", "stop", "shop", "okay"])
 @pytest.mark.parametrize("voice", ["rms", "kal16"])
@@ -194,6 +196,7 @@ def test_other_words_are_rejected(recognizer, phrase, voice):
     assert heard and all(h.command == "" for h in heard)
 
 
+@pytest.mark.slow
 @needs_speech
 @pytest.mark.parametrize("kind", speech_corpus.NOISES)
 def test_noise_alone_gives_no_command(recognizer, kind):
@@ -207,6 +210,7 @@ def test_silence_gives_nothing(recognizer):
     assert recognizer.recognize(np.zeros(2 * SAMPLE_RATE_HZ, np.int16)) == []
 
 
+@pytest.mark.slow
 @needs_flite
 def test_streaming_in_any_chunk_size_gives_the_same_verdict(recognizer):
     audio = np.concatenate([spoken("drop it"), spoken("hello robot"), spoken("pick", voice="rms")])
@@ -296,6 +300,7 @@ def test_speech_audio_events_round_trip(tmp_path):
     assert events[1] == SpeechAudio(1.0, "say.wav")
 
 
+@pytest.mark.slow
 @needs_flite
 def test_a_session_runs_the_recogniser_on_speech_audio(tmp_path, recognizer):
     from armcli.speech.replay import resolve_speech_audio
@@ -315,6 +320,7 @@ def test_a_session_runs_the_recogniser_on_speech_audio(tmp_path, recognizer):
     assert Speech(expected_t, "pick") in read_recording(saved)[1]
 
 
+@pytest.mark.slow
 def test_missing_speech_audio_is_one_line(tmp_path):
     require_speech()
     path = recording_with_audio(tmp_path, "gone.wav")
@@ -365,6 +371,7 @@ def test_participants_say_it_again_when_not_understood():
     assert len(calls) >= 3 * 3  # not understood, they say it again (and again) in every trial
 
 
+@pytest.mark.slow
 @needs_espeak
 def test_synthetic_listener_is_repeatable():
     require_speech()
@@ -424,6 +431,7 @@ def test_placed_speech_has_the_asked_snr():
 # -- the CLI -------------------------------------------------------------------------------------------------
 
 
+@pytest.mark.slow
 @needs_flite
 def test_speech_command_prints_what_it_heard(tmp_path):
     require_speech()
@@ -527,6 +535,7 @@ def test_recordings_with_speech_audio_must_be_recognised_first():
         RecordedSource([SpeechAudio(0.0, "a.wav")])
 
 
+@pytest.mark.slow
 @needs_espeak
 def test_a_study_can_make_its_participants_speak(tmp_path):
     require_speech()
@@ -584,6 +593,7 @@ def record_live(monkeypatch, camera, microphone, args):
         os.close(write_end)
 
 
+@pytest.mark.slow
 @needs_flite
 def test_a_live_depth_session_hears_the_microphone(tmp_path, monkeypatch):
     """armcli record --mic: a stand-in camera holds the hand still, the stand-in microphone says "pick it
@@ -621,6 +631,7 @@ def test_mic_is_for_the_depth_interface():
     assert result.exit_code == 2 and "--interface depth" in result.output
 
 
+@pytest.mark.slow
 def test_record_with_no_microphone_closes_the_camera_and_says_so(tmp_path, monkeypatch):
     require_speech()
     closed = []

@@ -126,6 +126,7 @@ def test_bad_arguments_are_one_line(capsys):
     assert capsys.readouterr().err.strip() == "Error: --clips and --workers must be >= 1"
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(not TRAINING_INSTALLED, reason="needs espeak-ng, flite, the speech extra and scikit-learn")
 def test_a_small_training_run_writes_a_usable_verifier(tmp_path, capsys):
     out = tmp_path / "verifier.npz"

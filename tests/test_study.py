@@ -156,6 +156,7 @@ def test_a_study_runs_with_its_interface_settings(tmp_path):
 PILOT_SAMPLE = (("P01", "keyboard", 1), ("P04", "joystick", 2), ("P09", "depth", 1), ("P12", "depth", 2))
 
 
+@pytest.mark.slow
 def test_shipped_pilot_sessions_are_what_the_code_makes(tmp_path):
     """The pilot in the repository is current: sessions of all three interfaces, regenerated, match bit
     for bit (trials, events and session.json)."""

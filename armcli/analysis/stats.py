@@ -35,7 +35,7 @@ def wilson_ci(successes: int, n: int, confidence: float = 0.95) -> tuple[float, 
     """
     if n == 0:
         return (math.nan, math.nan)
-    z = sps.norm.ppf(0.5 + confidence / 2)
+    z = float(sps.norm.ppf(0.5 + confidence / 2))
     p = successes / n
     denom = 1 + z * z / n
     centre = (p + z * z / (2 * n)) / denom

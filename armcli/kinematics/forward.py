@@ -32,8 +32,8 @@ def joint_positions(spec: ArmSpec, angles_rad: Sequence[float] | np.ndarray) -> 
     Examples
     --------
     >>> from armcli.kinematics import joint_positions, default_arm
-    >>> joint_positions(default_arm(), [0.0, 0.0, 0.0, 0.0])[-1].round(6).tolist()
-    [1.15, 0.3, 0.0]
+    >>> joint_positions(default_arm(), [0.0, 0.0, 0.0, 0.0])[-1].round(6).tolist()  # z = -r sin(yaw): -0.0
+    [1.15, 0.3, -0.0]
     """
     q = np.asarray(angles_rad, dtype=float)
     single = q.ndim == 1

@@ -11,7 +11,6 @@ import sysconfig
 from pathlib import Path
 
 import pytest
-
 from helpers import ROOT
 
 
@@ -31,8 +30,12 @@ def installed(tmp_path_factory) -> Path:
     venv = work / "venv"
     subprocess.run([sys.executable, "-m", "venv", "--without-pip", str(venv)], check=True)
     python = venv / "bin" / "python"
-    purelib = subprocess.run([str(python), "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"],
-                             check=True, capture_output=True, text=True).stdout.strip()
+    purelib = subprocess.run(
+        [str(python), "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"],
+        check=True,
+        capture_output=True,
+        text=True,
+    ).stdout.strip()
     (Path(purelib) / "armcli-deps.pth").write_text(sysconfig.get_paths()["purelib"] + "\n")
     subprocess.run([*pip, "--python", str(python), "install", "--no-deps", str(wheel)], check=True)
     return venv
@@ -44,14 +47,20 @@ def run(venv: Path, *args: str, cwd: Path) -> subprocess.CompletedProcess:
 
 @pytest.mark.slow
 def test_the_wheel_runs_from_outside_the_checkout(installed, tmp_path):
-    where = subprocess.run([str(installed / "bin" / "python"), "-c", "import armcli; print(armcli.__file__)"],
-                           cwd=tmp_path, check=True, capture_output=True, text=True).stdout
+    where = subprocess.run(
+        [str(installed / "bin" / "python"), "-c", "import armcli; print(armcli.__file__)"],
+        cwd=tmp_path,
+        check=True,
+        capture_output=True,
+        text=True,
+    ).stdout
     assert str(installed) in where and str(ROOT) not in where
     solved = run(installed, "solve", "0.6", "0.2", "0.1", "--json", cwd=tmp_path)
     assert solved.returncode == 0, solved.stderr
     assert json.loads(solved.stdout)["reachable"] is True
     for interface in ("keyboard", "joystick", "depth"):
-        session = run(installed, "session", "-i", interface, "--trials", "1", "--time-limit", "5", "--json",
-                      cwd=tmp_path)
+        session = run(
+            installed, "session", "-i", interface, "--trials", "1", "--time-limit", "5", "--json", cwd=tmp_path
+        )
         assert session.returncode == 0, session.stderr
         assert len(json.loads(session.stdout)) == 1

@@ -143,10 +143,11 @@ def test_a_device_lost_mid_session_keeps_what_was_recorded(tmp_path, monkeypatch
     import armcli.cli.live
     import armcli.devices.joystick
     from armcli.cli.app import app
+    from armcli.devices.base import LiveDevice
     from armcli.events import JoyAxis
     from armcli.formats.recording import read_recording
 
-    class FadingStick:
+    class FadingStick(LiveDevice):
         def __init__(self, layout=None):
             self.lost_at = None
             self.sent = False

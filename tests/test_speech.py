@@ -13,6 +13,7 @@ import pytest
 from typer.testing import CliRunner
 
 from armcli.cli.app import app
+from armcli.devices.base import LiveDevice
 from armcli.errors import SpeechError
 from armcli.events import HandSample, Speech, SpeechAudio
 from armcli.formats.recording import read_recording, write_recording
@@ -600,7 +601,7 @@ def test_a_live_depth_session_hears_the_microphone(tmp_path, monkeypatch):
     up"; the recording gets the recognised command and the audio is saved beside it."""
     require_speech()
 
-    class StillCamera:
+    class StillCamera(LiveDevice):
         def __init__(self):
             self.lost_at = None
 
@@ -636,7 +637,7 @@ def test_record_with_no_microphone_closes_the_camera_and_says_so(tmp_path, monke
     require_speech()
     closed = []
 
-    class Camera:
+    class Camera(LiveDevice):
         lost_at = None
 
         def close(self):

@@ -11,6 +11,7 @@ from __future__ import annotations
 import time
 from pathlib import Path
 
+from armcli.devices.base import LiveDevice
 from armcli.devices.terminal import TerminalKeys, cbreak, stdin_fd
 from armcli.errors import ArmcliError
 from armcli.formats.recording import session_header, write_recording
@@ -51,7 +52,7 @@ def run_live(plan, microphone: bool = False):
     fd = stdin_fd()
     with cbreak(fd):
         keys = TerminalKeys(fd)
-        device = keys
+        device: LiveDevice = keys
         if plan.config.interface == "joystick":
             from armcli.devices.joystick import JoystickSource, layout_from_settings
 
@@ -72,25 +73,20 @@ def run_live(plan, microphone: bool = False):
         source = keys if device is keys else WithQuitKeys(device, keys)
         try:
             with LiveScreen(plan.arm, plan.layout, plan.config.rules.trials) as screen:
-                pacer = Pacer(screen.draw, stop=lambda: keys.quit or getattr(device, "lost_at", None) is not None)
+                pacer = Pacer(screen.draw, stop=lambda: keys.quit or device.lost_at is not None)
                 result = run_session(
                     plan.arm, plan.layout, plan.config, settings=plan.settings, source=source, observer=pacer
                 )
         finally:
-            if hasattr(device, "close"):
-                device.close()
-    audio = device.audio() if hasattr(device, "audio") else None
-    return result, getattr(device, "lost_at", None), audio
+            device.close()
+    return result, device.lost_at, device.audio()
 
 
-class WithQuitKeys:
+class WithQuitKeys(LiveDevice):
     """A device's events, with the terminal read too so that Esc Esc can end the session."""
 
-    def __init__(self, device, keys) -> None:
+    def __init__(self, device: LiveDevice, keys: TerminalKeys) -> None:
         self.device, self.keys = device, keys
-
-    def wants_observation(self, t: float) -> bool:
-        return False
 
     def events_until(self, t: float, observation=None) -> list:
         self.keys.events_until(t)

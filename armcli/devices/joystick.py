@@ -12,6 +12,7 @@ from __future__ import annotations
 import os
 from dataclasses import dataclass, field
 
+from armcli.devices.base import LiveDevice
 from armcli.errors import DeviceError
 from armcli.events import JoyAxis, JoyButton
 
@@ -46,7 +47,7 @@ def layout_from_settings(settings) -> StickLayout:
     )
 
 
-class JoystickSource:
+class JoystickSource(LiveDevice):
     """A live event source: the stick's axes and buttons, stamped with simulation time, on change."""
 
     def __init__(self, index: int = 0, layout: StickLayout | None = None) -> None:
@@ -63,9 +64,6 @@ class JoystickSource:
         self.axes = {name: 0.0 for name in self.layout.axes}
         self.buttons = {label: False for label in self.layout.buttons}
         self.lost_at: float | None = None
-
-    def wants_observation(self, t: float) -> bool:
-        return False
 
     def events_until(self, t: float, observation=None) -> list:
         pg = self.pg

@@ -12,6 +12,7 @@ from collections.abc import Callable, Iterator
 
 import numpy as np
 
+from armcli.devices.base import LiveDevice
 from armcli.errors import SpeechError
 from armcli.events import Speech
 from armcli.speech.audio import SAMPLE_RATE_HZ
@@ -67,7 +68,7 @@ def listen(
     return _utterances(source, blocks, stream, stop)
 
 
-class SpokenCommands:
+class SpokenCommands(LiveDevice):
     """A live session's event source with a microphone added: the device's events, plus a ``Speech`` event
     for each command the recogniser accepts, at the session time it was known.
 
@@ -75,13 +76,12 @@ class SpokenCommands:
     opens). Everything heard is kept, so that :meth:`audio` can be saved beside the recording.
     """
 
-    def __init__(self, device, recognizer, block_s: float = 0.02, input_device=None) -> None:
+    def __init__(self, device: LiveDevice, recognizer, block_s: float = 0.02, input_device=None) -> None:
         self.device = device
         self._input, self._blocks = _open_input(block_s, input_device)
         self._stream = recognizer.stream()
         self._kept: list[bytes] = []
         self.started_t: float | None = None
-        self.lost_at = None
 
     def wants_observation(self, t: float) -> bool:
         return self.device.wants_observation(t)
@@ -91,7 +91,7 @@ class SpokenCommands:
             self.started_t = t
             self._input.__enter__()
         events = list(self.device.events_until(t, observation))
-        self.lost_at = getattr(self.device, "lost_at", None)
+        self.lost_at = self.device.lost_at
         while not self._blocks.empty():
             block = self._blocks.get()
             self._kept.append(block)
@@ -112,8 +112,7 @@ class SpokenCommands:
             self._input.__exit__(None, None, None)
         else:
             self._input.close()
-        if hasattr(self.device, "close"):
-            self.device.close()
+        self.device.close()
 
 
 def _utterances(source, blocks: queue.Queue, stream: SpeechStream, stop) -> Iterator[Heard]:

@@ -12,6 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
+from armcli.devices.base import LiveDevice
 from armcli.errors import ArmcliError, DeviceError, FormatError
 from armcli.events import HandSample
 from armcli.vision.handtrack import Intrinsics, track_hand
@@ -134,7 +135,7 @@ def _child() -> None:
     os._exit(0)
 
 
-class CameraSource:
+class CameraSource(LiveDevice):
     """A live event source: a connected RealSense camera's depth stream, the hand tracked in every frame."""
 
     def __init__(self, timeout_ms: int = 1) -> None:
@@ -153,9 +154,6 @@ class CameraSource:
         k = profile.get_stream(rs.stream.depth).as_video_stream_profile().get_intrinsics()
         self.intrinsics = Intrinsics(k.width, k.height, k.fx, k.fy, k.ppx, k.ppy)
         self.lost_at: float | None = None
-
-    def wants_observation(self, t: float) -> bool:
-        return False
 
     def events_until(self, t: float, observation=None) -> list:
         if self.lost_at is not None:

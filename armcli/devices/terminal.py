@@ -17,6 +17,7 @@ import termios
 import tty
 from contextlib import contextmanager
 
+from armcli.devices.base import LiveDevice
 from armcli.errors import DeviceError
 from armcli.events import KeyDown, KeyUp
 
@@ -105,16 +106,13 @@ class HeldKeys:
         return events
 
 
-class TerminalKeys:
+class TerminalKeys(LiveDevice):
     """A live event source: the terminal's key presses, stamped with simulation time."""
 
     def __init__(self, fd: int, held: HeldKeys | None = None) -> None:
         self.fd = fd
         self.held = held or HeldKeys()
         self.quit = False
-
-    def wants_observation(self, t: float) -> bool:
-        return False
 
     def events_until(self, t: float, observation=None) -> list:
         events = []

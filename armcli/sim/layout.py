@@ -1,6 +1,6 @@
 """The scene's layout: objects, bin, obstacles and the spawn region, as plain validated values.
 
-Pure data (no physics): :mod:`armcli.world` builds the pymunk model from it and :mod:`armcli.tasks` spawns
+Pure data (no physics): :mod:`armcli.sim.world` builds the pymunk model from it and :mod:`armcli.sim.tasks` spawns
 objects within it. Horizontal positions are ``(x, z)`` on the floor, heights are ``y``; metres throughout.
 """
 
@@ -75,7 +75,7 @@ class SpawnRegion:
 
 @dataclass(frozen=True)
 class WorldLayout:
-    """Everything :mod:`armcli.world` and :mod:`armcli.tasks` need to build and populate a scene."""
+    """Everything :mod:`armcli.sim.world` and :mod:`armcli.sim.tasks` need to build and populate a scene."""
 
     name: str
     obj: ObjectSpec

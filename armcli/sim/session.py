@@ -103,7 +103,7 @@ class RecordedSource:
 
     def __init__(self, events: list) -> None:
         if any(e.type == "speech_audio" for e in events):
-            # Audio must go through the recogniser first (armcli.formats.read_replay); skipping it would
+            # Audio must go through the recogniser first (armcli.speech.replay.read_replay); skipping it would
             # silently lose the participant's grip commands.
             raise ArmcliError("a recording's speech_audio events must be recognised before the session replays it")
         self.events = events

@@ -4,15 +4,14 @@ The recogniser listens the way a live microphone would deliver sound: 16 kHz mon
 chunks of any size. pocketsphinx's endpointer cuts the stream into utterances; when one ends, the whole
 utterance, with 0.4 s of the quiet before it, is judged twice:
 
-* the command verifier (:mod:`armcli.verifier`: speech embeddings and a perceptron trained on synthetic
+* the command verifier (:mod:`armcli.speech.verifier`: speech embeddings and a perceptron trained on synthetic
   voices) gives the probabilities of "pick", "drop" and anything else; a command is accepted when its
   probability reaches ``min_confidence`` (0.8) and beats "anything else";
 * pocketsphinx decodes it with a grammar of the command phrases (``pick``, ``pick it up``, ``drop``,
   ``drop it``) and of their competitors (every dictionary word one phone away from ``pick`` or ``drop``:
   ``kick``, ``tick``, ``pink``, ``crop``, ...), which says what it heard; that is reported beside the
-  verdict, for whoever reads the transcript. (Judging by the grammar, with keyword spotting as the
-  confidence, recognised 45% of the held-out corpus's commands with 2.8% false ones; the verifier's figures
-  are in the README.)
+  verdict, for whoever reads the transcript. The verdict is the verifier's alone; its figures are in the
+  README.
 
 The command is known when the endpointer closes the utterance, so its latency (end of speech to command)
 is the endpointer's trailing window, measured in stream time; the whole recogniser runs about 30 times
@@ -327,7 +326,7 @@ class Recognizer:
     Parameters
     ----------
     settings : SpeechSettings, optional
-    verifier : armcli.verifier.CommandVerifier, optional
+    verifier : armcli.speech.verifier.CommandVerifier, optional
         Default: the shipped one.
     """
 

@@ -1,4 +1,4 @@
-"""Training the grip-command verifier (:mod:`armcli.verifier`) on synthetic voices.
+"""Training the grip-command verifier (:mod:`armcli.speech.verifier`) on synthetic voices.
 
 Every training clip is drawn from a seed: an espeak-ng voice (an English accent with one of espeak-ng's
 voice variants) or a flite voice, a rate, a pitch, a vocal-tract warp and a signal-to-noise ratio, saying a

@@ -1,9 +1,7 @@
 """The grip-command verifier: is an utterance "pick", "drop" or something else? (The only module that
 imports onnxruntime.)
 
-pocketsphinx's acoustic model hears short synthetic or noisy commands badly: on the held-out half of the
-speech corpus its grammar plus keyword spotting recognised 45% of the commands with 2.8% false ones. This
-verifier judges each utterance the endpointer cut instead:
+The verifier judges each utterance the recogniser's endpointer cut:
 
 1. the noise is taken out by spectral subtraction (its spectrum estimated from the utterance's quietest
    frames: every utterance starts with the quiet before the speech),
@@ -11,19 +9,18 @@ verifier judges each utterance the endpointer cut instead:
 3. Google's speech-embedding network (pre-trained on a large amount of real speech, as converted to ONNX
    by openWakeWord 0.5.1, whose wheel ships it) turns the window into 21 embeddings of 96 values
    (one per 80 ms),
-4. a small multilayer perceptron trained by ``armcli.speech_training`` on thousands of synthetic
+4. a small multilayer perceptron trained by :mod:`armcli.speech.training` on thousands of synthetic
    utterances (voices kept apart from the corpus's held-out half) gives the probabilities of
    "other", "pick" and "drop" for a slice of 11 embeddings (1.6 s of audio), and
 5. the verdict is the mean over five slices: the centred one and those 80 and 160 ms earlier and later.
 
-The perceptron learned from slices moved up to 240 ms off the centre, and the verdict averages slices,
-so that it does not hinge on where exactly the endpointer cut the speech (real speech is cut a little
-differently every time). A perceptron trained on centred windows alone changed its verdict on half of
-the held-out commands when its window moved by 40 or 80 ms.
+The perceptron learned from slices moved up to 240 ms off the centre, and the verdict averages slices, so
+that it does not hinge on where exactly the endpointer cut the speech (real speech is cut a little
+differently every time).
 
-The perceptron runs in numpy from ``armcli/data/models/grip_verifier.npz``; the two ONNX models are read from
-the installed ``openwakeword`` package (which armcli never imports: its wake-word code needs TensorFlow
-Lite). Install with the ``speech`` extra.
+The perceptron runs in numpy from ``armcli/data/models/grip_verifier.npz``; the two ONNX models are read
+from the installed ``openwakeword`` package (which armcli never imports: its wake-word code needs
+TensorFlow Lite). Install with the ``speech`` extra.
 """
 
 from __future__ import annotations

@@ -4,7 +4,7 @@ mediapipe 0.10.21 ships its palm-detection and hand-landmark models inside the w
 (newer releases download models at run time). It needs numpy < 2, so it lives in its own environment:
 ``pip install mediapipe==0.10.21 opencv-python-headless`` there, with armcli on the path. Imports are lazy;
 without mediapipe the functions raise a one-line hint. Landmarks come out in image coordinates
-(x right, y down, normalised to the image) as :mod:`armcli.gestures` expects.
+(x right, y down, normalised to the image) as :mod:`armcli.vision.gestures` expects.
 """
 
 from __future__ import annotations

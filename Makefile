@@ -65,7 +65,7 @@ speech-model: $(VENV)/.installed-test
 
 ## golden: rewrite the golden files of exact-output tests (deliberately)
 golden: $(VENV)/.installed-test
-	ARMCLI_UPDATE_GOLDEN=1 $(BIN)/python -m pytest -q tests/test_render.py tests/test_cli.py
+	ARMCLI_UPDATE_GOLDEN=1 $(BIN)/python -m pytest -q tests/cli/test_render.py tests/cli/test_cli.py
 
 clean:
 	rm -rf $(VENV) build *.egg-info

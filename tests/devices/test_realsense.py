@@ -83,7 +83,8 @@ del recorder
 def write_file(script: str, path) -> None:
     """Write a test recording in a child process: librealsense's software device now and then crashes on
     shutdown, and a crash there must not take the test run with it. Up to three tries."""
-    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(Path(__file__).parent), os.environ.get("PYTHONPATH", "")])}
+    tests = str(Path(__file__).parent.parent)  # the child imports tests/fixtures.py
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([tests, os.environ.get("PYTHONPATH", "")])}
     for _ in range(3):
         if path.exists():
             path.unlink()

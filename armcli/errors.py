@@ -59,3 +59,8 @@ class SynthError(SpeechError):
 
 class TrainingError(SpeechError):
     """Training the speech verifier cannot run (a missing synthesiser or library)."""
+
+
+class Interrupted(BaseException):
+    """Ctrl-C or SIGTERM: raised by the command line's signal handlers (a BaseException, like
+    KeyboardInterrupt, so that no ``except Exception`` swallows it); half-written files are thrown away."""

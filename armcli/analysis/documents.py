@@ -17,6 +17,7 @@ import pandas as pd
 
 from armcli.analysis.analyse import Analysis
 from armcli.analysis.figures import figure_files
+from armcli.errors import ArmcliError
 from armcli.formats.atomic import atomic_folder
 
 
@@ -143,10 +144,45 @@ def render_html(a: Analysis, pngs: dict[str, bytes]) -> str:
     )
 
 
-def write_report(a: Analysis, folder: str | os.PathLike) -> list[Path]:
-    """Write the report folder (replaced whole, atomically); returns the files written."""
+#: The file that marks a folder as a report armcli wrote: the only kind of folder a report may replace.
+REPORT_MARKER = ".armcli-report"
+
+
+def check_report_folder(folder: str | os.PathLike, source: str | os.PathLike | None = None) -> Path:
+    """The report folder, if a report may be written there: a new folder, or a previous armcli report
+    (it holds :data:`REPORT_MARKER`). Anything else (a study, a data folder, ``.``, ``/``) is refused,
+    so that writing a report can never delete what a user keeps.
+
+    Raises
+    ------
+    ArmcliError
+        Naming the folder, and why it cannot be replaced.
+    """
     folder = Path(folder)
+    if source is not None:
+        inside = Path(source).resolve()
+        target = folder.resolve()
+        if target == inside or target in inside.parents:
+            raise ArmcliError(f"{folder}: holds the report's own data ({source}); choose another --out")
+    if folder.exists() or folder.is_symlink():
+        if not folder.is_dir() or folder.is_symlink():
+            raise ArmcliError(f"{folder}: exists and is not a folder; choose another --out")
+        if not (folder / REPORT_MARKER).is_file():
+            raise ArmcliError(
+                f"{folder}: is not a report armcli wrote (no {REPORT_MARKER}); armcli replaces only "
+                "its own reports: choose another --out, or move the folder away"
+            )
+    return folder
+
+
+def write_report(a: Analysis, folder: str | os.PathLike) -> list[Path]:
+    """Write the report folder (replaced whole, atomically, and only if :func:`check_report_folder` allows
+    it); returns the files written."""
+    folder = check_report_folder(folder)
     with atomic_folder(folder) as staging:
+        (staging / REPORT_MARKER).write_text(
+            "armcli report: this folder is replaced whole by the next one\n", encoding="utf-8"
+        )
         files = figure_files(a)
         for name, (png, svg) in files.items():
             (staging / f"{name}.png").write_bytes(png)

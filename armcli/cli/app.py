@@ -10,6 +10,7 @@ Heavy libraries (pandas, pymunk, matplotlib) load inside the commands that need 
 from __future__ import annotations
 
 import json
+import signal
 import sys
 from pathlib import Path
 from typing import Annotated, Optional
@@ -31,7 +32,7 @@ from armcli.cli.options import (
     fail,
     user_errors,
 )
-from armcli.errors import ArmcliError
+from armcli.errors import ArmcliError, Interrupted
 
 APP_SETTINGS = dict(
     name="armcli",
@@ -231,19 +232,21 @@ def study_run(
     workers: Annotated[int, typer.Option("--workers", "-w", help="Sessions run in parallel on local cores.")] = 1,
     force: Annotated[bool, typer.Option("--force", help="Run every session again, not only the missing ones.")] = False,
 ) -> None:
-    """Run every missing session of a study, in parallel; a killed run resumes where it stopped."""
+    """Run every missing or damaged session of a study, in parallel; a killed run resumes where it stopped."""
     from armcli.cli.render import TrialProgress
-    from armcli.study.runner import plan_runs, run_study
-    from armcli.study.spec import load_study
+    from armcli.study import load_study, plan_runs, run_study
 
     with user_errors():
         spec = load_study(folder)
-        todo = len(plan_runs(spec, force))
-        with TrialProgress(f"study {spec.name}", max(todo, 1)) as bar:
-            done = run_study(spec, workers=workers, force=force, progress=bar.update)
+        todo = plan_runs(spec, force)
+        for job in todo:
+            if job.damage is not None:
+                typer.echo(f"Warning: {job.folder}: {job.damage}; running it again", err=True)
+        with TrialProgress(f"study {spec.name}", max(len(todo), 1)) as bar:
+            done = run_study(spec, workers=workers, force=force, progress=bar.update, planned=todo)
     total = len(spec.sessions())
     typer.echo(
-        f"{spec.name}: ran {len(done)} session(s); {total - todo + len(done)} of {total} present "
+        f"{spec.name}: ran {len(done)} session(s); {total - len(todo) + len(done)} of {total} present "
         f"in {folder / 'sessions'}"
     )
 
@@ -491,17 +494,46 @@ def _app_for(args: list[str]) -> typer.Typer:
     return app
 
 
-def run() -> None:
-    """Console-script entry point."""
+def _interrupted(signum, frame) -> None:
+    """Ctrl-C and SIGTERM end armcli alike: what is half-written is thrown away, what is done is kept."""
+    raise Interrupted
+
+
+def invoke(args: list[str]) -> int:
+    """Run the command line ``args``; returns the exit code. Every failure is one ``Error: ...`` line on
+    stderr (a usage error adds the usage hint on the next line): 2 for bad input, 130 when interrupted."""
+    # typer 0.26 carries its own click; its exception classes are not re-exported (typer is pinned).
+    from typer._click.exceptions import ClickException, NoArgsIsHelpError, UsageError
+
+    previous = {sig: signal.signal(sig, _interrupted) for sig in (signal.SIGINT, signal.SIGTERM)}
     try:
-        _app_for(sys.argv[1:])()
-    except KeyboardInterrupt:
+        result = _app_for(args)(args, prog_name="armcli", standalone_mode=False)
+        return result if isinstance(result, int) else 0
+    except NoArgsIsHelpError:
+        return 2  # a group named without a command: its help is shown
+    except UsageError as exc:
+        typer.echo(f"Error: {exc.format_message()}", err=True)
+        if exc.ctx is not None:
+            typer.echo(f"{exc.ctx.get_usage()}  (see {exc.ctx.command_path} --help)", err=True)
+        return 2
+    except ClickException as exc:
+        typer.echo(f"Error: {exc.format_message()}", err=True)
+        return exc.exit_code if exc.exit_code else 2
+    except (Interrupted, KeyboardInterrupt, typer.Abort):
         typer.echo("Error: interrupted", err=True)
-        sys.exit(130)
+        return 130
     except OSError as exc:  # a full disk, a folder without write permission: the system's own words
         where = f"{exc.filename}: " if exc.filename else ""
         typer.echo(f"Error: {where}{exc.strerror or exc}", err=True)
-        sys.exit(2)
+        return 2
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+
+
+def run() -> None:
+    """Console-script entry point."""
+    sys.exit(invoke(sys.argv[1:]))
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -19,6 +19,12 @@ def build_report(
     out: Path | None,
 ):
     """Returns (analysis, report folder)."""
+    from armcli.analysis.documents import check_report_folder
+
+    if not source.exists():
+        raise ArmcliError(f"{source}: no such file or study folder")
+    default = source / "report" if source.is_dir() else source.with_name(f"{source.stem}-report")
+    target = check_report_folder(out or default, source)  # before any work: never replace what a user keeps
     import pandas as pd
 
     from armcli.analysis.analyse import Columns, analyse, prepare_table
@@ -56,10 +62,7 @@ def build_report(
             left_out=left_out,
             condition_order=list(spec.interfaces),
         )
-        target = out or source / "report"
     else:
-        if not source.exists():
-            raise ArmcliError(f"{source}: no such file or study folder")
         try:
             frame = pd.read_csv(source)
         except (OSError, UnicodeDecodeError, pd.errors.ParserError, pd.errors.EmptyDataError) as exc:
@@ -91,6 +94,5 @@ def build_report(
                 order=None,
             )
         analysis = analyse(table, cols, f"Trials from {source.name}")
-        target = out or source.with_name(f"{source.stem}-report")
     write_report(analysis, target)
     return analysis, target

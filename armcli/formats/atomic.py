@@ -11,6 +11,16 @@ from pathlib import Path
 from typing import Any
 
 
+def _read_umask() -> int:
+    current = os.umask(0)  # reading the umask means setting it; it is put back at once
+    os.umask(current)
+    return current
+
+
+# Read once, at import: setting the umask (even back) while other threads create files would be a race.
+_UMASK = _read_umask()
+
+
 @contextmanager
 def atomic_folder(path: str | os.PathLike) -> Iterator[Path]:
     """Build a folder under a temporary name beside ``path`` and rename it into place only on success,
@@ -20,6 +30,7 @@ def atomic_folder(path: str | os.PathLike) -> Iterator[Path]:
     path.parent.mkdir(parents=True, exist_ok=True)
     staging = Path(tempfile.mkdtemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent))
     try:
+        os.chmod(staging, 0o777 & ~_UMASK)  # mkdtemp's folders are owner-only; give what mkdir would
         yield staging
         if path.exists():
             old = path.with_name(f".{path.name}.old")
@@ -32,15 +43,6 @@ def atomic_folder(path: str | os.PathLike) -> Iterator[Path]:
     except BaseException:
         shutil.rmtree(staging, ignore_errors=True)
         raise
-
-
-def _read_umask() -> int:
-    current = os.umask(0)  # reading the umask means setting it; it is put back at once
-    os.umask(current)
-    return current
-
-
-_UMASK = _read_umask()
 
 
 @contextmanager

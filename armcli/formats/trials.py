@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import csv
+import hashlib
 import io
+import json
 import math
 import os
 from pathlib import Path
@@ -37,11 +39,55 @@ def write_session(folder: str | os.PathLike, result: SessionResult, compress: bo
     return trials, events
 
 
+#: A study session's metadata, written last: its ``files`` (SHA-256 of each) say the session is complete.
+SESSION_META = "session.json"
+
+
+def _sha256(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def write_session_meta(folder: str | os.PathLike, meta: dict) -> Path:
+    """Write ``session.json`` into a session folder, last: ``meta`` plus the SHA-256 of every other file,
+    which is what makes the session complete (see :func:`session_damage`)."""
+    folder = Path(folder)
+    files = {p.name: _sha256(p) for p in sorted(folder.iterdir()) if p.is_file() and p.name != SESSION_META}
+    path = folder / SESSION_META
+    with atomic_write(path) as handle:
+        handle.write(json.dumps({**meta, "files": files}, indent=2, sort_keys=True) + "\n")
+    return path
+
+
+def session_damage(folder: str | os.PathLike) -> str | None:
+    """Why a session folder is not a complete session (None when it is): no ``session.json`` (the run that
+    wrote it did not finish), one that is unreadable or lists no files, a listed file missing or changed,
+    or a ``trials.csv`` that does not read."""
+    folder = Path(folder)
+    path = folder / SESSION_META
+    try:
+        meta = json.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        return f"no {SESSION_META} (incomplete)"
+    except (OSError, UnicodeDecodeError, ValueError) as exc:
+        return f"{SESSION_META} unreadable ({exc})"
+    files = meta.get("files") if isinstance(meta, dict) else None
+    if not isinstance(files, dict) or "trials.csv" not in files:
+        return f"{SESSION_META} lists no files (written by an older armcli, or damaged)"
+    for name, digest in sorted(files.items()):
+        try:
+            if _sha256(folder / str(name)) != digest:
+                return f"{name} changed since it was written"
+        except OSError:
+            return f"{name} missing"
+    try:
+        read_trials_csv(folder / "trials.csv")
+    except StudyError as exc:
+        return str(exc)
+    return None
+
+
 _INT_FIELDS = {"task", "trial", "collisions", "pick_commands", "drop_commands", "ik_failures"}
-
-
 _BOOL_FIELDS = {"success", "timeout"}
-
 
 _STR_FIELDS = {"participant", "interface"}
 

@@ -3,7 +3,7 @@
 
 from __future__ import annotations
 
-from armcli.study.runner import SessionJob, clean_staging, plan_runs, run_job, run_study
+from armcli.study.runner import SessionJob, clean_staging, plan_runs, run_job, run_study, study_lock
 from armcli.study.spec import (
     SESSION_DIR,
     RecordedSession,
@@ -33,4 +33,5 @@ __all__ = [
     "run_study",
     "session_folder",
     "session_seed",
+    "study_lock",
 ]

@@ -8,19 +8,24 @@ number of workers.
 
 from __future__ import annotations
 
-import json
+import fcntl
+import multiprocessing
+import os
 import shutil
-from concurrent.futures import ProcessPoolExecutor, as_completed
+import signal
+import sys
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 
 from armcli.errors import ArmcliError, StudyError
-from armcli.formats.atomic import atomic_folder, atomic_write
+from armcli.formats.atomic import atomic_folder
 from armcli.formats.toml_files import load_arm, load_interface_settings, load_world
-from armcli.formats.trials import write_session
+from armcli.formats.trials import session_damage, write_session, write_session_meta
 from armcli.sim.participants import ParticipantParams
 from armcli.speech.replay import read_replay
-from armcli.study.spec import SESSION_DIR, StudySpec, participant_params, session_folder, session_seed
+from armcli.study.spec import LOCK_FILE, SESSION_DIR, StudySpec, participant_params, session_folder, session_seed
 
 
 @dataclass(frozen=True)
@@ -39,16 +44,19 @@ class SessionJob:
     recording: str | None
     voice_seed: int | None = None  # speak through the recogniser with this voice (depth, scripted)
     settings_path: str | None = None  # the interface's settings file (None: the shipped one)
+    damage: str | None = None  # why the session already there is redone (None: it was missing)
 
 
 def plan_runs(spec: StudySpec, force: bool = False) -> list[SessionJob]:
-    """The sessions a run has to do: every missing one (or all with ``force``)."""
+    """The sessions a run has to do: every missing or damaged one (see
+    :func:`~armcli.formats.trials.session_damage`), or all with ``force``."""
     recorded = {(r.participant, r.interface, r.task): r.path for r in spec.recordings}
     orders = spec.orders()
     jobs = []
     for participant, interface, task in spec.sessions():
         target = session_folder(spec, participant, interface, task)
-        if target.exists() and not force:
+        damage = session_damage(target) if target.exists() else None
+        if target.exists() and damage is None and not force:
             continue
         recording = recorded.get((participant, interface, task))
         jobs.append(
@@ -67,6 +75,7 @@ def plan_runs(spec: StudySpec, force: bool = False) -> list[SessionJob]:
                 recording=None if recording is None else str(recording),
                 voice_seed=spec.seed if spec.speech_audio and interface == "depth" and not recording else None,
                 settings_path=str(spec.settings_paths[interface]) if interface in spec.settings_paths else None,
+                damage=damage,
             )
         )
     return jobs
@@ -114,8 +123,7 @@ def run_job(job: SessionJob) -> str:
             "source": "recording" if events is not None else "scripted",
             "simulated_s": result.simulated_s,
         }
-        with atomic_write(staging / "session.json") as handle:
-            handle.write(json.dumps(meta, indent=2, sort_keys=True) + "\n")
+        write_session_meta(staging, meta)  # last: it marks the session complete
     return str(target)
 
 
@@ -132,28 +140,71 @@ def clean_staging(spec: StudySpec) -> int:
     return removed
 
 
-def run_study(spec: StudySpec, workers: int = 1, force: bool = False, progress=None) -> list[str]:
-    """Run every missing session on ``workers`` local processes; returns the folders written."""
+@contextmanager
+def study_lock(spec: StudySpec) -> Iterator[None]:
+    """Hold the study's lock (``.armcli-lock`` in its folder) for a run; a second run on the same study
+    does not wait but says who holds it (flock: released by the system when the holder dies)."""
+    path = spec.folder / LOCK_FILE
+    handle = open(path, "a+")  # held for the whole run
+    try:
+        try:
+            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            handle.seek(0)
+            holder = handle.read().strip() or "another process"
+            raise StudyError(
+                f"{spec.folder}: another armcli run holds the study ({holder}); wait for it to finish"
+            ) from None
+        handle.seek(0)
+        handle.truncate()
+        handle.write(f"pid {os.getpid()}\n")
+        handle.flush()
+        yield
+    finally:
+        handle.close()
+
+
+def _worker_start() -> None:
+    """A pool worker dies with the run that started it (even a kill -9 of it), and leaves Ctrl-C to it."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    if sys.platform.startswith("linux"):
+        import ctypes
+
+        pr_set_pdeathsig = 1
+        ctypes.CDLL(None, use_errno=True).prctl(pr_set_pdeathsig, signal.SIGKILL)
+    if os.getppid() == 1:  # the parent died before the line above: do not run as an orphan
+        os._exit(1)
+
+
+def run_study(
+    spec: StudySpec, workers: int = 1, force: bool = False, progress=None, planned: list[SessionJob] | None = None
+) -> list[str]:
+    """Run every missing or damaged session (see :func:`plan_runs`; or ``planned``) on up to ``workers``
+    local processes, holding the study's lock; returns the folders written."""
     if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
         raise ArmcliError(f"workers must be a whole number >= 1, got {workers!r}")
-    clean_staging(spec)
-    jobs = plan_runs(spec, force)
-    done: list[str] = []
-    if workers == 1 or len(jobs) <= 1:
-        for job in jobs:
-            done.append(run_job(job))
-            if progress:
-                progress(len(done), len(jobs))
-        return done
-    with ProcessPoolExecutor(max_workers=workers) as pool:
-        futures = [pool.submit(run_job, job) for job in jobs]
-        try:
-            for future in as_completed(futures):
-                done.append(future.result())
+    with study_lock(spec):
+        clean_staging(spec)
+        jobs = plan_runs(spec, force) if planned is None else planned
+        done: list[str] = []
+        if workers == 1 or len(jobs) <= 1:
+            for job in jobs:
+                done.append(run_job(job))
                 if progress:
                     progress(len(done), len(jobs))
+            return done
+        context = multiprocessing.get_context("fork")
+        pool = context.Pool(min(workers, len(jobs)), initializer=_worker_start)
+        try:
+            for folder in pool.imap_unordered(run_job, jobs):
+                done.append(folder)
+                if progress:
+                    progress(len(done), len(jobs))
+            pool.close()
         except BaseException:
-            for future in futures:
-                future.cancel()
+            pool.terminate()  # no worker outlives a failed or interrupted run
             raise
-    return sorted(done)
+        finally:
+            pool.join()
+        return sorted(done)

@@ -22,6 +22,8 @@ STUDY_FORMAT_VERSION = 1
 
 
 SESSION_DIR = "sessions"
+#: Held (flock) by a run of the study, so that two runs never work on one study at once.
+LOCK_FILE = ".armcli-lock"
 
 
 def balanced_latin_square(conditions: list[str]) -> list[list[str]]:

@@ -7,7 +7,7 @@ from pathlib import Path
 
 from armcli.errors import ArmcliError, StudyError
 from armcli.formats.atomic import atomic_write
-from armcli.formats.trials import read_trials_csv
+from armcli.formats.trials import read_trials_csv, session_damage
 from armcli.sim.tasks import TRIAL_FIELDS
 from armcli.study.spec import SESSION_DIR, StudySpec, session_folder
 
@@ -58,6 +58,10 @@ def load_study_trials(spec: StudySpec) -> StudyData:
                 f"{folder / 'trials.csv'}: holds trials of {wrong[0]['participant']}/"
                 f"{wrong[0]['interface']}/task {wrong[0]['task']}, not of this folder; session left out"
             )
+            continue
+        damage = session_damage(folder)
+        if damage is not None:
+            problems.append(f"{folder}: {damage}; session left out (`armcli study run` runs it again)")
             continue
         trial_numbers = [r["trial"] for r in records]
         if len(set(trial_numbers)) != len(trial_numbers):

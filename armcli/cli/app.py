@@ -190,11 +190,12 @@ def session(
             settings=settings,
         )
         listener = scripted_listener(plan, speech_audio, live)
-        lost = None
+        outcome = None
         if live:
             from armcli.cli.live import run_live
 
-            result, lost, _ = run_live(plan)
+            outcome = run_live(plan)
+            result = outcome.result
         else:
             with TrialProgress(
                 f"{plan.config.interface} task {plan.config.rules.task}", plan.config.rules.trials
@@ -209,9 +210,16 @@ def session(
                     listener=listener,
                 )
         finish_session(result, out, save_recording)
-    if lost is not None:
-        kept = f"; what was recorded so far is in {save_recording or out}" if (save_recording or out) else ""
-        raise fail(f"the {plan.config.interface} device went away at {lost:.2f} s{kept}")
+    if outcome is not None and (outcome.lost_at is not None or outcome.interrupted):
+        saved = [str(p) for p in (out, save_recording) if p is not None]
+        kept = (
+            f"; the {len(result.trials)} trial(s) done so far are in {' and '.join(saved)}"
+            if saved
+            else (f"; {len(result.trials)} trial(s) done (give --out to keep them)")
+        )
+        if outcome.interrupted:
+            raise fail(f"interrupted at {result.simulated_s:.2f} s{kept}", 130)
+        raise fail(f"the {plan.config.interface} device went away at {outcome.lost_at:.2f} s{kept}")
     if as_json:
         typer.echo(render_session_json(result))
     else:
@@ -317,9 +325,15 @@ def record(
             world=world,
             settings=None,
         )
-        result, lost = record_live(plan, out, mic)
-    if lost is not None:
-        raise fail(f"the {interface} device went away at {lost:.2f} s; what was recorded so far is in {out}")
+        outcome = record_live(plan, out, mic)
+    result = outcome.result
+    if outcome.interrupted:
+        raise fail(
+            f"interrupted at {result.simulated_s:.2f} s; the {len(result.trials)} trial(s) done so far are in {out}",
+            130,
+        )
+    if outcome.lost_at is not None:
+        raise fail(f"the {interface} device went away at {outcome.lost_at:.2f} s; what was recorded so far is in {out}")
     done = sum(r.success for r in result.trials)
     typer.echo(f"{len(result.trials)} trial(s), {done} succeeded; recording written to {out}")
 

@@ -8,13 +8,18 @@ typed is the session's recording, replayable like any other.
 
 from __future__ import annotations
 
+import signal
 import time
+from dataclasses import dataclass
 from pathlib import Path
+
+import numpy as np
 
 from armcli.devices.base import LiveDevice
 from armcli.devices.terminal import TerminalKeys, cbreak, stdin_fd
 from armcli.errors import ArmcliError
 from armcli.formats.recording import session_header, write_recording
+from armcli.sim.session import SessionResult
 
 
 class Pacer:
@@ -41,11 +46,22 @@ class Pacer:
         return bool(self.stop and self.stop())
 
 
-def run_live(plan, microphone: bool = False):
+@dataclass
+class LiveOutcome:
+    """How a live session ended: its result (the trials done so far), when its device went away (None if
+    it did not), the microphone's audio (None without one) and whether Ctrl-C or SIGTERM ended it."""
+
+    result: SessionResult
+    lost_at: float | None
+    audio: np.ndarray | None
+    interrupted: bool
+
+
+def run_live(plan, microphone: bool = False) -> LiveOutcome:
     """A live session in this terminal: the keyboard, a joystick or a depth camera drives the arm; the
     terminal shows the scene, and Esc Esc ends the session. With ``microphone`` (depth interface) spoken
-    commands go through the recogniser too. Returns (result, device lost at or None, the microphone's
-    audio or None)."""
+    commands go through the recogniser too. Ctrl-C (or SIGTERM) ends the session the same way, keeping the
+    trials done so far, and says so in the outcome."""
     from armcli.cli.render import LiveScreen
     from armcli.sim.session import run_session
 
@@ -71,6 +87,11 @@ def run_live(plan, microphone: bool = False):
                     device.close()
                     raise
         source = keys if device is keys else WithQuitKeys(device, keys)
+
+        def stop_here(signum, frame) -> None:
+            keys.quit = keys.interrupted = True  # the session ends at its next tick, keeping its trials
+
+        previous = {sig: signal.signal(sig, stop_here) for sig in (signal.SIGINT, signal.SIGTERM)}
         try:
             with LiveScreen(plan.arm, plan.layout, plan.config.rules.trials) as screen:
                 pacer = Pacer(screen.draw, stop=lambda: keys.quit or device.lost_at is not None)
@@ -78,8 +99,10 @@ def run_live(plan, microphone: bool = False):
                     plan.arm, plan.layout, plan.config, settings=plan.settings, source=source, observer=pacer
                 )
         finally:
+            for sig, handler in previous.items():
+                signal.signal(sig, handler)
             device.close()
-    return result, device.lost_at, device.audio()
+    return LiveOutcome(result, device.lost_at, device.audio(), keys.interrupted)
 
 
 class WithQuitKeys(LiveDevice):
@@ -93,10 +116,11 @@ class WithQuitKeys(LiveDevice):
         return self.device.events_until(t)
 
 
-def record_live(plan, out: Path, microphone: bool):
+def record_live(plan, out: Path, microphone: bool) -> LiveOutcome:
     """``armcli record``: a live session written as a recording (the microphone's audio, with
-    ``microphone``, beside it as ``OUT.wav``); returns (result, device lost at or None)."""
-    result, lost, audio = run_live(plan, microphone=microphone)
+    ``microphone``, beside it as ``OUT.wav``), however it ended."""
+    outcome = run_live(plan, microphone=microphone)
+    result, audio = outcome.result, outcome.audio
     header = session_header(result)
     if audio is not None:
         from armcli.speech.audio import write_wav
@@ -107,4 +131,4 @@ def record_live(plan, out: Path, microphone: bool):
         # For listening again or re-analysis; replay uses the recognised speech events themselves.
         header = {**header, "microphone_audio": wav.name}
     write_recording(out, header, result.events, result.camera)
-    return result, lost
+    return outcome

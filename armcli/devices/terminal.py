@@ -60,7 +60,10 @@ def parse(text: str) -> list[str]:
                     i += len(seq)
                     break
             else:
-                i = _skip_escape(text, i)  # a sequence armcli does not use: skip all of it
+                end = _skip_escape(text, i)  # a sequence armcli does not use: skip all of it
+                if end == i + 1:
+                    keys.append("escape")  # a lone Esc (a key armcli's key maps cannot use)
+                i = end
             continue
         ch = text[i]
         if ch.isprintable():
@@ -113,6 +116,8 @@ class TerminalKeys(LiveDevice):
         self.fd = fd
         self.held = held or HeldKeys()
         self.quit = False
+        self.interrupted = False
+        self._escapes = 0  # lone Esc presses in a row, across reads (a person types them apart)
 
     def events_until(self, t: float, observation=None) -> list:
         events = []
@@ -121,9 +126,14 @@ class TerminalKeys(LiveDevice):
             if not data:
                 break
             text = data.decode("utf-8", errors="ignore")
-            if "\x03" in text or "\x1b\x1b" in text:  # Ctrl-C, or Esc twice: stop
-                self.quit = True
+            if "\x03" in text:  # Ctrl-C typed as a key (the terminal sends no signal): stop
+                self.quit = self.interrupted = True
             for key in parse(text):
+                if key == "escape":
+                    self._escapes += 1
+                    self.quit = self.quit or self._escapes >= 2  # Esc twice: stop
+                    continue
+                self._escapes = 0
                 events += self.held.press(key, t)
         return events + self.held.expire(t)
 

@@ -2,16 +2,19 @@
 
 from __future__ import annotations
 
+import json
 import os
 import pty
+import re
 import select
+import signal
 import subprocess
 import sys
 import time
 
 import pytest
 
-from armcli.devices.terminal import HeldKeys, parse
+from armcli.devices.terminal import HeldKeys, TerminalKeys, parse
 from armcli.events import KeyDown, KeyUp
 
 
@@ -38,8 +41,9 @@ def test_a_single_tap_is_released_after_the_first_delay():
     assert held.expire(1.4) == [] and held.expire(1.51) == [KeyUp(1.51, "e")]
 
 
-def drive(args, keys_at, timeout=40.0):
-    """Run armcli in a pseudo-terminal, typing ``keys_at`` = [(seconds after start, text), ...]."""
+def drive(args, keys_at, timeout=40.0, interrupt_at=None):
+    """Run armcli in a pseudo-terminal, typing ``keys_at`` = [(seconds after start, text), ...], and
+    sending it SIGINT (as Ctrl-C in its terminal would) ``interrupt_at`` seconds after the start."""
     master, slave = pty.openpty()
     env = dict(os.environ, TERM="xterm", COLUMNS="120", LINES="50")
     proc = subprocess.Popen(
@@ -51,6 +55,9 @@ def drive(args, keys_at, timeout=40.0):
         now = time.monotonic() - start
         while pending and pending[0][0] <= now:
             os.write(master, pending.pop(0)[1].encode())
+        if interrupt_at is not None and now >= interrupt_at and proc.poll() is None:
+            proc.send_signal(signal.SIGINT)
+            interrupt_at = None
         ready = select.select([master], [], [], 0.02)[0]
         chunk = b""
         if ready:
@@ -115,6 +122,52 @@ def test_a_live_session_driven_in_a_terminal_replays_identically(tmp_path):
     assert (tmp_path / "replay" / "trials.csv").read_text() == (out / "trials.csv").read_text()
 
 
+def test_esc_twice_ends_the_session_even_when_typed_apart():
+    read_end, write_end = os.pipe()
+    keys = TerminalKeys(read_end)
+    os.write(write_end, b"w\x1b")
+    keys.events_until(0.1)
+    assert not keys.quit  # one Esc: nothing yet
+    os.write(write_end, b"\x1b")
+    keys.events_until(0.4)  # the second one, in another read
+    assert keys.quit and not keys.interrupted
+    again = TerminalKeys(read_end)
+    os.write(write_end, b"\x1bd\x1b")  # Esc, a key, Esc: not twice in a row
+    again.events_until(0.5)
+    assert not again.quit
+    os.close(read_end)
+    os.close(write_end)
+
+
+@pytest.mark.slow
+def test_ctrl_c_keeps_the_trials_done_and_the_recording(tmp_path):
+    out, rec = tmp_path / "live", tmp_path / "live.jsonl"
+    args = [
+        "session",
+        "-i",
+        "keyboard",
+        "--live",
+        "--trials",
+        "5",
+        "--time-limit",
+        "1",
+        "--out",
+        str(out),
+        "--save-recording",
+        str(rec),
+    ]
+    code, screen = drive(args, [], interrupt_at=3.0)  # 1 s trials: some timed out, one under way
+    assert code == 130, screen[-2000:]
+    said = re.search(
+        r"Error: interrupted at [\d.]+ s; the (\d) trial\(s\) done so far are in (\S+) and (\S+)\r", screen
+    )
+    assert said and said.group(2, 3) == (str(out), str(rec)), screen[-600:]
+    done = int(said.group(1))
+    assert done >= 1 and len((out / "trials.csv").read_text().splitlines()) == 1 + done
+    header = json.loads(rec.read_text().splitlines()[0])
+    assert header["trials"] == 5 and header["format"] == "armcli.recording"
+
+
 def test_live_without_a_terminal_is_a_clear_error():
     done = subprocess.run(
         [sys.executable, "-m", "armcli", "session", "--live", "--trials", "1"],
@@ -172,6 +225,6 @@ def test_a_device_lost_mid_session_keeps_what_was_recorded(tmp_path, monkeypatch
     os.close(read_end)
     os.close(write_end)
     assert result.exit_code == 2
-    assert f"the joystick device went away at 1.00 s; what was recorded so far is in {rec}" in result.output
+    assert f"the joystick device went away at 1.00 s; the 0 trial(s) done so far are in {rec}" in result.output
     header, events = read_recording(rec, "joystick")
     assert header["interface"] == "joystick" and [e.type for e in events] == ["joy_axis"]

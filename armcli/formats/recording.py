@@ -9,16 +9,19 @@ from __future__ import annotations
 import gzip
 import json
 import os
+import zlib
 from pathlib import Path
 from typing import Any
 
-from armcli.errors import RecordingError
+from armcli.errors import ArmcliError, RecordingError
 from armcli.events import EVENT_TYPES
 from armcli.formats.atomic import atomic_write
 from armcli.formats.toml_files import arm_to_mapping, check_type
 from armcli.kinematics import ArmSpec
 from armcli.sim.layout import WorldLayout, layout_to_mapping
 from armcli.sim.session import SessionConfig, SessionResult
+from armcli.sim.tasks import TaskRules
+from armcli.vision.gestures import GESTURES
 
 RECORDING_FORMAT = "armcli.recording"
 RECORDING_VERSION = 1
@@ -130,30 +133,80 @@ def write_recording(path: str | os.PathLike, header: dict, events: list, camera:
             handle.write(text)
 
 
+#: The most a recording may hold once decompressed, and the longest line, in bytes (a 15-trial session is
+#: about 1-3 MB; a line of 21 landmarks about 1 kB); a bigger file is refused with the limit in the message.
+MAX_RECORDING_BYTES = 256 * 1024 * 1024
+MAX_LINE_BYTES = 1024 * 1024
+#: The event types each interface's recordings may hold (``camera`` lines are logged state).
+INTERFACE_EVENTS = {
+    "keyboard": {"key_down", "key_up", "camera"},
+    "joystick": {"joy_axis", "joy_button"},
+    "depth": {"hand", "speech", "speech_audio", "gesture", "hand_landmarks"},
+}
+#: Key names a recording may hold: single printable characters and the named keys a terminal sends.
+NAMED_KEYS = {"up", "down", "left", "right", "page_up", "page_down"}
+
+
+def _read_capped(path: Path) -> bytes:
+    """The file's bytes (decompressed when it ends in .gz), refusing more than :data:`MAX_RECORDING_BYTES`."""
+    opener = gzip.open if path.suffix == ".gz" else open
+    with opener(path, "rb") as handle:
+        data = handle.read(MAX_RECORDING_BYTES + 1)
+    if len(data) > MAX_RECORDING_BYTES:
+        raise RecordingError(f"{path}: more than {MAX_RECORDING_BYTES // 2**20} MB of recording (the limit)")
+    return data
+
+
+def _out_of_range(kind: str, data: dict) -> str | None:
+    """What is wrong with an event's values (None if nothing): the ranges the interfaces define."""
+    if kind in ("key_down", "key_up"):
+        key = data["key"]
+        if not (len(key) == 1 and key.isprintable()) and key not in NAMED_KEYS:
+            return f"field 'key': {key!r} is not a key (one printable character, or {', '.join(sorted(NAMED_KEYS))})"
+    elif kind == "joy_axis":
+        if data["axis"] not in ("x", "y"):
+            return f"field 'axis': must be 'x' or 'y', got {data['axis']!r}"
+        if not -1.0 <= data["value"] <= 1.0:
+            return f"field 'value': must be in [-1, 1], got {data['value']!r}"
+    elif kind == "joy_button":
+        if data["button"] not in (1, 2, 3, 4):
+            return f"field 'button': must be 1-4, got {data['button']!r}"
+    elif kind == "gesture":
+        if data["name"] not in GESTURES:
+            return f"field 'name': must be one of {', '.join(GESTURES)}, got {data['name']!r}"
+    elif kind == "hand":
+        if any(abs(data[a]) > 10.0 for a in ("x", "y", "z")):
+            return "position: each coordinate must be within 10 m of the camera"
+    elif kind in ("speech", "speech_audio"):
+        text = data["token" if kind == "speech" else "audio"]
+        if not text or len(text) > 1000 or not text.isprintable():
+            return "field: must be a line of 1-1000 printable characters"
+    return None
+
+
 def read_recording(path: str | os.PathLike, interface: str | None = None) -> tuple[dict, list]:
     """Read and validate a recording; returns (header, input events in order).
 
     Raises
     ------
     RecordingError
-        ``file:line: ...`` for a missing file, a truncated or non-JSON line, a wrong format or schema
-        version, an unknown event type, a missing or mistyped field, a NaN or infinity, a time stamp that
-        goes back, or (with ``interface``) a recording made with another interface.
+        ``file:line: ...`` for a missing, damaged or too large file, a truncated, too long or non-JSON line,
+        a wrong format or schema version, an unknown event type or one the interface does not take, a
+        missing, mistyped or out-of-range field, a NaN or infinity, a time stamp that goes back, or (with
+        ``interface``) a recording made with another interface.
     """
     path = Path(path)
     try:
-        if path.suffix == ".gz":
-            with gzip.open(path, "rt", encoding="utf-8") as handle:
-                text = handle.read()
-        else:
-            text = path.read_text(encoding="utf-8")
+        text = _read_capped(path).decode("utf-8")
     except FileNotFoundError:
         raise RecordingError(f"{path}: file not found") from None
-    except (EOFError, gzip.BadGzipFile) as exc:
+    except (EOFError, gzip.BadGzipFile, zlib.error) as exc:
         raise RecordingError(f"{path}: damaged gzip file ({exc})") from None
     except IsADirectoryError:
         raise RecordingError(f"{path}: is a folder, not a recording") from None
-    except (OSError, UnicodeDecodeError) as exc:
+    except UnicodeDecodeError as exc:
+        raise RecordingError(f"{path}: not UTF-8 text ({exc.reason} at byte {exc.start})") from None
+    except OSError as exc:
         raise RecordingError(f"{path}: cannot read: {exc}") from None
     lines = text.split("\n")
     if lines and lines[-1] == "":
@@ -162,12 +215,17 @@ def read_recording(path: str | os.PathLike, interface: str | None = None) -> tup
         raise RecordingError(f"{path}:{len(lines)}: truncated line (no newline at the end of the file)")
     if not lines:
         raise RecordingError(f"{path}:1: empty file, expected a header line")
+    for number, line in enumerate(lines, start=1):
+        if len(line) > MAX_LINE_BYTES:
+            raise RecordingError(f"{path}:{number}: line longer than {MAX_LINE_BYTES // 1024} kB (the limit)")
 
     def parse(number: int, line: str) -> dict:
         try:
             data = json.loads(line, parse_constant=_reject_constant)
         except ValueError as exc:
             raise RecordingError(f"{path}:{number}: not valid JSON ({exc})") from None
+        except RecursionError:
+            raise RecordingError(f"{path}:{number}: JSON nested too deep") from None
         if not isinstance(data, dict):
             raise RecordingError(f"{path}:{number}: expected a JSON object")
         return data
@@ -182,8 +240,21 @@ def read_recording(path: str | os.PathLike, interface: str | None = None) -> tup
     for name, expected in _HEADER_FIELDS.items():
         if not check_type(header.get(name), expected):
             raise RecordingError(f"{path}:1: header field '{name}' missing or not a {expected.__name__}")
+    if header["interface"] not in INTERFACE_EVENTS:
+        raise RecordingError(f"{path}:1: header field 'interface': unknown interface {header['interface']!r}")
     if interface is not None and header["interface"] != interface:
         raise RecordingError(f"{path}:1: recorded with interface '{header['interface']}', not '{interface}'")
+    try:  # the same bounds as a session that is run, so that a replay cannot run away
+        SessionConfig(
+            header["interface"],
+            TaskRules(header["task"], header["trials"], header["time_limit_s"]),
+            header["participant"],
+            header["seed"],
+            header["dt_s"],
+        )
+    except ArmcliError as exc:
+        raise RecordingError(f"{path}:1: header: {exc}") from None
+    allowed = INTERFACE_EVENTS[header["interface"]]
     events = []
     last_t = 0.0
     for number, line in enumerate(lines[1:], start=2):
@@ -208,6 +279,11 @@ def read_recording(path: str | os.PathLike, interface: str | None = None) -> tup
         extra = sorted(set(data) - set(fields) - {"t", "type"})
         if extra:
             raise RecordingError(f"{path}:{number}: {kind} has unknown field '{extra[0]}'")
+        if kind not in allowed:
+            raise RecordingError(f"{path}:{number}: a {kind} event in a {header['interface']} recording")
+        wrong = _out_of_range(kind, data)
+        if wrong:
+            raise RecordingError(f"{path}:{number}: {kind} {wrong}")
         if kind == "camera":
             continue
         if kind == "hand_landmarks":

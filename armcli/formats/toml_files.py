@@ -129,8 +129,8 @@ def arm_from_mapping(data: dict[str, Any], source: str = "<arm>") -> ArmSpec:
 def _number(value: Any, key: str, source: str) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise ArmSpecError(key, f"must be a number, got {value!r}", source)
-    if not math.isfinite(value):
-        raise ArmSpecError(key, f"must be finite, got {value!r}", source)
+    if not is_number(value):
+        raise ArmSpecError(key, f"must be a finite number, got {str(value)[:40]}", source)
     return float(value)
 
 
@@ -165,12 +165,21 @@ def load_world(path: str | os.PathLike | None = None) -> WorldLayout:
 
 
 def check_type(value: Any, kind: type) -> bool:
-    """Whether ``value`` is of ``kind``: a float is any finite int or float, never a bool; an int is no bool."""
+    """Whether ``value`` is of ``kind``: a float is any finite int or float within +-1e300, never a bool; an
+    int is a 64-bit whole number, never a bool (a 400-digit integer is neither)."""
     if kind is float:
-        return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+        return is_number(value)
     if kind is int:
-        return isinstance(value, int) and not isinstance(value, bool)
+        return type(value) is int and -(2**63) <= value < 2**63
     return isinstance(value, kind)
+
+
+def is_number(value: Any) -> bool:
+    """A finite int or float (not a bool) of magnitude at most 1e300: it turns into a float without
+    overflow, whatever a file says (ranges are the reader's to check)."""
+    if type(value) is int:
+        return -(10**300) <= value <= 10**300
+    return type(value) is float and math.isfinite(value) and abs(value) <= 1e300
 
 
 DEFAULT_SETTINGS_DIR = package_data("interfaces")

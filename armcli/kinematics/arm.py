@@ -13,6 +13,10 @@ TWO_PI = 2.0 * math.pi
 
 #: Joint angles may exceed a limit by this much from rounding before they count as violating it (rad).
 LIMIT_ROUNDING_RAD = 1e-12
+#: The sizes an arm's lengths and radii may have, m: from a millimetre (smaller, and the solvers' fixed
+#: tolerances stop making sense) to a kilometre (larger, and no teleoperation study needs it).
+MIN_SIZE_M = 1e-3
+MAX_SIZE_M = 1e3
 
 
 @dataclass(frozen=True)
@@ -56,11 +60,13 @@ class ArmSpec:
 
     def __post_init__(self) -> None:
         _require_finite("base_height_m", [self.base_height_m])
-        if self.base_height_m < 0:
-            raise ArmSpecError("base_height_m", f"must be >= 0, got {self.base_height_m}")
-        _require_positive("link_lengths_m", self.link_lengths_m, count=3)
-        _require_positive("speed_limits_rad_s", self.speed_limits_rad_s, count=4)
-        _require_positive("end_effector_radius_m", [self.end_effector_radius_m], count=1)
+        if not 0 <= self.base_height_m <= MAX_SIZE_M:
+            raise ArmSpecError("base_height_m", f"must be in [0, {MAX_SIZE_M:g}] m, got {self.base_height_m}")
+        _require_positive("link_lengths_m", self.link_lengths_m, count=3, bounds=(MIN_SIZE_M, MAX_SIZE_M))
+        _require_positive("speed_limits_rad_s", self.speed_limits_rad_s, count=4, bounds=(1e-3, 100.0))
+        _require_positive(
+            "end_effector_radius_m", [self.end_effector_radius_m], count=1, bounds=(MIN_SIZE_M, MAX_SIZE_M)
+        )
         _require_interval("yaw_limits_rad", self.yaw_limits_rad)
         if len(self.pitch_limits_rad) != 3:
             raise ArmSpecError("pitch_limits_rad", f"needs 3 [lower, upper] pairs, got {len(self.pitch_limits_rad)}")
@@ -93,15 +99,16 @@ def _require_finite(name: str, values: Sequence[float], count: int | None = None
     if count is not None and len(values) != count:
         raise ArmSpecError(name, f"needs {count} numbers, got {len(values)}")
     for v in values:
-        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-            raise ArmSpecError(name, f"must be finite numbers, got {v!r}")
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or abs(v) > 1e300 or not math.isfinite(v):
+            raise ArmSpecError(name, f"must be finite numbers, got {str(v)[:40]}")
 
 
-def _require_positive(name: str, values: Sequence[float], count: int) -> None:
+def _require_positive(name: str, values: Sequence[float], count: int, bounds: tuple[float, float]) -> None:
     _require_finite(name, values, count)
+    lo, hi = bounds
     for v in values:
-        if v <= 0:
-            raise ArmSpecError(name, f"must be > 0, got {v}")
+        if not lo <= v <= hi:
+            raise ArmSpecError(name, f"must be in [{lo:g}, {hi:g}], got {v}")
 
 
 def _require_interval(name: str, pair: Sequence[float]) -> None:

@@ -92,15 +92,26 @@ class WorldLayout:
         return any(box.contains(x, z, margin_m) for box in self.obstacles)
 
 
-def _positive(value, name: str, source: str) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value <= 0:
-        raise FormatError(f"{source}: field '{name}': must be a positive finite number, got {value!r}")
+#: The range of a world's sizes and coordinates, m: a scene of millimetres to a kilometre.
+MIN_SIZE_M, MAX_SIZE_M = 1e-3, 1e3
+
+
+def _is_number(value) -> bool:
+    return type(value) in (int, float) and abs(value) <= 1e300 and math.isfinite(value)
+
+
+def _number_in(value, name: str, source: str, bounds: tuple[float, float] = (MIN_SIZE_M, MAX_SIZE_M)) -> float:
+    lo, hi = bounds
+    if not _is_number(value) or not lo <= value <= hi:
+        raise FormatError(f"{source}: field '{name}': must be a number in [{lo:g}, {hi:g}], got {str(value)[:40]}")
     return float(value)
 
 
 def _finite(value, name: str, source: str) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-        raise FormatError(f"{source}: field '{name}': must be a finite number, got {value!r}")
+    if not _is_number(value) or abs(value) > MAX_SIZE_M:
+        raise FormatError(
+            f"{source}: field '{name}': must be a number in [-{MAX_SIZE_M:g}, {MAX_SIZE_M:g}], got {str(value)[:40]}"
+        )
     return float(value)
 
 
@@ -139,7 +150,10 @@ def layout_from_mapping(data: dict, source: str = "<world>") -> WorldLayout:
     if o.get("shape") not in ("cylinder", "cone"):
         raise FormatError(f"{source}: field 'object.shape': must be 'cylinder' or 'cone', got {o.get('shape')!r}")
     obj = ObjectSpec(
-        o["shape"], *(_positive(o.get(k), f"object.{k}", source) for k in ("radius_m", "height_m", "mass_kg"))
+        o["shape"],
+        _number_in(o.get("radius_m"), "object.radius_m", source, (0.005, 1.0)),  # pymunk needs a real body
+        _number_in(o.get("height_m"), "object.height_m", source, (0.005, 2.0)),
+        _number_in(o.get("mass_kg"), "object.mass_kg", source, (0.001, 100.0)),
     )
     b = _table(data, "bin", source)
     keys = ("x_m", "z_m", "inner_half_x_m", "inner_half_z_m", "wall_thickness_m", "wall_height_m")
@@ -147,7 +161,7 @@ def layout_from_mapping(data: dict, source: str = "<world>") -> WorldLayout:
     the_bin = Bin(
         _finite(b.get("x_m"), "bin.x_m", source),
         _finite(b.get("z_m"), "bin.z_m", source),
-        *(_positive(b.get(k), f"bin.{k}", source) for k in keys[2:]),
+        *(_number_in(b.get(k), f"bin.{k}", source) for k in keys[2:]),
     )
     obstacles = []
     raw = data.get("obstacle", [])
@@ -162,16 +176,16 @@ def layout_from_mapping(data: dict, source: str = "<world>") -> WorldLayout:
             Box(
                 _finite(ob.get("x_m"), f"obstacle[{i}].x_m", source),
                 _finite(ob.get("z_m"), f"obstacle[{i}].z_m", source),
-                *(_positive(ob.get(k), f"obstacle[{i}].{k}", source) for k in box_keys[2:]),
+                *(_number_in(ob.get(k), f"obstacle[{i}].{k}", source) for k in box_keys[2:]),
             )
         )
-    s = data.get("spawn", {})
+    s = _table(data, "spawn", source) if "spawn" in data else {}
     _only(s, {"min_distance_m", "max_distance_m", "min_yaw_rad", "max_yaw_rad"}, "spawn.", source)
     spawn = SpawnRegion(
-        _positive(s.get("min_distance_m", 0.35), "spawn.min_distance_m", source),
-        _positive(s.get("max_distance_m", 0.95), "spawn.max_distance_m", source),
-        _finite(s.get("min_yaw_rad", -1.2), "spawn.min_yaw_rad", source),
-        _finite(s.get("max_yaw_rad", 1.2), "spawn.max_yaw_rad", source),
+        _number_in(s.get("min_distance_m", 0.35), "spawn.min_distance_m", source),
+        _number_in(s.get("max_distance_m", 0.95), "spawn.max_distance_m", source),
+        _number_in(s.get("min_yaw_rad", -1.2), "spawn.min_yaw_rad", source, (-math.pi, math.pi)),
+        _number_in(s.get("max_yaw_rad", 1.2), "spawn.max_yaw_rad", source, (-math.pi, math.pi)),
     )
     if spawn.min_distance_m >= spawn.max_distance_m or spawn.min_yaw_rad >= spawn.max_yaw_rad:
         raise FormatError(f"{source}: field 'spawn': each minimum must be below its maximum")
@@ -181,8 +195,8 @@ def layout_from_mapping(data: dict, source: str = "<world>") -> WorldLayout:
         bin=the_bin,
         obstacles=tuple(obstacles),
         spawn=spawn,
-        floor_friction=_positive(data.get("floor_friction", 0.5), "floor_friction", source),
-        gravity_m_s2=_positive(data.get("gravity_m_s2", 9.81), "gravity_m_s2", source),
+        floor_friction=_number_in(data.get("floor_friction", 0.5), "floor_friction", source, (1e-3, 10.0)),
+        gravity_m_s2=_number_in(data.get("gravity_m_s2", 9.81), "gravity_m_s2", source, (0.1, 100.0)),
     )
 
 

@@ -7,7 +7,6 @@ scripted session saved as a recording replays to identical trial records.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Protocol
@@ -32,6 +31,10 @@ from armcli.sim.tasks import TaskRules, TrialRecord, TrialTracker, spawn_positio
 from armcli.sim.world import World
 
 DEFAULT_DT_S = 1.0 / 60.0
+#: The simulation step's bounds, s: below 0.1 ms a session would take hours; above 0.1 s a hand's
+#: movement is no longer followed.
+MIN_DT_S = 1e-4
+MAX_DT_S = 0.1
 
 
 @dataclass(frozen=True)
@@ -50,8 +53,8 @@ class SessionConfig:
             raise ArmcliError(f"unknown interface {self.interface!r}; choose one of: {', '.join(INTERFACES)}")
         if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
             raise ArmcliError(f"seed must be a whole number >= 0, got {self.seed!r}")
-        if not (math.isfinite(self.dt_s) and 0 < self.dt_s <= 0.1):
-            raise ArmcliError(f"time step must be in (0, 0.1] s, got {self.dt_s!r}")
+        if not (isinstance(self.dt_s, (int, float)) and MIN_DT_S <= self.dt_s <= MAX_DT_S):
+            raise ArmcliError(f"time step must be in [{MIN_DT_S:g}, {MAX_DT_S:g}] s, got {self.dt_s!r}")
 
 
 @dataclass

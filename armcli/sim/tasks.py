@@ -17,6 +17,11 @@ from armcli.kinematics import ArmSpec, solve
 from armcli.sim.layout import WorldLayout
 
 TASKS = (1, 2)
+#: Bounds a session keeps to (a bigger value is refused with the bound in the message): trials per
+#: session, the time limit of one trial (s), and the simulated time a session may take in all (s).
+MAX_TRIALS = 1000
+MAX_TIME_LIMIT_S = 3600.0
+MAX_SESSION_S = 24 * 3600.0
 
 
 @dataclass(frozen=True)
@@ -30,10 +35,16 @@ class TaskRules:
     def __post_init__(self) -> None:
         if self.task not in TASKS:
             raise ArmcliError(f"task must be 1 (reach and grab) or 2 (pick and drop), got {self.task!r}")
-        if isinstance(self.trials, bool) or not isinstance(self.trials, int) or self.trials < 1:
-            raise ArmcliError(f"trials must be a whole number >= 1, got {self.trials!r}")
-        if not (math.isfinite(self.time_limit_s) and self.time_limit_s > 0):
-            raise ArmcliError(f"time limit must be a positive number of seconds, got {self.time_limit_s!r}")
+        if isinstance(self.trials, bool) or not isinstance(self.trials, int) or not 1 <= self.trials <= MAX_TRIALS:
+            raise ArmcliError(f"trials must be a whole number from 1 to {MAX_TRIALS}, got {self.trials!r}")
+        limit = self.time_limit_s
+        if isinstance(limit, bool) or not isinstance(limit, (int, float)) or not 0 < limit <= MAX_TIME_LIMIT_S:
+            raise ArmcliError(f"time limit must be a number of seconds in (0, {MAX_TIME_LIMIT_S:g}], got {limit!r}")
+        if self.trials * limit > MAX_SESSION_S:
+            raise ArmcliError(
+                f"{self.trials} trials of up to {limit:g} s exceed the {MAX_SESSION_S:g} s a session "
+                "may simulate; use fewer trials or a shorter time limit"
+            )
 
 
 def grab_point(layout: WorldLayout, arm: ArmSpec, x_m: float, z_m: float) -> tuple[float, float, float]:
@@ -52,7 +63,7 @@ def spawn_positions(
     Raises
     ------
     ArmcliError
-        When the spawn region leaves no such position (after ``max_tries`` draws).
+        When the spawn region leaves no such position (in ``max_tries`` draws for one object).
     """
     s = layout.spawn
     margin = layout.obj.radius_m + arm.end_effector_radius_m + 0.02
@@ -61,7 +72,10 @@ def spawn_positions(
     while len(out) < count:
         tries += 1
         if tries > max_tries:
-            raise ArmcliError(f"world '{layout.name}': no reachable free floor position in the spawn region")
+            raise ArmcliError(
+                f"world '{layout.name}': no reachable free floor position for object {len(out) + 1} in "
+                f"{max_tries} draws: the spawn region is blocked, or out of the arm's reach"
+            )
         # Uniform in area: the radius goes as the square root of a uniform draw between the squared bounds.
         d = math.sqrt(rng.uniform(s.min_distance_m**2, s.max_distance_m**2))
         yaw = rng.uniform(s.min_yaw_rad, s.max_yaw_rad)
@@ -71,6 +85,7 @@ def spawn_positions(
         if not solve(arm, grab_point(layout, arm, x, z)).reachable:
             continue
         out.append((x, z))
+        tries = 0  # each object gets its own draws
     return out
 
 

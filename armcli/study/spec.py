@@ -12,13 +12,16 @@ import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from armcli.errors import StudyError
+from armcli.errors import ArmcliError, StudyError
+from armcli.formats.names import check_prefix
 from armcli.formats.toml_files import read_toml
 from armcli.interfaces import INTERFACES
 from armcli.sim.participants import STREAM_STUDY_PARAMS, ParticipantParams, draw_participant, participant_rng
-from armcli.sim.tasks import TASKS
+from armcli.sim.tasks import MAX_TIME_LIMIT_S, MAX_TRIALS, TASKS, TaskRules
 
 STUDY_FORMAT_VERSION = 1
+#: The most participants a study may name (a power analysis may draw cohorts from a larger pool).
+MAX_PARTICIPANTS = 10_000
 
 
 SESSION_DIR = "sessions"
@@ -145,23 +148,34 @@ def load_study(folder: str | os.PathLike) -> StudySpec:
     if data.get("format_version") != STUDY_FORMAT_VERSION:
         raise bad("format_version", f"armcli reads version {STUDY_FORMAT_VERSION}, got {data.get('format_version')!r}")
     name = data.get("name")
-    if not isinstance(name, str) or not name:
-        raise bad("name", "must be a non-empty string")
+    if not isinstance(name, str) or not name.strip() or len(name) > 200 or not name.isprintable():
+        raise bad("name", "must be a non-empty line of text (at most 200 characters)")
     interfaces = data.get("interfaces", list(INTERFACES))
-    if not isinstance(interfaces, list) or not interfaces or len(set(interfaces)) != len(interfaces):
-        raise bad("interfaces", "must be a list of distinct interface names")
+    if not isinstance(interfaces, list) or not interfaces or not all(isinstance(i, str) for i in interfaces):
+        raise bad("interfaces", "must be a list of interface names")
     for interface in interfaces:
         if interface not in INTERFACES:
             raise bad("interfaces", f"unknown interface {interface!r} (choose from {', '.join(INTERFACES)})")
+    if len(set(interfaces)) != len(interfaces):
+        raise bad("interfaces", "names an interface twice")
     tasks = data.get("tasks", [1, 2])
-    if not isinstance(tasks, list) or not tasks or any(t not in TASKS for t in tasks) or len(set(tasks)) != len(tasks):
-        raise bad("tasks", "must be a list of distinct tasks, 1 and/or 2")
+    if (
+        not isinstance(tasks, list)
+        or not tasks
+        or not all(type(t) is int and t in TASKS for t in tasks)
+        or len(set(tasks)) != len(tasks)
+    ):
+        raise bad("tasks", f"must be a list of distinct tasks, 1 and/or 2, got {tasks!r}")
     trials = data.get("trials", 15)
-    if isinstance(trials, bool) or not isinstance(trials, int) or trials < 1:
-        raise bad("trials", f"must be a whole number >= 1, got {trials!r}")
+    if type(trials) is not int or not 1 <= trials <= MAX_TRIALS:
+        raise bad("trials", f"must be a whole number from 1 to {MAX_TRIALS}, got {trials!r}")
     limit = data.get("time_limit_s", 60.0)
-    if isinstance(limit, bool) or not isinstance(limit, (int, float)) or not math.isfinite(limit) or limit <= 0:
-        raise bad("time_limit_s", f"must be a positive number of seconds, got {limit!r}")
+    if type(limit) not in (int, float) or not 0 < limit <= MAX_TIME_LIMIT_S:
+        raise bad("time_limit_s", f"must be a number of seconds in (0, {MAX_TIME_LIMIT_S:g}], got {limit!r}")
+    try:
+        TaskRules(tasks[0], trials, float(limit))
+    except ArmcliError as exc:
+        raise bad("trials", str(exc)) from None
     counterbalance = data.get("counterbalance", "latin")
     if counterbalance not in ("latin", "none"):
         raise bad("counterbalance", f"must be 'latin' (balanced Latin square) or 'none', got {counterbalance!r}")
@@ -175,12 +189,16 @@ def load_study(folder: str | os.PathLike) -> StudySpec:
     if not isinstance(speech_audio, bool):
         raise bad("participants.speech_audio", f"must be true or false, got {speech_audio!r}")
     count, seed, prefix = people.get("count"), people.get("seed", 0), people.get("prefix", "P")
-    if isinstance(count, bool) or not isinstance(count, int) or count < 1:
-        raise bad("participants.count", f"must be a whole number >= 1, got {count!r}")
-    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
-        raise bad("participants.seed", f"must be a whole number >= 0, got {seed!r}")
-    if not isinstance(prefix, str):
-        raise bad("participants.prefix", "must be a string")
+    if type(count) is not int or not 1 <= count <= MAX_PARTICIPANTS:
+        raise bad("participants.count", f"must be a whole number from 1 to {MAX_PARTICIPANTS}, got {count!r}")
+    if type(seed) is not int or not 0 <= seed < 2**63:
+        raise bad("participants.seed", f"must be a whole number from 0 to 2^63 - 1, got {seed!r}")
+    if not isinstance(prefix, str) or len(prefix) > 32:
+        raise bad("participants.prefix", f"must be a string of at most 32 characters, got {prefix!r}")
+    try:
+        check_prefix(prefix, "prefix")
+    except ArmcliError as exc:
+        raise bad("participants.prefix", str(exc)) from None
     population = people.get("population", {})
     if not isinstance(population, dict):
         raise bad("participants.population", "must be a table")
@@ -189,15 +207,20 @@ def load_study(folder: str | os.PathLike) -> StudySpec:
     width = max(2, len(str(count)))
     participants = tuple(f"{prefix}{i:0{width}d}" for i in range(1, count + 1))
     recordings = []
-    for i, entry in enumerate(data.get("recording", [])):
+    entries = data.get("recording", [])
+    if not isinstance(entries, list):
+        raise bad("recording", "must be [[recording]] tables (participant, interface, task, file)")
+    for i, entry in enumerate(entries):
         where = f"recording[{i}]"
         if not isinstance(entry, dict) or set(entry) != {"participant", "interface", "task", "file"}:
             raise bad(where, "needs exactly participant, interface, task and file")
+        if not isinstance(entry["file"], str) or not entry["file"]:
+            raise bad(f"{where}.file", "must be the path of a recording")
         if entry["participant"] not in participants:
             raise bad(f"{where}.participant", f"{entry['participant']!r} is not one of the study's participants")
         if entry["interface"] not in interfaces:
             raise bad(f"{where}.interface", f"{entry['interface']!r} is not one of the study's interfaces")
-        if entry["task"] not in tasks:
+        if type(entry["task"]) is not int or entry["task"] not in tasks:
             raise bad(f"{where}.task", f"{entry['task']!r} is not one of the study's tasks")
         file = folder / entry["file"]
         if not file.exists():
@@ -215,11 +238,19 @@ def load_study(folder: str | os.PathLike) -> StudySpec:
         settings_paths[interface] = folder / file
         if not settings_paths[interface].is_file():
             raise bad(f"settings.{interface}", f"{settings_paths[interface]}: file not found")
+    paths = {}
+    for key in ("arm", "world"):
+        if key in data:
+            if not isinstance(data[key], str) or not data[key]:
+                raise bad(key, f"must be the path of an {key} file (TOML), got {data[key]!r}")
+            paths[key] = folder / data[key]
+            if not paths[key].is_file():
+                raise bad(key, f"{paths[key]}: file not found")
     return StudySpec(
         folder=folder,
         name=name,
-        arm_path=(folder / data["arm"]) if "arm" in data else None,
-        world_path=(folder / data["world"]) if "world" in data else None,
+        arm_path=paths.get("arm"),
+        world_path=paths.get("world"),
         interfaces=tuple(interfaces),
         tasks=tuple(tasks),
         trials=trials,

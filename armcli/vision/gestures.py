@@ -88,9 +88,13 @@ def classify(
     Parameters
     ----------
     landmarks : array_like, shape (21, 2) or (21, 3)
-        MediaPipe hand landmarks, y down.
+        MediaPipe hand landmarks, y down. A degenerate hand (the wrist on the middle knuckle, as a tracker
+        can report for a frame) is ``"unknown"``: no gesture, and no command.
     """
-    f = features(landmarks)
+    try:
+        f = features(landmarks)
+    except ValueError:
+        return "unknown"
     t = thresholds
     extended = [b < t.extended_bend_rad for b in f["bends"]]
     folded = [b > t.folded_bend_rad for b in f["bends"]]

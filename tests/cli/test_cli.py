@@ -90,7 +90,7 @@ def test_bad_arm_file_names_file_and_field(tmp_path):
     bad.write_text(DEFAULT_ARM_PATH.read_text().replace("[0.5, 0.4, 0.25]", "[0.5, -0.4, 0.25]"))
     result = invoke("solve", "0.5", "0.5", "0", "--arm", str(bad))
     assert result.exit_code == 2
-    assert result.output.strip() == f"Error: {bad}: field 'link_lengths_m': must be > 0, got -0.4"
+    assert result.output.strip() == f"Error: {bad}: field 'link_lengths_m': must be in [0.001, 1000], got -0.4"
 
 
 def test_not_a_number_is_a_usage_error():

@@ -168,6 +168,13 @@ def session(
             "latency), not a fixed rate.",
         ),
     ] = False,
+    audio_anywhere: Annotated[
+        bool,
+        typer.Option(
+            "--audio-anywhere",
+            help="Let a recording's speech_audio events name WAV files outside the recording's folder.",
+        ),
+    ] = False,
 ) -> None:
     """Run one session (scripted participant, replayed recording, or live) and print its trials."""
     from armcli.cli.render import TrialProgress, make_console, print_session
@@ -188,6 +195,7 @@ def session(
             arm=arm,
             world=world,
             settings=settings,
+            audio_anywhere=audio_anywhere,
         )
         listener = scripted_listener(plan, speech_audio, live)
         outcome = None

@@ -9,6 +9,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from armcli.errors import ArmcliError
+from armcli.formats.names import check_name
 from armcli.formats.recording import recording_header, session_header, write_recording
 from armcli.formats.toml_files import arm_from_mapping, arm_to_mapping, load_arm, load_interface_settings, load_world
 from armcli.formats.trials import write_session
@@ -32,12 +33,13 @@ class SessionPlan:
 
 
 def prepare_session(
-    *, interface, task, trials, participant, seed, time_limit, recording, arm, world, settings
+    *, interface, task, trials, participant, seed, time_limit, recording, arm, world, settings, audio_anywhere=False
 ) -> SessionPlan:
     """Check every option and file; a recording's header supplies what was not given, and must agree with
     what was."""
     if interface not in INTERFACES:
         raise ArmcliError(f"unknown interface {interface!r}; choose one of: {', '.join(INTERFACES)}")
+    check_name(participant, "participant", "--participant: ")
     events = None
     if recording is not None and Path(recording).suffix.lower() in (".bag", ".db3"):
         # A RealSense recording: the tracked hand drives the depth interface; the rest comes from options.
@@ -48,7 +50,7 @@ def prepare_session(
         events = hand_samples(recording)
         recording = None
     if recording is not None:
-        header, events = read_replay(recording, interface)
+        header, events = read_replay(recording, interface, audio_anywhere)
         recorded_arm = arm_from_mapping(header["arm"], f"{recording}:1: header 'arm'")
         recorded_world = layout_from_mapping(header["world"], f"{recording}:1: header 'world'")
         for name, given, recorded in (
@@ -65,7 +67,7 @@ def prepare_session(
             raise ArmcliError(f"{recording}: recorded in another world than {world}")
         spec, layout = recorded_arm, recorded_world
         task, trials, seed, time_limit = header["task"], header["trials"], header["seed"], header["time_limit_s"]
-        participant = header["participant"]
+        participant = check_name(header["participant"], "participant", f"{recording}:1: header: ")
         dt = header["dt_s"]
     else:
         spec, layout = load_arm(arm), load_world(world)
@@ -131,6 +133,7 @@ def import_hand_recording(
 ) -> int:
     """Write hand positions (a CSV, or a RealSense file's tracked hand) as a depth-interface recording;
     returns how many events it holds."""
+    check_name(participant, "participant", "--participant: ")
     suffix = source.suffix.lower()
     if suffix in (".bag", ".db3"):
         from armcli.devices.realsense import hand_samples

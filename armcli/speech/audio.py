@@ -13,6 +13,9 @@ from armcli.errors import SpeechError
 from armcli.formats.atomic import atomic_write
 
 SAMPLE_RATE_HZ = 16000
+#: What a WAV file may declare: its sample rate (Hz) and its length (s).
+MIN_RATE_HZ, MAX_RATE_HZ = 4000, 192000
+MAX_WAV_S = 3600.0
 
 
 def read_wav(path: str | os.PathLike) -> np.ndarray:
@@ -41,16 +44,33 @@ def read_wav(path: str | os.PathLike) -> np.ndarray:
 def decode_wav(source) -> np.ndarray:
     """PCM WAV data (a path or a binary file object) as 16 kHz mono int16 samples.
 
-    Raises ``wave.Error``/``OSError`` from reading, ``ValueError`` for an unsupported sample width or no
+    The header is checked before any sample is read: a rate of 4-192 kHz, 1-8 channels, 8, 16 or 32-bit
+    samples, at most :data:`MAX_WAV_S` of audio, and as many frames in the file as the header says.
+
+    Raises ``wave.Error``/``OSError`` from reading, ``ValueError`` for a header out of those ranges or no
     samples.
     """
     with wave.open(source, "rb") as handle:
         rate, width, channels = handle.getframerate(), handle.getsampwidth(), handle.getnchannels()
-        raw = handle.readframes(handle.getnframes())
-    if width not in (1, 2, 4):
-        raise ValueError(f"{8 * width}-bit samples; armcli reads 8, 16 or 32-bit PCM")
+        frames = handle.getnframes()
+        if not MIN_RATE_HZ <= rate <= MAX_RATE_HZ:
+            raise ValueError(f"a sample rate of {rate} Hz; armcli reads {MIN_RATE_HZ}-{MAX_RATE_HZ} Hz")
+        if not 1 <= channels <= 8:
+            raise ValueError(f"{channels} channels; armcli reads 1-8")
+        if width not in (1, 2, 4):
+            raise ValueError(f"{8 * width}-bit samples; armcli reads 8, 16 or 32-bit PCM")
+        limit = int(MAX_WAV_S * rate)
+        raw = handle.readframes(min(frames, limit + 1))  # never more than the limit, whatever the header says
+    got = len(raw) // (width * channels)
+    if got > limit:
+        raise ValueError(f"more than {MAX_WAV_S:g} s of audio (the limit)")
     if not raw:
         raise ValueError("no audio samples")
+    # A streamed WAV (espeak-ng's on a pipe) gives a placeholder of about 2 or 4 GB for its data: its
+    # length is what it holds.
+    streamed = frames * width * channels >= 0x7FFF0000
+    if got < frames and not streamed:
+        raise ValueError(f"the header says {frames} frames, the file holds {got} (a cut file?)")
     kind = {1: np.uint8, 2: "<i2", 4: "<i4"}[width]
     samples = np.frombuffer(raw[: len(raw) - len(raw) % (width * channels)], kind).astype(np.float64)
     if width == 1:

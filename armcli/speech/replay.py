@@ -13,7 +13,11 @@ from armcli.speech.recognizer import Recognizer
 
 
 def resolve_speech_audio(
-    events: list, folder: str | os.PathLike, source: str, recognizer: Recognizer | None = None
+    events: list,
+    folder: str | os.PathLike,
+    source: str,
+    recognizer: Recognizer | None = None,
+    audio_anywhere: bool = False,
 ) -> list:
     """Replace every ``speech_audio`` event by the commands the recogniser accepts in its WAV file.
 
@@ -27,6 +31,10 @@ def resolve_speech_audio(
         Where the WAV paths are relative to (the recording's folder).
     source : str
         The recording's name, for error messages.
+    audio_anywhere : bool
+        Let a WAV path leave the recording's folder (an absolute path, ``..``, a link out of it); by
+        default a recording may only name files inside its own folder, so that a recording from elsewhere
+        cannot make armcli read any file on the machine.
     """
     if not any(isinstance(e, SpeechAudio) for e in events):
         return events
@@ -37,6 +45,12 @@ def resolve_speech_audio(
             resolved.append(event)
             continue
         wav = Path(folder) / event.audio
+        inside = Path(folder).resolve()
+        if not audio_anywhere and inside not in wav.resolve().parents:
+            raise SpeechError(
+                f"{source}: speech_audio at t={event.t:g} s names {event.audio!r}, outside the recording's "
+                "folder (armcli reads only files beside a recording; --audio-anywhere allows more)"
+            )
         try:
             samples = read_wav(wav)
         except SpeechError as exc:
@@ -45,8 +59,10 @@ def resolve_speech_audio(
     return sorted(resolved, key=lambda e: e.t)
 
 
-def read_replay(path: str | os.PathLike, interface: str | None = None) -> tuple[dict, list]:
+def read_replay(
+    path: str | os.PathLike, interface: str | None = None, audio_anywhere: bool = False
+) -> tuple[dict, list]:
     """:func:`~armcli.formats.recording.read_recording`, then every ``speech_audio`` event recognised (see
     :func:`resolve_speech_audio`): the events a session replays. pocketsphinx loads only if there is audio."""
     header, events = read_recording(path, interface)
-    return header, resolve_speech_audio(events, Path(path).parent, str(path))
+    return header, resolve_speech_audio(events, Path(path).parent, str(path), audio_anywhere=audio_anywhere)

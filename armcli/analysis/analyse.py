@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -52,11 +53,31 @@ class Analysis:
 def prepare_table(df: pd.DataFrame, cols: Columns, source: str) -> pd.DataFrame:
     """Check and normalise a trials table: the named columns exist, times are positive where successful,
     success is boolean. Raises ArmcliError naming ``source`` and the column."""
-    needed = [cols.subject, cols.condition, cols.task, cols.time] + [c for c in (cols.success, cols.trial) if c]
-    for name in needed:
+    roles = {
+        "subject": cols.subject,
+        "condition": cols.condition,
+        "task": cols.task,
+        "time": cols.time,
+        "success": cols.success,
+        "trial": cols.trial,
+    }
+    named = {role: name for role, name in roles.items() if name}
+    for name in named.values():
         if name not in df.columns:
             raise ArmcliError(f"{source}: no column '{name}' (columns: {', '.join(map(str, df.columns))})")
+    twice = sorted({n for n in named.values() if list(named.values()).count(n) > 1})
+    if twice:
+        both = [r for r, n in named.items() if n == twice[0]]
+        raise ArmcliError(f"{source}: column '{twice[0]}' is given for two roles ({' and '.join(both)})")
     out = df.copy()
+    for name in (cols.subject, cols.condition):
+        text = out[name].astype(str).str.strip()
+        empty = (text == "") | out[name].isna()
+        if empty.any():
+            row = int(np.flatnonzero(empty.to_numpy())[0])
+            raise ArmcliError(f"{source}: row {row + 2}: column '{name}' is empty")
+        out[name] = text
+    out[cols.task] = _whole_numbers(out[cols.task], cols.task, source)
     out[cols.time] = pd.to_numeric(out[cols.time], errors="coerce")
     if cols.success is None:
         out["_success"] = out[cols.time].notna()
@@ -84,10 +105,29 @@ def prepare_table(df: pd.DataFrame, cols: Columns, source: str) -> pd.DataFrame:
             f"successful trial, got {df[cols.time].iloc[row]!r}"
         )
     if cols.trial:
-        out[cols.trial] = pd.to_numeric(out[cols.trial], errors="coerce")
-        if out[cols.trial].isna().any():
-            raise ArmcliError(f"{source}: column '{cols.trial}' must hold trial numbers")
+        out[cols.trial] = _whole_numbers(out[cols.trial], cols.trial, source)
+        key = [cols.subject, cols.condition, cols.task, cols.trial]
+        duplicated = out.duplicated(subset=key)
+        if duplicated.any():
+            row = int(np.flatnonzero(duplicated.to_numpy())[0])
+            first = out[key].iloc[row].tolist()
+            raise ArmcliError(
+                f"{source}: row {row + 2}: a second row for {', '.join(map(str, first))} "
+                f"({', '.join(key)}): each trial is one row"
+            )
     return out
+
+
+def _whole_numbers(column: pd.Series, name: str, source: str) -> pd.Series:
+    """A column of whole numbers >= 1 (tasks, trials), as ints; anything else is an error naming the row."""
+    numbers = pd.to_numeric(column, errors="coerce")
+    bad = numbers.isna() | (numbers < 1) | (numbers != numbers.round()) | (numbers > 10**9)
+    if bad.any():
+        row = int(np.flatnonzero(bad.to_numpy())[0])
+        raise ArmcliError(
+            f"{source}: row {row + 2}: column '{name}' must be a whole number >= 1, got {column.iloc[row]!r}"
+        )
+    return numbers.astype(int)
 
 
 def analyse(
@@ -125,6 +165,12 @@ def analyse(
     analysis = Analysis(
         title, cols, df, participants, orders or {}, list(left_out or []), summary, cells, None, keep, dropped
     )
+    untestable = _untestable(df, cols, success)
+    if untestable:
+        analysis.left_out.append(untestable)
+        analysis.conventions = conventions(cols)
+        analysis.sentences = findings(analysis) + [untestable[0].upper() + untestable[1:] + "."]
+        return analysis
     complete = cells[cells[cols.subject].isin(keep)]
     within = [cols.condition, cols.task] if len(levels[cols.task]) > 1 else [cols.condition]
     if len(keep) >= 3 and len(levels[cols.condition]) >= 2:
@@ -159,6 +205,20 @@ def analyse(
     analysis.conventions = conventions(cols)
     analysis.sentences = findings(analysis)
     return analysis
+
+
+def _untestable(df: pd.DataFrame, cols: Columns, success: str) -> str | None:
+    """Why no test of task time can run (None when tests can): no successful trial, or every successful
+    time equal (to rounding), so that there is no variance to test."""
+    log_time = np.log(df.loc[df[success].astype(bool), cols.time].to_numpy(dtype=float))
+    if len(log_time) == 0:
+        return "no trial succeeded, so there is no task time to compare: no test of time was run"
+    if np.ptp(log_time) <= 1e-12 * max(1.0, float(np.abs(log_time).max())):
+        return (
+            f"every successful trial took the same time ({np.exp(log_time[0]):.6g} s): there is no variance to "
+            "test, so no test of time was run"
+        )
+    return None
 
 
 def conventions(cols: Columns) -> list[str]:
@@ -197,8 +257,18 @@ def findings(a: Analysis) -> list[str]:
     ]
     s = a.summary
     for task, group in s.groupby(c.task):
-        ranked = group.sort_values("geo_mean")
+        ranked = group.dropna(subset=["geo_mean"]).sort_values("geo_mean")
+        rates = f"{group['success_rate'].min():.0%} to {group['success_rate'].max():.0%}"
+        if ranked.empty:
+            out.append(f"Task {task}: no successful trial; success rates ranged from {rates}.")
+            continue
         fastest, slowest = ranked.iloc[0], ranked.iloc[-1]
+        if fastest["geo_mean"] == slowest["geo_mean"]:
+            out.append(
+                f"Task {task}: every condition had the same geometric mean ({fastest['geo_mean']:.2f} s); "
+                f"success rates ranged from {rates}."
+            )
+            continue
         out.append(
             f"Task {task}: {fastest[c.condition]} was fastest (geometric mean {fastest['geo_mean']:.2f} s, "
             f"95% CI {fastest['geo_ci_low']:.2f} to {fastest['geo_ci_high']:.2f}) and {slowest[c.condition]} "
@@ -207,6 +277,11 @@ def findings(a: Analysis) -> list[str]:
         )
     if a.anova is not None:
         for _, row in a.anova.iterrows():
+            if not row["testable"]:
+                out.append(
+                    f"RM-ANOVA on log time, {row['effect']}: no variance to test (the values are equal); no statistic."
+                )
+                continue
             corrected = row["df1"] > 1 and row["p_spher"] < 0.05
             p = row["p_gg"] if corrected else row["p"]
             note = f", Greenhouse-Geisser corrected (epsilon = {row['eps_gg']:.2f})" if corrected else ""
@@ -220,16 +295,22 @@ def findings(a: Analysis) -> list[str]:
     for task, entry in a.per_task.items():
         if "friedman" in entry:
             f = entry["friedman"]
-            out.append(
-                f"Task {task}, Friedman: chi2({f['df']}) = {f['chi2']:.2f}, {_p(f['p'])}, Kendall's W = "
-                f"{f['kendall_w']:.2f} (n = {f['n']})."
-            )
+            if not math.isfinite(f["chi2"]):
+                out.append(f"Task {task}, Friedman: every participant tied across the conditions; no statistic.")
+            else:
+                out.append(
+                    f"Task {task}, Friedman: chi2({f['df']}) = {f['chi2']:.2f}, {_p(f['p'])}, Kendall's W = "
+                    f"{f['kendall_w']:.2f} (n = {f['n']})."
+                )
         if "wilcoxon" in entry:
             for _, w in entry["wilcoxon"].iterrows():
-                faster = w["a"] if w["median_diff"] < 0 else w["b"]
+                if w["median_diff"] == 0:
+                    direction = "no difference by the median"
+                else:
+                    direction = f"{w['a'] if w['median_diff'] < 0 else w['b']} faster by the median"
                 out.append(
                     f"Task {task}, {w['a']} vs {w['b']}: Wilcoxon V = {w['V']:.0f}, Holm-corrected "
-                    f"{_p(w['p_holm'])}, r = {w['rank_biserial']:.2f} ({faster} faster by the median)."
+                    f"{_p(w['p_holm'])}, r = {w['rank_biserial']:.2f} ({direction})."
                 )
     if a.mixed is not None:
         for _, t in a.mixed["terms"].iterrows():

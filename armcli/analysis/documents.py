@@ -19,6 +19,7 @@ from armcli.analysis.analyse import Analysis
 from armcli.analysis.figures import figure_files
 from armcli.errors import ArmcliError
 from armcli.formats.atomic import atomic_folder
+from armcli.formats.names import spreadsheet_frame
 
 
 def _json_safe(value):
@@ -69,11 +70,17 @@ def _fmt_frame(frame: pd.DataFrame, digits: int = 3) -> pd.DataFrame:
     return out
 
 
+def _md(value: object) -> str:
+    """Text from the data as Markdown shows it, never as markup: HTML escaped (a name such as
+    ``<script>`` or ``<img onerror=...>`` stays text in every Markdown viewer), table pipes escaped."""
+    return html.escape(str(value), quote=False).replace("|", "\\|")
+
+
 def _markdown_table(frame: pd.DataFrame) -> str:
     frame = _fmt_frame(frame)
-    head = "| " + " | ".join(map(str, frame.columns)) + " |"
+    head = "| " + " | ".join(map(_md, frame.columns)) + " |"
     rule = "| " + " | ".join("---" for _ in frame.columns) + " |"
-    body = ["| " + " | ".join(map(str, row)) + " |" for row in frame.itertuples(index=False)]
+    body = ["| " + " | ".join(map(_md, row)) + " |" for row in frame.itertuples(index=False)]
     return "\n".join([head, rule, *body])
 
 
@@ -93,17 +100,18 @@ def report_tables(a: Analysis) -> dict[str, pd.DataFrame]:
 
 
 def render_markdown(a: Analysis, figure_files: dict[str, str]) -> str:
-    lines = [f"# {a.title}", "", "## Findings", ""] + [f"- {s}" for s in a.sentences] + ["", "## Participants", ""]
-    lines.append(f"{len(a.participants)} participants: {', '.join(map(str, a.participants))}.")
+    lines = [f"# {_md(a.title)}", "", "## Findings", ""] + [f"- {_md(s)}" for s in a.sentences]
+    lines += ["", "## Participants", ""]
+    lines.append(f"{len(a.participants)} participants: {', '.join(map(_md, a.participants))}.")
     if a.orders:
         lines += ["", "| participant | interface order |", "| --- | --- |"]
-        lines += [f"| {p} | {' -> '.join(o)} |" for p, o in a.orders.items()]
+        lines += [f"| {_md(p)} | {_md(' -> '.join(o))} |" for p, o in a.orders.items()]
     if a.left_out:
-        lines += ["", "Left out:", ""] + [f"- {x}" for x in a.left_out]
+        lines += ["", "Left out:", ""] + [f"- {_md(x)}" for x in a.left_out]
     for stem, frame in report_tables(a).items():
         lines += ["", f"## {stem.replace('_', ' ')}", "", _markdown_table(frame)]
     lines += ["", "## Figures", ""] + [f"![{name}]({path})" for name, path in figure_files.items()]
-    lines += ["", "## Conventions", ""] + [f"- {c}" for c in a.conventions]
+    lines += ["", "## Conventions", ""] + [f"- {_md(c)}" for c in a.conventions]
     return "\n".join(lines) + "\n"
 
 
@@ -188,7 +196,7 @@ def write_report(a: Analysis, folder: str | os.PathLike) -> list[Path]:
             (staging / f"{name}.png").write_bytes(png)
             (staging / f"{name}.svg").write_bytes(svg)
         for stem, frame in report_tables(a).items():
-            frame.to_csv(staging / f"{stem}.csv", index=False)
+            spreadsheet_frame(frame).to_csv(staging / f"{stem}.csv", index=False)
         (staging / "stats.json").write_text(json.dumps(stats_json(a), indent=2) + "\n", encoding="utf-8")
         (staging / "report.md").write_text(render_markdown(a, {n: f"{n}.png" for n in files}), encoding="utf-8")
         (staging / "report.html").write_text(

@@ -38,6 +38,8 @@ def make_figures(a: Analysis) -> dict[str, Any]:
     figs = {}
     rng = np.random.default_rng(0)
 
+    if ok.empty:  # no successful trial: no time to draw, only the success rates
+        return {"success": _success_figure(plt, a, conditions, tasks)}
     fig, axes = plt.subplots(1, len(tasks), figsize=(3.6 * len(tasks), 3.4), sharey=True, squeeze=False)
     for ax, task in zip(axes[0], tasks):
         data = [
@@ -95,7 +97,14 @@ def make_figures(a: Analysis) -> dict[str, Any]:
     fig.tight_layout()
     figs["participants"] = fig
 
+    figs["success"] = _success_figure(plt, a, conditions, tasks)
+    return figs
+
+
+def _success_figure(plt, a: Analysis, conditions: list[str], tasks: list):
+    """Success rate per interface and task, with Wilson intervals."""
     fig, ax = plt.subplots(figsize=(5.5, 3.2))
+    c = a.columns
     s = a.summary
     width = 0.8 / len(tasks)
     for j, task in enumerate(tasks):
@@ -109,8 +118,7 @@ def make_figures(a: Analysis) -> dict[str, Any]:
     ax.set_ylabel("success rate (95% Wilson CI)")
     ax.legend(frameon=False)
     fig.tight_layout()
-    figs["success"] = fig
-    return figs
+    return fig
 
 
 def figure_files(a: Analysis) -> dict[str, tuple[bytes, bytes]]:

@@ -40,7 +40,9 @@ def wilson_ci(successes: int, n: int, confidence: float = 0.95) -> tuple[float, 
     denom = 1 + z * z / n
     centre = (p + z * z / (2 * n)) / denom
     half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / denom
-    return (max(0.0, centre - half), min(1.0, centre + half))
+    # Clamped so that the interval always brackets the rate: at 0% and 100% the bound is the rate itself,
+    # exactly (the formula lands an ulp inside [0, 1]: 0.9999999999999999 for 10 of 10).
+    return (min(max(0.0, centre - half), p), max(min(1.0, centre + half), p))
 
 
 def cell_means(
@@ -168,7 +170,9 @@ def rm_anova(df: pd.DataFrame, *, dv: str, subject: str, within: list[str]) -> p
     df2, MS, F, p, eps_gg, eps_hf, eps_lb, p_gg, p_hf, W, chi2, df_spher, p_spher, np2, ng2``. ``np2`` is
     partial eta squared; ``ng2`` generalized eta squared (Olejnik & Algina 2003; Bakeman 2005) for an
     all-within design. Sphericity statistics are those of the effect's orthonormal contrasts (trivially 1
-    for an effect with one degree of freedom).
+    for an effect with one degree of freedom). ``testable`` is False, and every statistic NaN, for an
+    effect with no variance to test: its sums of squares vanish next to the data's (all values equal, or
+    differences at the level of rounding).
     """
     if len(within) not in (1, 2):
         raise ValueError("rm_anova takes one or two within factors")
@@ -182,6 +186,7 @@ def rm_anova(df: pd.DataFrame, *, dv: str, subject: str, within: list[str]) -> p
     if np.isnan(y).any():
         raise ValueError("rm_anova needs every cell for every subject")
     n = len(subjects)
+    scale = float((y**2).sum())  # what "no variance" is measured against: rounding of values this size
     grand = y.mean()
     subj_means = y.reshape(n, -1).mean(axis=1)
     ss_subjects = float(np.prod(y.shape[1:]) * ((subj_means - grand) ** 2).sum())
@@ -193,7 +198,7 @@ def rm_anova(df: pd.DataFrame, *, dv: str, subject: str, within: list[str]) -> p
         resid = y - subj_means[:, None] - cond[None, :] + grand
         ss_err = float((resid**2).sum())
         scores = y @ _orthonormal_contrasts(k).T
-        rows.append(_effect_row(within[0], ss_a, k - 1, ss_err, (k - 1) * (n - 1), scores, ss_subjects + ss_err))
+        rows.append(_effect_row(within[0], ss_a, k - 1, ss_err, (k - 1) * (n - 1), scores, ss_subjects + ss_err, scale))
         return pd.DataFrame(rows)
     a, b = y.shape[1], y.shape[2]
     m_a = y.mean(axis=(0, 2))
@@ -207,11 +212,11 @@ def rm_anova(df: pd.DataFrame, *, dv: str, subject: str, within: list[str]) -> p
     ss_as = float(b * ((m_sa - subj_means[:, None] - m_a[None, :] + grand) ** 2).sum())
     ss_bs = float(a * ((m_sb - subj_means[:, None] - m_b[None, :] + grand) ** 2).sum())
     ss_total = float(((y - grand) ** 2).sum())
-    ss_abs = ss_total - ss_subjects - ss_a - ss_b - ss_ab - ss_as - ss_bs
+    ss_abs = max(ss_total - ss_subjects - ss_a - ss_b - ss_ab - ss_as - ss_bs, 0.0)  # >= 0 up to rounding
     all_error = ss_subjects + ss_as + ss_bs + ss_abs
     ca, cb = _orthonormal_contrasts(a), _orthonormal_contrasts(b)
-    rows.append(_effect_row(within[0], ss_a, a - 1, ss_as, (a - 1) * (n - 1), m_sa @ ca.T, all_error))
-    rows.append(_effect_row(within[1], ss_b, b - 1, ss_bs, (b - 1) * (n - 1), m_sb @ cb.T, all_error))
+    rows.append(_effect_row(within[0], ss_a, a - 1, ss_as, (a - 1) * (n - 1), m_sa @ ca.T, all_error, scale))
+    rows.append(_effect_row(within[1], ss_b, b - 1, ss_bs, (b - 1) * (n - 1), m_sb @ cb.T, all_error, scale))
     scores = y.reshape(n, a * b) @ np.kron(ca, cb).T
     rows.append(
         _effect_row(
@@ -222,12 +227,37 @@ def rm_anova(df: pd.DataFrame, *, dv: str, subject: str, within: list[str]) -> p
             (a - 1) * (b - 1) * (n - 1),
             scores,
             all_error,
+            scale,
         )
     )
     return pd.DataFrame(rows)
 
 
-def _effect_row(name, ss, df1, ss_err, df2, scores, all_error) -> dict:
+#: Sums of squares below this fraction of the data's own (sum of squared values) are rounding, not variance.
+NO_VARIANCE = 1e-24
+
+
+def _effect_row(name, ss, df1, ss_err, df2, scores, all_error, scale) -> dict:
+    if ss + ss_err <= NO_VARIANCE * scale:
+        nan = math.nan
+        keys = (
+            "SS",
+            "MS",
+            "F",
+            "p",
+            "eps_gg",
+            "eps_hf",
+            "eps_lb",
+            "p_gg",
+            "p_hf",
+            "W",
+            "chi2",
+            "df_spher",
+            "p_spher",
+            "np2",
+            "ng2",
+        )
+        return {"effect": name, "df1": df1, "df2": df2, **{k: nan for k in keys}, "testable": False}
     ms, ms_err = ss / df1, ss_err / df2
     f = ms / ms_err if ms_err > 0 else math.inf
     sph = _sphericity(scores)
@@ -250,6 +280,7 @@ def _effect_row(name, ss, df1, ss_err, df2, scores, all_error) -> dict:
         "p_spher": sph["p_spher"],
         "np2": ss / (ss + ss_err),
         "ng2": ss / (ss + all_error),
+        "testable": True,
     }
 
 
@@ -265,6 +296,8 @@ def friedman(df: pd.DataFrame, *, dv: str, subject: str, within: str) -> dict:
     """
     wide = df.pivot(index=subject, columns=within, values=dv).dropna()
     n, k = wide.shape
+    if (wide.nunique(axis=1) <= 1).all():  # every participant tied across the conditions: nothing to rank
+        return {"chi2": math.nan, "df": k - 1, "p": math.nan, "kendall_w": math.nan, "n": n}
     chi2, p = sps.friedmanchisquare(*[wide[c].to_numpy() for c in wide.columns])
     return {"chi2": float(chi2), "df": k - 1, "p": float(p), "kendall_w": float(chi2 / (n * (k - 1))), "n": n}
 

@@ -64,8 +64,9 @@ def build_report(
         )
     else:
         try:
-            frame = pd.read_csv(source)
-        except (OSError, UnicodeDecodeError, pd.errors.ParserError, pd.errors.EmptyDataError) as exc:
+            # Every cell as written: ids such as NA, None or null stay ids, and are never read as missing.
+            frame = pd.read_csv(source, dtype=str, keep_default_na=False)
+        except (OSError, UnicodeDecodeError, pd.errors.ParserError, pd.errors.EmptyDataError, ValueError) as exc:
             raise ArmcliError(f"{source}: cannot read as CSV: {str(exc).splitlines()[0]}") from None
         success_col = success if success is not None else ("success" if "success" in frame.columns else None)
         trial_col = trial if trial is not None else ("trial" if "trial" in frame.columns else None)

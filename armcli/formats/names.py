@@ -57,3 +57,13 @@ def spreadsheet_safe(value: object) -> object:
     if isinstance(value, str) and value.startswith(FORMULA_STARTS):
         return "'" + value
     return value
+
+
+def spreadsheet_frame(frame):
+    """A copy of a pandas DataFrame whose text cells cannot run as spreadsheet formulas
+    (:func:`spreadsheet_safe` on every text or categorical column); numbers are left as they are."""
+    out = frame.copy()
+    for col in out.columns:
+        if out[col].dtype == object or str(out[col].dtype) == "category":
+            out[col] = out[col].astype(object).map(spreadsheet_safe)
+    return out

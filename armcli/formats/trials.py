@@ -12,6 +12,7 @@ from pathlib import Path
 
 from armcli.errors import StudyError
 from armcli.formats.atomic import atomic_write
+from armcli.formats.names import spreadsheet_safe
 from armcli.formats.recording import session_header, write_recording
 from armcli.sim.session import SessionResult
 from armcli.sim.tasks import TRIAL_FIELDS
@@ -23,7 +24,7 @@ def trials_csv_text(records: list) -> str:
     writer = csv.writer(out, lineterminator="\n")
     writer.writerow(TRIAL_FIELDS)
     for record in records:
-        writer.writerow([getattr(record, name) for name in TRIAL_FIELDS])
+        writer.writerow([spreadsheet_safe(getattr(record, name)) for name in TRIAL_FIELDS])
     return out.getvalue()
 
 

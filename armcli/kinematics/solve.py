@@ -44,6 +44,8 @@ def _check_target(target_m: Sequence[float]) -> tuple[float, float, float]:
         raise TargetError(f"a target needs 3 numbers (x, y, z) in m, got {target_m!r}") from None
     if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(z)):
         raise TargetError(f"target must be finite, got ({x}, {y}, {z})")
+    if max(abs(x), abs(y), abs(z)) > 1e300:  # its distance must be a finite number too
+        raise TargetError(f"target must be within 1e300 m of the origin, got ({x:g}, {y:g}, {z:g})")
     return x, y, z
 
 
@@ -103,21 +105,42 @@ def solve(
     >>> result.reachable, result.error_m < 1e-9
     (True, True)
     """
-    x, y, z = _check_target(target_m)
+    target = _check_target(target_m)
     start = _check_pose(spec, start_rad)
+    x, y, z = _pulled_in(spec, target)
     if solver == "analytic":
         analytic = (
             _ANALYTIC_DEFAULT if tolerance_m is None else AnalyticOptions(tolerance_m=_check_tolerance(tolerance_m))
         )
-        return _solve_analytic(spec, x, y, z, start, start_rad is None, analytic)
-    if solver in ("ccd", "ccd-restart"):
+        result = _solve_analytic(spec, x, y, z, start, start_rad is None, analytic)
+    elif solver in ("ccd", "ccd-restart"):
         options = CCDOptions(
             tolerance_m=_check_tolerance(1e-6 if tolerance_m is None else tolerance_m),
             max_iterations=_check_iterations(100 if max_iterations is None else max_iterations),
             restarts=0 if solver == "ccd" else CCDOptions.restarts,
         )
-        return _solve_ccd(spec, x, y, z, start, start_rad is None, options, solver)
-    raise SolverOptionError(f"unknown solver {solver!r}; choose one of: {', '.join(SOLVERS)}")
+        result = _solve_ccd(spec, x, y, z, start, start_rad is None, options, solver)
+    else:
+        raise SolverOptionError(f"unknown solver {solver!r}; choose one of: {', '.join(SOLVERS)}")
+    if (x, y, z) != target:  # a far target: the distance left is to the target itself
+        result = result._replace(error_m=math.dist(result.position_m, target), reachable=False)
+    return result
+
+
+#: Beyond this many reaches from the shoulder a target is pulled in along its own direction before it is
+#: solved: the nearest reachable point is the same, and the solvers' squares of distances stay finite.
+FAR_REACHES = 1e4
+
+
+def _pulled_in(spec: ArmSpec, target: tuple[float, float, float]) -> tuple[float, float, float]:
+    x, y, z = target
+    dy = y - spec.base_height_m
+    far = FAR_REACHES * spec.reach_m
+    distance = math.hypot(x, dy, z)
+    if distance <= far:
+        return target
+    k = far / distance
+    return (x * k, spec.base_height_m + dy * k, z * k)
 
 
 def track(spec: ArmSpec, target_m: tuple[float, float, float], start_rad: Sequence[float]) -> IKResult:

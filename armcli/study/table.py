@@ -7,6 +7,7 @@ from pathlib import Path
 
 from armcli.errors import ArmcliError, StudyError
 from armcli.formats.atomic import atomic_write
+from armcli.formats.names import spreadsheet_frame
 from armcli.formats.trials import read_trials_csv, session_damage
 from armcli.sim.tasks import TRIAL_FIELDS
 from armcli.study.spec import SESSION_DIR, StudySpec, session_folder
@@ -87,7 +88,7 @@ def export_trials(frame, path: Path, fmt: str) -> None:
     """Write the tidy table as CSV or Parquet, atomically."""
     if fmt == "csv":
         with atomic_write(path) as handle:
-            handle.write(frame.to_csv(index=False))
+            handle.write(spreadsheet_frame(frame).to_csv(index=False))
     elif fmt == "parquet":
         try:
             import pyarrow  # noqa: F401

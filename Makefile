@@ -33,7 +33,8 @@ $(VENV)/.installed-bench: $(VENV)/.installed-test
 ## demo: set up, solve a few targets, run the pilot study's missing sessions and write its report
 demo: $(VENV)/.installed
 	$(BIN)/armcli solve 0.6 0.2 0.1
-	-$(BIN)/armcli solve 2.0 0.5 0.0
+	@# An unreachable target is an answer, not a failure: armcli says so and exits 1.
+	$(BIN)/armcli solve 2.0 0.5 0.0; test $$? -eq 1
 	$(BIN)/armcli study run studies/pilot --workers 2
 	$(BIN)/armcli report studies/pilot
 	@echo "The pilot's report: studies/pilot/report/report.html (and report.md, figures, stats.json)"

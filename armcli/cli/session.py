@@ -107,16 +107,24 @@ def scripted_listener(plan: SessionPlan, speech_audio: bool, live: bool):
 
 
 def finish_session(result: SessionResult, out: Path | None, save_recording: Path | None) -> None:
-    """Write what was asked for, each file atomically; a failure to write is a named error."""
-    try:
-        if out is not None:
-            if out.exists() and not out.is_dir():
-                raise ArmcliError(f"{out}: exists and is not a folder")
-            write_session(out, result)
-        if save_recording is not None:
+    """Write what was asked for, each file atomically: the recording first (it is the data: the trials can
+    be made again from it), then the ``--out`` folder. A failure to write is a named error that says what
+    was kept; a path that cannot work is refused before anything is written."""
+    if out is not None and out.exists() and not out.is_dir():
+        raise ArmcliError(f"{out}: exists and is not a folder")
+    if save_recording is not None and save_recording.is_dir():
+        raise ArmcliError(f"{save_recording}: is a folder; --save-recording needs a file name")
+    if save_recording is not None:
+        try:
             write_recording(save_recording, session_header(result), result.events, result.camera)
-    except OSError as exc:
-        raise ArmcliError(str(exc)) from None
+        except OSError as exc:
+            raise ArmcliError(f"{save_recording}: cannot write the recording: {exc.strerror or exc}") from None
+    if out is not None:
+        try:
+            write_session(out, result)
+        except OSError as exc:
+            kept = f" (the recording is in {save_recording})" if save_recording is not None else ""
+            raise ArmcliError(f"{out}: cannot write the session: {exc.strerror or exc}{kept}") from None
 
 
 def import_hand_recording(

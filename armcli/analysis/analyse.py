@@ -69,6 +69,8 @@ def prepare_table(df: pd.DataFrame, cols: Columns, source: str) -> pd.DataFrame:
     if twice:
         both = [r for r, n in named.items() if n == twice[0]]
         raise ArmcliError(f"{source}: column '{twice[0]}' is given for two roles ({' and '.join(both)})")
+    if df.empty:
+        raise ArmcliError(f"{source}: no trials (the table has a header and no rows)")
     out = df.copy()
     for name in (cols.subject, cols.condition):
         text = out[name].astype(str).str.strip()

@@ -152,4 +152,8 @@ def cbreak(fd: int):
 
 
 def stdin_fd() -> int:
-    return sys.stdin.fileno()
+    """Standard input's file descriptor; a DeviceError when there is none (a closed or captured stdin)."""
+    try:
+        return sys.stdin.fileno()
+    except (AttributeError, ValueError, OSError):
+        raise DeviceError("--live needs a terminal (standard input is not one)") from None

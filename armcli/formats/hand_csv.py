@@ -23,6 +23,7 @@ from pathlib import Path
 
 from armcli.errors import FormatError
 from armcli.events import Gesture, HandSample, Speech
+from armcli.sim.tasks import MAX_SESSION_S
 from armcli.vision.gestures import GESTURES
 
 REQUIRED = ("t", "x", "y", "z")
@@ -65,6 +66,10 @@ def read_hand_csv(path: str | Path) -> list:
                 raise FormatError(f"{path}:{number}: column '{name}' is not a number: {cell!r}") from None
             if not math.isfinite(value):
                 raise FormatError(f"{path}:{number}: column '{name}' is not finite: {cell!r}")
+            if name != "t" and abs(value) > 10.0:
+                raise FormatError(f"{path}:{number}: column '{name}' must be within 10 m of the camera: {cell!r}")
+            if name == "t" and value > MAX_SESSION_S:
+                raise FormatError(f"{path}:{number}: time {cell} s is past the {MAX_SESSION_S:g} s a session may last")
             values[name] = value
         t = values["t"]
         if t < 0 or t < last:

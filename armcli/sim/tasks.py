@@ -82,7 +82,10 @@ def spawn_positions(
         x, z = d * math.cos(yaw), -d * math.sin(yaw)
         if layout.blocked(x, z, margin):
             continue
-        if not solve(arm, grab_point(layout, arm, x, z)).reachable:
+        top = grab_point(layout, arm, x, z)
+        if math.dist(top, arm.shoulder_m) > arm.reach_m:  # out of reach: no need to ask the solver
+            continue
+        if not solve(arm, top).reachable:
             continue
         out.append((x, z))
         tries = 0  # each object gets its own draws

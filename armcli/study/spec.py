@@ -14,7 +14,7 @@ from pathlib import Path
 
 from armcli.errors import ArmcliError, StudyError
 from armcli.formats.names import check_prefix
-from armcli.formats.toml_files import read_toml
+from armcli.formats.toml_files import is_number, read_toml
 from armcli.interfaces import INTERFACES
 from armcli.sim.participants import STREAM_STUDY_PARAMS, ParticipantParams, draw_participant, participant_rng
 from armcli.sim.tasks import MAX_TIME_LIMIT_S, MAX_TRIALS, TASKS, TaskRules
@@ -269,7 +269,7 @@ def _check_distribution(key: str, value, bad) -> None:
     where = f"participants.population.{key}"
     if key not in _POPULATION_FIELDS:
         raise bad(where, f"unknown parameter (expected one of: {', '.join(sorted(_POPULATION_FIELDS))})")
-    if isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value) and value > 0:
+    if is_number(value) and value > 0:
         return
     if isinstance(value, dict) and len(value) == 1:
         ((kind, args),) = value.items()
@@ -277,7 +277,7 @@ def _check_distribution(key: str, value, bad) -> None:
             kind in ("uniform", "lognormal")
             and isinstance(args, list)
             and len(args) == 2
-            and all(isinstance(a, (int, float)) and not isinstance(a, bool) and math.isfinite(a) for a in args)
+            and all(is_number(a) for a in args)
         ):
             lo, hi = args
             if kind == "uniform" and 0 < lo < hi:

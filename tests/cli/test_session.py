@@ -79,3 +79,21 @@ def test_bad_options():
     assert result.exit_code == 2 and "task must be 1" in result.output
     result = invoke("session", "--world", "nowhere.toml")
     assert result.exit_code == 2 and "nowhere.toml: file not found" in result.output
+
+
+def test_a_failing_save_recording_writes_nothing(tmp_path):
+    """Before, the --out folder was written and then --save-recording failed."""
+    (tmp_path / "f").write_text("a file, not a folder")
+    result = invoke(
+        "session",
+        "--trials",
+        "1",
+        "--time-limit",
+        "1",
+        "--out",
+        str(tmp_path / "out"),
+        "--save-recording",
+        str(tmp_path / "f" / "r.jsonl"),
+    )
+    assert result.exit_code == 2 and "cannot write the recording" in result.output
+    assert not (tmp_path / "out").exists()

@@ -338,3 +338,19 @@ def test_track_equals_warm_solve():
         target = tuple(float(v) for v in target)
         assert K.track(ARM, target, pose) == K.solve(ARM, target, pose)
         pose = K.track(ARM, target, pose).angles_rad
+
+
+@pytest.mark.parametrize("distance", [1e5, 1e12, 1e18, 1e100, 1e300])
+def test_a_far_target_gets_the_nearest_pose_of_its_direction(arm, distance):
+    """Beyond about 1e17 m the nearest pose came out folded, and 1e308 gave overflow warnings."""
+    import warnings
+
+    direction = np.array([0.6, 0.3, -0.74])
+    direction /= np.linalg.norm(direction)
+    shoulder = np.array(arm.shoulder_m)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        far = K.solve(arm, tuple(shoulder + distance * direction))
+    near = K.solve(arm, tuple(shoulder + 1000.0 * direction))
+    assert not far.reachable and far.angles_rad == pytest.approx(near.angles_rad, abs=1e-6)
+    assert far.error_m == pytest.approx(distance - arm.reach_m, rel=1e-9)

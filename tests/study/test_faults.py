@@ -147,10 +147,28 @@ def test_workers_die_with_their_run(tmp_path, how):
     assert all(session_damage(p) is None for p in present)  # never a partial session
 
 
-def test_no_more_workers_than_sessions(study):
+def test_no_more_workers_than_sessions(study, monkeypatch):
+    import multiprocessing
+
+    import armcli.study.runner as runner
+
+    started = []
+    real = multiprocessing.get_context
+
+    class Context:
+        def __init__(self, method):
+            self.context = real(method)
+
+        def Pool(self, processes, **kwargs):  # noqa: N802 - multiprocessing's name
+            started.append(processes)
+            return self.context.Pool(processes, **kwargs)
+
+    monkeypatch.setattr(runner.multiprocessing, "get_context", Context)
     spec = load_study(study)
-    (session_folder(spec, "P01", "keyboard", 1) / "trials.csv").unlink()
-    assert len(run_study(spec, workers=8)) == 1
+    for interface in ("keyboard", "depth"):
+        (session_folder(spec, "P01", interface, 1) / "trials.csv").unlink()
+    assert len(run_study(spec, workers=8)) == 2
+    assert started == [2]
 
 
 def test_folders_get_the_permissions_of_the_umask(tmp_path):

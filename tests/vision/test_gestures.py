@@ -141,3 +141,13 @@ def test_gesture_on_an_image_without_the_vision_adapter_is_a_hint(tmp_path):
     result = CliRunner().invoke(app, ["gesture", str(image)])
     assert result.exit_code == 2
     assert "mediapipe 0.10.21" in result.output and "Traceback" not in result.output
+
+
+def test_a_degenerate_hand_is_no_gesture(tmp_path):
+    """21 equal points (a tracker's bad frame) crashed armcli gesture and any recording holding one."""
+    assert classify([[0.5, 0.5, 0.0]] * 21) == "unknown"
+    path = tmp_path / "h.json"
+    frames = [{"t": k / 30, "hands": [[[0.5, 0.5, 0.0]] * 21]} for k in range(3)]
+    path.write_text(json.dumps({"format": "armcli.landmarks", "version": 1, "frames": frames}))
+    result = CliRunner().invoke(app, ["gesture", str(path), "--json"])
+    assert result.exit_code == 0 and json.loads(result.output)["commands"] == []

@@ -58,6 +58,7 @@ PURE = {
     "sim.session",
     "sim.participants",
     "analysis.stats",
+    "analysis.outcomes",
     "events",
     "errors",
 }

@@ -1,0 +1,197 @@
+"""Outcomes beyond the successful trials' times: timeouts as censored times (Kaplan-Meier medians and a Cox
+model stratified by participant) and success rates that respect clustering by participant (a GEE and a
+participant-cluster bootstrap). Pure: frames in, frames out, the random generator passed in.
+
+Conventions: a successful trial is an event at its task time; a failed trial is censored at its task time
+(a timeout: the time limit), because the person was still trying when the clock ran out.
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+
+import numpy as np
+import pandas as pd
+from scipy import stats as sps
+
+
+def km_medians(df: pd.DataFrame, *, time: str, event: str, by: list[str], confidence: float = 0.95) -> pd.DataFrame:
+    """Kaplan-Meier median time per group, with its CI (Brookmeyer-Crowley, log-log transform, as
+    statsmodels' ``SurvfuncRight.quantile_ci``); censored trials (``event`` False) count as still running.
+
+    Returns one row per group: ``*by, trials, events, censored, km_median, km_ci_low, km_ci_high`` (NaN where
+    the median is not reached: more than half the trials censored).
+
+    Examples
+    --------
+    >>> frame = pd.DataFrame({"t": [1.0, 2.0, 3.0, 4.0, 5.0], "ok": [True, True, False, True, False], "g": 1})
+    >>> round(float(km_medians(frame, time="t", event="ok", by=["g"])["km_median"].iloc[0]), 3)
+    4.0
+    """
+    from statsmodels.duration.survfunc import SurvfuncRight
+
+    rows = []
+    for key, group in df.groupby(by, observed=True, sort=True):
+        key = key if isinstance(key, tuple) else (key,)
+        t = group[time].to_numpy(float)
+        e = group[event].astype(bool).to_numpy().astype(int)
+        row = dict(zip(by, key)) | {"trials": len(t), "events": int(e.sum()), "censored": int(len(e) - e.sum())}
+        median = low = high = math.nan
+        if e.sum():
+            sf = SurvfuncRight(t, e)
+            median = float(sf.quantile(0.5))
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                low, high = (float(v) for v in sf.quantile_ci(0.5, alpha=1 - confidence, method="cloglog"))
+            if not math.isfinite(median) or median <= 0:
+                median = math.nan
+        rows.append(row | {"km_median": median, "km_ci_low": low, "km_ci_high": high})
+    return pd.DataFrame(rows)
+
+
+def cox_by_participant(
+    df: pd.DataFrame, *, time: str, event: str, condition: str, subject: str, reference: str, confidence: float = 0.95
+) -> dict:
+    """A Cox proportional-hazards model of the time to success, stratified by participant (each person their
+    own baseline hazard), with the condition as the only covariate: censoring-aware, within-subject.
+
+    Returns ``{"terms": DataFrame(term, hazard_ratio, ci_low, ci_high, p), "wald_chi2", "df", "p", "n"}``.
+    A hazard ratio below 1 means a lower rate of success per second: slower than ``reference``.
+    """
+    from statsmodels.duration.hazard_regression import PHReg
+
+    data = pd.DataFrame(
+        {
+            "t": df[time].to_numpy(float),
+            "e": df[event].astype(bool).to_numpy().astype(int),
+            "c": df[condition].astype(str).to_numpy(),
+            "s": df[subject].astype(str).to_numpy(),
+        }
+    )
+    levels = [reference] + sorted(set(data["c"]) - {reference})
+    design = np.column_stack([(data["c"] == level).to_numpy(float) for level in levels[1:]])
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        fit = PHReg(
+            data["t"].to_numpy(), design, status=data["e"].to_numpy(), strata=data["s"].to_numpy(), ties="efron"
+        ).fit()
+    params, cov = np.asarray(fit.params), np.asarray(fit.cov_params())
+    se = np.sqrt(np.diag(cov))
+    z = sps.norm.ppf(0.5 + confidence / 2)
+    terms = pd.DataFrame(
+        {
+            "term": [f"{condition}={level}" for level in levels[1:]],
+            "hazard_ratio": np.exp(params),
+            "ci_low": np.exp(params - z * se),
+            "ci_high": np.exp(params + z * se),
+            "p": 2 * sps.norm.sf(np.abs(params / se)),
+        }
+    )
+    chi2 = float(params @ np.linalg.solve(cov, params))
+    return {
+        "terms": terms,
+        "wald_chi2": chi2,
+        "df": len(params),
+        "p": float(sps.chi2.sf(chi2, len(params))),
+        "n": len(data),
+        "reference": reference,
+    }
+
+
+def success_gee(df: pd.DataFrame, *, success: str, condition: str, subject: str, reference: str) -> dict:
+    """Success by condition with trials clustered in participants: a binomial GEE with an exchangeable
+    working correlation and robust (sandwich) standard errors.
+
+    Returns ``{"terms": DataFrame(term, odds_ratio, ci_low, ci_high, p), "wald_chi2", "df", "p",
+    "within_correlation"}``. Raises ValueError when a condition's rate is 0% or 100% (the odds ratio is not
+    estimable).
+    """
+    import statsmodels.api as sm
+
+    data = pd.DataFrame(
+        {
+            "y": df[success].astype(bool).astype(float).to_numpy(),
+            "c": df[condition].astype(str).to_numpy(),
+            "s": df[subject].astype(str).to_numpy(),
+        }
+    )
+    rates = data.groupby("c")["y"].mean()
+    if ((rates == 0) | (rates == 1)).any():
+        raise ValueError("a condition succeeded in every trial or in none: its odds ratio is not estimable")
+    levels = [reference] + sorted(set(data["c"]) - {reference})
+    design = np.column_stack([np.ones(len(data))] + [(data["c"] == level).to_numpy(float) for level in levels[1:]])
+    order = np.argsort(data["s"].to_numpy(), kind="stable")  # GEE wants each cluster's rows together
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        fit = sm.GEE(
+            data["y"].to_numpy()[order],
+            design[order],
+            groups=data["s"].to_numpy()[order],
+            family=sm.families.Binomial(),
+            cov_struct=sm.cov_struct.Exchangeable(),
+        ).fit()
+    params, cov = np.asarray(fit.params)[1:], np.asarray(fit.cov_params())[1:, 1:]
+    se = np.sqrt(np.diag(cov))
+    z = sps.norm.ppf(0.975)
+    terms = pd.DataFrame(
+        {
+            "term": [f"{condition}={level}" for level in levels[1:]],
+            "odds_ratio": np.exp(params),
+            "ci_low": np.exp(params - z * se),
+            "ci_high": np.exp(params + z * se),
+            "p": 2 * sps.norm.sf(np.abs(params / se)),
+        }
+    )
+    chi2 = float(params @ np.linalg.solve(cov, params))
+    return {
+        "terms": terms,
+        "wald_chi2": chi2,
+        "df": len(params),
+        "p": float(sps.chi2.sf(chi2, len(params))),
+        "within_correlation": float(fit.cov_struct.dep_params),
+        "reference": reference,
+    }
+
+
+def cluster_bootstrap_rates(
+    df: pd.DataFrame,
+    *,
+    success: str,
+    by: list[str],
+    subject: str,
+    rng: np.random.Generator,
+    replicates: int = 2000,
+    confidence: float = 0.95,
+) -> pd.DataFrame:
+    """Success rate per group with a participant-cluster bootstrap CI (percentile): participants are drawn
+    with replacement, each bringing all their trials, so the interval is as wide as the clustering makes it.
+
+    Returns ``*by, success_rate, boot_ci_low, boot_ci_high, design_effect``: the design effect is the
+    bootstrap variance over the binomial variance p(1-p)/n that independent trials would have.
+    """
+    subjects = np.array(sorted(df[subject].astype(str).unique()))
+    rows = []
+    draws = rng.integers(0, len(subjects), size=(replicates, len(subjects)))
+    for key, group in df.groupby(by, observed=True, sort=True):
+        key = key if isinstance(key, tuple) else (key,)
+        per = group.groupby(group[subject].astype(str))[success].agg(["sum", "size"]).reindex(subjects, fill_value=0)
+        wins, sizes = per["sum"].to_numpy(float)[draws].sum(axis=1), per["size"].to_numpy(float)[draws].sum(axis=1)
+        rates = np.divide(wins, sizes, out=np.full(replicates, np.nan), where=sizes > 0)
+        rates = rates[np.isfinite(rates)]
+        n, p = len(group), float(group[success].astype(bool).mean())
+        tail = 100 * (1 - confidence) / 2
+        low, high = np.percentile(rates, [tail, 100 - tail]) if len(rates) else (math.nan, math.nan)
+        binomial = p * (1 - p) / n
+        rows.append(
+            dict(zip(by, key))
+            | {
+                "success_rate": p,
+                "boot_ci_low": float(low),
+                "boot_ci_high": float(high),
+                "design_effect": float(np.var(rates, ddof=1) / binomial)
+                if binomial > 0 and len(rates) > 1
+                else math.nan,
+            }
+        )
+    return pd.DataFrame(rows)

@@ -1,0 +1,112 @@
+"""Censored times and clustered success rates, each against an independent computation."""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+import pytest
+from scipy import optimize
+
+from armcli.analysis.outcomes import cluster_bootstrap_rates, cox_by_participant, km_medians, success_gee
+
+
+def product_limit_median(times, events):
+    """The Kaplan-Meier median written out: the first time the survival curve reaches 0.5 or below."""
+    order = np.lexsort((~np.asarray(events), np.asarray(times)))
+    t, e = np.asarray(times)[order], np.asarray(events)[order]
+    survival, at_risk = 1.0, len(t)
+    for time in np.unique(t):
+        here = t == time
+        deaths = int(e[here].sum())
+        survival *= 1 - deaths / at_risk
+        at_risk -= int(here.sum())
+        if survival <= 0.5:
+            return time
+    return np.nan
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_km_median_against_the_product_limit_written_out(seed):
+    rng = np.random.default_rng(seed)
+    times = np.round(rng.lognormal(2.0, 0.6, 60), 2)
+    censored = times > 12.0  # a time limit of 12 s
+    times[censored] = 12.0
+    frame = pd.DataFrame({"t": times, "ok": ~censored, "g": "a"})
+    got = km_medians(frame, time="t", event="ok", by=["g"])
+    expected = product_limit_median(times, ~censored)
+    assert got["km_median"].iloc[0] == pytest.approx(expected) if np.isfinite(expected) else np.isnan(
+        got["km_median"].iloc[0])
+    assert got["censored"].iloc[0] == censored.sum()
+    assert got["km_ci_low"].iloc[0] <= got["km_median"].iloc[0] <= got["km_ci_high"].iloc[0]
+
+
+def test_more_than_half_censored_is_a_median_not_reached():
+    frame = pd.DataFrame({"t": [1.0, 60, 60, 60], "ok": [True, False, False, False], "g": "a"})
+    assert np.isnan(km_medians(frame, time="t", event="ok", by=["g"])["km_median"].iloc[0])
+
+
+def test_cox_against_its_partial_likelihood_maximised_directly():
+    """One participant (one stratum), no ties: the partial likelihood written out and maximised by scipy."""
+    rng = np.random.default_rng(3)
+    n = 80
+    slow = np.arange(n) % 2 == 1
+    times = rng.exponential(np.where(slow, 2.0, 1.0)) + rng.uniform(0, 1e-6, n)
+    events = times < 2.5
+    times = np.minimum(times, 2.5)
+    frame = pd.DataFrame({"t": times, "ok": events, "c": np.where(slow, "slow", "fast"), "s": "P1"})
+    fit = cox_by_participant(frame, time="t", event="ok", condition="c", subject="s", reference="fast")
+
+    def negative_log_partial(beta):
+        x = slow.astype(float)
+        total = 0.0
+        for i in np.flatnonzero(events):
+            risk = times >= times[i]
+            total += beta[0] * x[i] - np.log(np.exp(beta[0] * x[risk]).sum())
+        return -total
+
+    beta = optimize.minimize(negative_log_partial, [0.0], method="BFGS").x[0]
+    assert fit["terms"]["hazard_ratio"].iloc[0] == pytest.approx(np.exp(beta), rel=1e-4)
+    assert fit["terms"]["hazard_ratio"].iloc[0] < 1  # the slow condition succeeds at a lower rate
+
+
+def clustered_trials(seed, people=20, trials=15, spread=1.5):
+    rng = np.random.default_rng(seed)
+    rows = []
+    for p in range(people):
+        skill = rng.normal(0, spread)
+        for c, shift in (("a", 0.0), ("b", -0.8)):
+            chance = 1 / (1 + np.exp(-(1.5 + skill + shift)))
+            rows += [{"s": f"P{p}", "c": c, "ok": rng.random() < chance} for _ in range(trials)]
+    return pd.DataFrame(rows)
+
+
+def test_gee_against_statsmodels_own_formula_fit():
+    import statsmodels.api as sm
+    import statsmodels.formula.api as smf
+
+    frame = clustered_trials(1)
+    ours = success_gee(frame, success="ok", condition="c", subject="s", reference="a")
+    theirs = smf.gee("ok ~ C(c)", groups="s", data=frame.assign(ok=frame["ok"].astype(float)),
+                     family=sm.families.Binomial(), cov_struct=sm.cov_struct.Exchangeable()).fit()
+    assert ours["terms"]["odds_ratio"].iloc[0] == pytest.approx(np.exp(theirs.params["C(c)[T.b]"]), rel=1e-6)
+    assert ours["terms"]["p"].iloc[0] == pytest.approx(theirs.pvalues["C(c)[T.b]"], rel=1e-6)
+    assert ours["within_correlation"] > 0.05  # the clustering is there, and the model sees it
+
+
+def test_gee_refuses_a_perfect_condition():
+    frame = pd.DataFrame({"s": ["P1", "P2"] * 4, "c": ["a"] * 4 + ["b"] * 4, "ok": [True] * 4 + [True, False] * 2})
+    with pytest.raises(ValueError, match="not estimable"):
+        success_gee(frame, success="ok", condition="c", subject="s", reference="a")
+
+
+def test_the_cluster_bootstrap_widens_with_clustering_and_is_seeded():
+    independent = clustered_trials(2, spread=0.0)
+    clustered = clustered_trials(2, spread=2.5)
+    rates = [cluster_bootstrap_rates(f, success="ok", by=["c"], subject="s", rng=np.random.default_rng(7))
+             for f in (independent, clustered)]
+    assert rates[0]["design_effect"].iloc[0] == pytest.approx(1.0, abs=0.5)
+    assert rates[1]["design_effect"].iloc[0] > 2.0
+    again = cluster_bootstrap_rates(clustered, success="ok", by=["c"], subject="s", rng=np.random.default_rng(7))
+    pd.testing.assert_frame_equal(again, rates[1])
+    for r in rates:
+        assert (r["boot_ci_low"] <= r["success_rate"]).all() and (r["success_rate"] <= r["boot_ci_high"]).all()

@@ -23,7 +23,7 @@ OWNERS = {
     "sounddevice": {"devices.microphone"},
     "onnxruntime": {"speech.verifier"},
     "sklearn": {"speech.training"},
-    "scipy": {"analysis.stats", "speech.audio", "speech.verifier"},
+    "scipy": {"analysis.stats", "analysis.outcomes", "speech.audio", "speech.verifier"},
     "openwakeword": set(),
 }
 #: The rooms from the bottom up: a module may import its own room and the rooms below it, never above.

@@ -8,7 +8,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import pandas as pd
 
-from armcli.analysis import stats
+from armcli.analysis import outcomes, stats
 from armcli.errors import ArmcliError
 
 
@@ -48,6 +48,22 @@ class Analysis:
     fits: pd.DataFrame | None = None
     sentences: list[str] = field(default_factory=list)
     conventions: list[str] = field(default_factory=list)
+    primary: str = "rm_anova"
+    censored: pd.DataFrame | None = None
+    cox: dict = field(default_factory=dict)
+    success_models: dict = field(default_factory=dict)
+    success_boot: pd.DataFrame | None = None
+    order_effect: dict | None = None
+    provenance: dict = field(default_factory=dict)
+    bootstrap: tuple[int, int] = (2000, 1)
+
+
+#: The analyses a study may name as its primary one (study.toml ``[analysis] primary``).
+PRIMARY = {
+    "rm_anova": "the repeated-measures ANOVA on log time",
+    "lmm": "the linear mixed model on log time",
+    "friedman": "Friedman's test per task, with pairwise Wilcoxon tests (Holm)",
+}
 
 
 def prepare_table(df: pd.DataFrame, cols: Columns, source: str) -> pd.DataFrame:
@@ -139,8 +155,15 @@ def analyse(
     orders: dict | None = None,
     left_out: list[str] | None = None,
     condition_order: list | None = None,
+    primary: str = "rm_anova",
+    bootstrap: tuple[int, int] = (2000, 1),
+    provenance: dict | None = None,
 ) -> Analysis:
-    """Run the whole analysis. ``df`` is long: one row per trial."""
+    """Run the whole analysis. ``df`` is long: one row per trial. ``primary`` names the primary analysis
+    (a key of :data:`PRIMARY`); ``bootstrap`` is (replicates, seed) of the participant-cluster bootstrap;
+    ``provenance`` says where the data came from (version, seed, each participant's source)."""
+    if primary not in PRIMARY:
+        raise ArmcliError(f"primary analysis {primary!r}: choose one of {', '.join(PRIMARY)}")
     success = cols.success or "_success"
     df = df.copy()
     if condition_order:
@@ -167,6 +190,8 @@ def analyse(
     analysis = Analysis(
         title, cols, df, participants, orders or {}, list(left_out or []), summary, cells, None, keep, dropped
     )
+    analysis.primary, analysis.bootstrap, analysis.provenance = primary, bootstrap, dict(provenance or {})
+    _outcomes(analysis, success, levels)
     untestable = _untestable(df, cols, success)
     if untestable:
         analysis.left_out.append(untestable)
@@ -202,11 +227,83 @@ def analyse(
         except (np.linalg.LinAlgError, ValueError) as exc:
             analysis.left_out.append(f"linear mixed model not fitted: {exc}")
         analysis.curve, analysis.fits = stats.learning_curves(
-            df, dv=cols.time, subject=cols.subject, condition=cols.condition, trial=cols.trial, success=success
+            df,
+            dv=cols.time,
+            subject=cols.subject,
+            condition=cols.condition,
+            trial=cols.trial,
+            success=success,
+            task=cols.task,
         )
+    if cols.order and cols.order in df.columns and df[cols.order].nunique() > 1 and len(participants) >= 3:
+        try:
+            analysis.order_effect = stats.order_effect(
+                df,
+                dv=cols.time,
+                subject=cols.subject,
+                condition=cols.condition,
+                task=cols.task,
+                order=cols.order,
+                success=success,
+            )
+        except (np.linalg.LinAlgError, ValueError) as exc:
+            analysis.left_out.append(f"order effect not tested: {exc}")
     analysis.conventions = conventions(cols)
     analysis.sentences = findings(analysis)
     return analysis
+
+
+def _outcomes(a: Analysis, success: str, levels: dict) -> None:
+    """Timeouts as censored times and success with clustering by participant: every trial counts here."""
+    c = a.columns
+    df = a.trials
+    timed = df[np.isfinite(df[c.time].to_numpy(dtype=float))]
+    if len(timed) < len(df):
+        a.left_out.append(f"{len(df) - len(timed)} failed trial(s) without a time are not in the censored analyses")
+    conditions = [
+        str(x)
+        for x in (
+            df[c.condition].cat.categories
+            if hasattr(df[c.condition], "cat")
+            else sorted(df[c.condition].astype(str).unique())
+        )
+    ]
+    present = set(df[c.condition].astype(str))
+    reference = next(x for x in conditions if x in present)
+    if len(timed):
+        a.censored = outcomes.km_medians(
+            timed.assign(**{c.condition: timed[c.condition].astype(str)}),
+            time=c.time,
+            event=success,
+            by=[c.condition, c.task],
+        )
+    replicates, seed = a.bootstrap
+    a.success_boot = outcomes.cluster_bootstrap_rates(
+        df.assign(**{c.condition: df[c.condition].astype(str)}),
+        success=success,
+        by=[c.condition, c.task],
+        subject=c.subject,
+        rng=np.random.default_rng(seed),
+        replicates=replicates,
+    )
+    if len(present) < 2:
+        return
+    for task in levels[c.task]:
+        sub = df[df[c.task] == task]
+        part = timed[timed[c.task] == task]
+        if part[success].astype(bool).any():
+            try:
+                a.cox[task] = outcomes.cox_by_participant(
+                    part, time=c.time, event=success, condition=c.condition, subject=c.subject, reference=reference
+                )
+            except (np.linalg.LinAlgError, ValueError) as exc:
+                a.cox[task] = {"reason": f"not estimable ({exc})"}
+        try:
+            a.success_models[task] = outcomes.success_gee(
+                sub, success=success, condition=c.condition, subject=c.subject, reference=reference
+            )
+        except (np.linalg.LinAlgError, ValueError) as exc:
+            a.success_models[task] = {"reason": str(exc)}
 
 
 def _untestable(df: pd.DataFrame, cols: Columns, success: str) -> str | None:
@@ -247,11 +344,141 @@ def conventions(cols: Columns) -> list[str]:
 
 
 def _p(p: float) -> str:
-    return "p < .001" if p < 0.001 else f"p = {p:.3f}"
+    """A p value as APA writes it: three decimals without the leading zero, or p < .001."""
+    if not math.isfinite(p):
+        return "p not defined"
+    return "p < .001" if p < 0.001 else f"p = {p:.3f}".replace("0.", ".", 1)
+
+
+def _g(value: float, digits: int = 2) -> str:
+    """A statistic at ``digits`` decimals; whole numbers (a df, a V of 46) without decimals."""
+    return f"{value:.0f}" if float(value).is_integer() else f"{value:.{digits}f}"
+
+
+def _interval(low: float, high: float, digits: int = 2) -> str:
+    """A confidence interval, with enough digits that its two ends differ where they do."""
+    while digits < 6 and f"{low:.{digits}f}" == f"{high:.{digits}f}" and low != high:
+        digits += 1
+    return f"[{low:.{digits}f}, {high:.{digits}f}]"
+
+
+def _anova_sentences(a: Analysis) -> list[str]:
+    out: list[str] = []
+    if a.anova is None:
+        return out
+    for _, row in a.anova.iterrows():
+        if not row["testable"]:
+            out.append(
+                f"RM-ANOVA on log time, {row['effect']}: no variance to test (the values are equal); no statistic."
+            )
+            continue
+        corrected = row["df1"] > 1 and row["p_spher"] < 0.05
+        if corrected:  # Greenhouse-Geisser: the degrees of freedom shrink with epsilon, and the sentence says so
+            df1, df2, p = row["df1"] * row["eps_gg"], row["df2"] * row["eps_gg"], row["p_gg"]
+            note = (
+                f", Greenhouse-Geisser corrected (Mauchly's W = {row['W']:.2f}, {_p(row['p_spher'])}; "
+                f"epsilon = {row['eps_gg']:.2f})"
+            )
+        else:
+            df1, df2, p, note = row["df1"], row["df2"], row["p"], ""
+        out.append(
+            f"RM-ANOVA on log time ({len(a.anova_subjects)} participants), {row['effect']}: "
+            f"F({_g(df1)}, {_g(df2)}) = {row['F']:.2f}, {_p(p)}{note}, generalized eta squared = "
+            f"{row['ng2']:.3f}, partial eta squared = {row['np2']:.3f}."
+        )
+    if a.anova_dropped:
+        out.append(f"Left out of the RM-ANOVA for an empty cell: {', '.join(map(str, a.anova_dropped))}.")
+    return out
+
+
+def _rank_sentences(a: Analysis) -> list[str]:
+    out = []
+    for task, entry in a.per_task.items():
+        if "friedman" in entry:
+            f = entry["friedman"]
+            if not math.isfinite(f["chi2"]):
+                out.append(f"Task {task}, Friedman: every participant tied across the conditions; no statistic.")
+            else:
+                exact = " (exact)" if f.get("p_method") == "exact" else ""
+                out.append(
+                    f"Task {task}, Friedman: chi2({f['df']}, N = {f['n']}) = {f['chi2']:.2f}, "
+                    f"{_p(f['p'])}{exact}, Kendall's W = {f['kendall_w']:.2f}."
+                )
+        if "wilcoxon" in entry:
+            family = len(entry["wilcoxon"])
+            for _, w in entry["wilcoxon"].iterrows():
+                # The direction is the test's own: the rank-biserial r (+: the first condition took longer).
+                r = w["rank_biserial"]
+                direction = "no difference in ranks" if r == 0 else f"{w['b'] if r > 0 else w['a']} faster (ranks)"
+                out.append(
+                    f"Task {task}, {w['a']} vs {w['b']}: Wilcoxon V = {_g(w['V'], 1)}, {_p(w['p_holm'])} "
+                    f"(Holm, {family} comparisons within task {task}), r = {r:+.2f}: {direction}.".replace(
+                        "r = +0.00", "r = 0.00"
+                    )
+                )
+    return out
+
+
+def _mixed_sentences(a: Analysis) -> list[str]:
+    if a.mixed is None:
+        return []
+    m = a.mixed
+    out = [
+        f"Linear mixed model ({m['formula']}; {m['random']}; {m['n_obs']} successful trials of "
+        f"{m['n_groups']} participants):"
+    ]
+    for _, t in m["terms"].iterrows():
+        if t["term"].startswith("baseline time"):
+            continue
+        out.append(
+            f"  {t['term']} multiplies task time by {t['ratio']:.3f} (95% CI "
+            f"{_interval(t['ratio_ci_low'], t['ratio_ci_high'], 3)}), {_p(t['p'])}."
+        )
+    return out
+
+
+def _outcome_sentences(a: Analysis) -> list[str]:
+    c = a.columns
+    out = []
+    if a.censored is not None:
+        for task, group in a.censored.groupby(c.task):
+            cells = ", ".join(
+                f"{r[c.condition]} {r['km_median']:.2f} s {_interval(r['km_ci_low'], r['km_ci_high'])}"
+                if math.isfinite(r["km_median"])
+                else f"{r[c.condition]} not reached"
+                for _, r in group.iterrows()
+            )
+            out.append(f"Task {task}, Kaplan-Meier median time with timeouts censored: {cells}.")
+    for task, cox in a.cox.items():
+        if "reason" in cox:
+            out.append(f"Task {task}, Cox model: {cox['reason']}.")
+            continue
+        terms = ", ".join(
+            f"{t['term']} HR {t['hazard_ratio']:.2f} {_interval(t['ci_low'], t['ci_high'])}"
+            for _, t in cox["terms"].iterrows()
+        )
+        out.append(
+            f"Task {task}, Cox model stratified by participant (timeouts censored; HR < 1: slower than "
+            f"{cox['reference']}): chi2({cox['df']}) = {cox['wald_chi2']:.2f}, {_p(cox['p'])}; {terms}."
+        )
+    for task, gee in a.success_models.items():
+        if "reason" in gee:
+            out.append(f"Task {task}, success (GEE): not estimable: {gee['reason']}.")
+            continue
+        terms = ", ".join(
+            f"{t['term']} OR {t['odds_ratio']:.2f} {_interval(t['ci_low'], t['ci_high'])}"
+            for _, t in gee["terms"].iterrows()
+        )
+        out.append(
+            f"Task {task}, success by interface (binomial GEE, exchangeable, clustered by participant; "
+            f"within-participant correlation {gee['within_correlation']:.2f}): chi2({gee['df']}) = "
+            f"{gee['wald_chi2']:.2f}, {_p(gee['p'])}; {terms}."
+        )
+    return out
 
 
 def findings(a: Analysis) -> list[str]:
-    """Plain sentences that state what the numbers say."""
+    """Plain sentences that state what the numbers say: the primary analysis first, then the rest."""
     c = a.columns
     out = [
         f"{len(a.participants)} participants, {len(a.trials)} trials; "
@@ -273,56 +500,31 @@ def findings(a: Analysis) -> list[str]:
             continue
         out.append(
             f"Task {task}: {fastest[c.condition]} was fastest (geometric mean {fastest['geo_mean']:.2f} s, "
-            f"95% CI {fastest['geo_ci_low']:.2f} to {fastest['geo_ci_high']:.2f}) and {slowest[c.condition]} "
-            f"slowest ({slowest['geo_mean']:.2f} s); success rates ranged from "
-            f"{group['success_rate'].min():.0%} to {group['success_rate'].max():.0%}."
+            f"95% CI {_interval(fastest['geo_ci_low'], fastest['geo_ci_high'])}) and {slowest[c.condition]} "
+            f"slowest ({slowest['geo_mean']:.2f} s); success rates ranged from {rates}."
         )
-    if a.anova is not None:
-        for _, row in a.anova.iterrows():
-            if not row["testable"]:
-                out.append(
-                    f"RM-ANOVA on log time, {row['effect']}: no variance to test (the values are equal); no statistic."
-                )
-                continue
-            corrected = row["df1"] > 1 and row["p_spher"] < 0.05
-            p = row["p_gg"] if corrected else row["p"]
-            note = f", Greenhouse-Geisser corrected (epsilon = {row['eps_gg']:.2f})" if corrected else ""
-            out.append(
-                f"RM-ANOVA on log time ({len(a.anova_subjects)} participants), {row['effect']}: "
-                f"F({row['df1']:.0f}, {row['df2']:.0f}) = {row['F']:.2f}, {_p(p)}{note}, "
-                f"generalized eta squared = {row['ng2']:.3f}."
-            )
-    if a.anova_dropped:
-        out.append(f"Left out of the RM-ANOVA for an empty cell: {', '.join(map(str, a.anova_dropped))}.")
-    for task, entry in a.per_task.items():
-        if "friedman" in entry:
-            f = entry["friedman"]
-            if not math.isfinite(f["chi2"]):
-                out.append(f"Task {task}, Friedman: every participant tied across the conditions; no statistic.")
-            else:
-                out.append(
-                    f"Task {task}, Friedman: chi2({f['df']}) = {f['chi2']:.2f}, {_p(f['p'])}, Kendall's W = "
-                    f"{f['kendall_w']:.2f} (n = {f['n']})."
-                )
-        if "wilcoxon" in entry:
-            for _, w in entry["wilcoxon"].iterrows():
-                if w["median_diff"] == 0:
-                    direction = "no difference by the median"
-                else:
-                    direction = f"{w['a'] if w['median_diff'] < 0 else w['b']} faster by the median"
-                out.append(
-                    f"Task {task}, {w['a']} vs {w['b']}: Wilcoxon V = {w['V']:.0f}, Holm-corrected "
-                    f"{_p(w['p_holm'])}, r = {w['rank_biserial']:.2f} ({direction})."
-                )
-    if a.mixed is not None:
-        for _, t in a.mixed["terms"].iterrows():
-            if t["term"].startswith("baseline time"):
-                continue
-            out.append(
-                f"Mixed model: {t['term']} multiplies task time by {t['ratio']:.3f} (95% CI "
-                f"{t['ratio_ci_low']:.3f} to {t['ratio_ci_high']:.3f}), {_p(t['p'])}."
-            )
+    parts = {"rm_anova": _anova_sentences(a), "friedman": _rank_sentences(a), "lmm": _mixed_sentences(a)}
+    out.append(f"Primary analysis ({PRIMARY[a.primary]}, as the study names it):")
+    out += parts[a.primary] or ["  not run (see what was left out)."]
+    out.append("Secondary analyses:")
+    for name in ("rm_anova", "friedman", "lmm"):
+        if name != a.primary:
+            out += parts[name]
+    out += _outcome_sentences(a)
+    if a.order_effect is not None:
+        o = a.order_effect
+        verdict = "order mattered" if o["p"] < 0.05 else "no evidence that order mattered"
+        out.append(
+            f"Order (an interface's position in a participant's sequence, in a mixed model): "
+            f"chi2({o['df']}) = {o['chi2']:.2f}, {_p(o['p'])}: {verdict}."
+        )
     if a.fits is not None:
         for _, f in a.fits.iterrows():
-            out.append(f"Learning, {f[c.condition]}: T = {f['a']:.2f} * trial^-{f['b']:.3f} (R^2 = {f['r2']:.2f}).")
+            if not math.isfinite(f["a"]):
+                continue
+            exponent = f"trial^-{f['b']:.3f}" if f["b"] >= 0 else f"trial^{-f['b']:.3f}"
+            out.append(
+                f"Learning, {f[c.condition]}, task {f[c.task]}: T = {f['a']:.2f} * {exponent} "
+                f"(R^2 = {f['r2']:.2f} on the trial means)."
+            )
     return out

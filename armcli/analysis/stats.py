@@ -152,11 +152,16 @@ def _sphericity(transformed: np.ndarray) -> dict:
     factor = (2 * p * p + p + 2) / (6 * p)
     chi2 = -(n - 1 - factor) * math.log(w) if w > 0 else math.inf
     df = p * (p + 1) // 2 - 1
+    # The second-order term of Mauchly's p (as R's mauchly.test and pingouin): it matters from 4 levels on.
+    dfr = n - 1
+    rho = 1 - (2 * p * p + p + 2) / (6 * p * dfr)
+    w2 = (p + 2) * (p - 1) * (p - 2) * (2 * p**3 + 6 * p * p + 3 * p + 2) / (288 * (dfr * p * rho) ** 2)
+    first, second = sps.chi2.sf(chi2, df), sps.chi2.sf(chi2, df + 4)
     return {
         "W": float(w),
         "chi2": float(chi2),
         "df_spher": df,
-        "p_spher": float(sps.chi2.sf(chi2, df)),
+        "p_spher": float(min(1.0, max(0.0, first + w2 * (second - first)))),
         "eps_gg": float(eps_gg),
         "eps_hf": float(eps_hf),
         "eps_lb": 1.0 / p,
@@ -292,14 +297,61 @@ def _effect_row(name, ss, df1, ss_err, df2, scores, all_error, scale) -> dict:
 def friedman(df: pd.DataFrame, *, dv: str, subject: str, within: str) -> dict:
     """Friedman's test (with the tie correction, as R's ``friedman.test``) and Kendall's W = chi2 / (n (k - 1)).
 
-    Returns ``{"chi2", "df", "p", "kendall_w", "n"}``.
+    Below :data:`FRIEDMAN_EXACT_N` participants (and up to 5 conditions) ``p`` is exact: the share of the
+    (k!)^n equally likely rank permutations whose statistic is at least the one seen (``p_method``
+    ``"exact"``); above it, the chi-square approximation (``"chi2"``).
+
+    Returns ``{"chi2", "df", "p", "p_method", "kendall_w", "n"}``.
     """
     wide = df.pivot(index=subject, columns=within, values=dv).dropna()
     n, k = wide.shape
     if (wide.nunique(axis=1) <= 1).all():  # every participant tied across the conditions: nothing to rank
-        return {"chi2": math.nan, "df": k - 1, "p": math.nan, "kendall_w": math.nan, "n": n}
+        return {"chi2": math.nan, "df": k - 1, "p": math.nan, "p_method": "none", "kendall_w": math.nan, "n": n}
     chi2, p = sps.friedmanchisquare(*[wide[c].to_numpy() for c in wide.columns])
-    return {"chi2": float(chi2), "df": k - 1, "p": float(p), "kendall_w": float(chi2 / (n * (k - 1))), "n": n}
+    method = "chi2"
+    if n < FRIEDMAN_EXACT_N and k <= 5:
+        p, method = _friedman_exact_p(sps.rankdata(wide.to_numpy(), axis=1), float(chi2)), "exact"
+    return {
+        "chi2": float(chi2),
+        "df": k - 1,
+        "p": float(p),
+        "p_method": method,
+        "kendall_w": float(chi2 / (n * (k - 1))),
+        "n": n,
+    }
+
+
+#: Friedman's p is exact for fewer participants than this (the chi-square p is poor there: at n = 3 it is
+#: 0.097 where the exact p is 0.194).
+FRIEDMAN_EXACT_N = 10
+
+
+def _friedman_exact_p(ranks: np.ndarray, chi2: float) -> float:
+    """The exact permutation p of Friedman's statistic: every row's ranks permuted independently, the
+    distribution of the column rank sums built row by row (a dictionary of rank-sum vectors and counts),
+    and the tie-corrected statistic of each compared with ``chi2``."""
+    from itertools import permutations
+
+    n, k = ranks.shape
+    sums: dict[tuple, int] = {tuple([0.0] * k): 1}
+    for row in ranks:
+        perms = list(permutations(row))
+        grown: dict[tuple, int] = {}
+        for vector, count in sums.items():
+            for perm in perms:
+                key = tuple(v + r for v, r in zip(vector, perm))
+                grown[key] = grown.get(key, 0) + count
+        sums = grown
+    ties = sum(float((c**3 - c).sum()) for c in (np.unique(row, return_counts=True)[1] for row in ranks))
+    denominator = n * k * (k + 1) / 12 * (1 - ties / (n * (k**3 - k)))
+    centre = n * (k + 1) / 2
+    total = hits = 0
+    for vector, count in sums.items():
+        statistic = sum((v - centre) ** 2 for v in vector) / denominator
+        total += count
+        if statistic >= chi2 - 1e-9 * max(1.0, chi2):
+            hits += count
+    return hits / total
 
 
 def holm(p_values: list[float]) -> list[float]:
@@ -367,13 +419,18 @@ def mixed_model(
     trial: str,
     success: str,
     confidence: float = 0.95,
+    slopes: bool = True,
 ) -> dict:
-    """Linear mixed model on log time of successful trials: participant random intercept; condition, task
-    (treatment-coded, first level the reference) and trial (linear) fixed. Coefficients are reported as time
-    ratios exp(b) with Wald CIs.
+    """Linear mixed model on log time of successful trials, matching the within-subject design: condition,
+    task and their interaction (treatment-coded, first level the reference) and trial (linear) fixed; a
+    random intercept and, where estimable, random slopes for condition per participant. Coefficients are
+    reported as time ratios exp(b) with Wald CIs.
+
+    When the slopes cannot be estimated (the fit fails, does not converge, or their covariance is singular)
+    the model falls back to a random intercept, and ``random`` says so and why.
 
     Returns ``{"terms": DataFrame(term, estimate, se, ratio, ratio_ci_low, ratio_ci_high, p), "n_obs",
-    "n_groups", "converged", "reference"}``.
+    "n_groups", "converged", "random", "formula", "reference"}``.
     """
     import statsmodels.formula.api as smf
 
@@ -389,23 +446,46 @@ def mixed_model(
     rows["_condition"] = rows[condition].astype(str)
     rows["_task"] = rows[task].astype(str)
     rows["_trial"] = rows[trial].astype(float)
-    formula = f"log_time ~ C(_condition, Treatment(reference={reference!r})) + C(_task) + _trial"
-    model = smf.mixedlm(formula, rows, groups=rows["_subject"])
+    coded = f"C(_condition, Treatment(reference={reference!r}))"
+    several_tasks = rows["_task"].nunique() > 1
+    formula = f"log_time ~ {coded} * C(_task) + _trial" if several_tasks else f"log_time ~ {coded} + _trial"
     import warnings
 
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        # BFGS, then Powell: L-BFGS can stop on the boundary (zero participant variance) here.
-        fit = model.fit(reml=True, method=["bfgs", "powell"])
+    def fitted(re_formula):
+        model = smf.mixedlm(formula, rows, groups=rows["_subject"], re_formula=re_formula)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            # BFGS, then Powell: L-BFGS can stop on the boundary (zero participant variance) here.
+            return model.fit(reml=True, method=["bfgs", "powell"])
+
+    fit, random = None, "a random intercept per participant"
+    if slopes and rows["_condition"].nunique() > 1:
+        why = None
+        try:
+            fit = fitted(f"~{coded}")
+            eigen = np.linalg.eigvalsh(np.asarray(fit.cov_re))
+            if not fit.converged:
+                why = "the fit did not converge"
+            elif eigen.min() <= 1e-8 * max(eigen.max(), 1e-12) or not np.all(np.isfinite(fit.bse_fe)):
+                why = "their covariance is singular (too few participants or too little spread)"
+        except (np.linalg.LinAlgError, ValueError) as exc:
+            why = f"the fit failed ({exc})"
+        if why is None:
+            random = f"a random intercept and random {condition} slopes per participant"
+        else:
+            fit, random = None, f"a random intercept per participant ({condition} slopes not estimable: {why})"
+    if fit is None:
+        fit = fitted(None)
     z = sps.norm.ppf(0.5 + confidence / 2)
     task_reference = sorted(rows["_task"].unique())[0]
     terms = []
     for name in fit.fe_params.index:
         b, se = float(fit.fe_params[name]), float(fit.bse_fe[name])
         label = (
-            name.replace(f"C(_condition, Treatment(reference={reference!r}))[T.", f"{condition}=")
+            name.replace(f"{coded}[T.", f"{condition}=")
             .replace("C(_task)[T.", f"{task}=")
             .replace("]", "")
+            .replace(":", " x ")
             .replace("_trial", f"{trial} (per trial)")
         )
         if name == "Intercept":  # exp(intercept) is a time, not a ratio: say which
@@ -426,6 +506,8 @@ def mixed_model(
         "n_obs": int(fit.nobs),
         "n_groups": int(rows["_subject"].nunique()),
         "converged": bool(fit.converged),
+        "random": random,
+        "formula": formula.replace(coded, condition).replace("C(_task)", task).replace("_trial", trial),
         "group_var": float(fit.cov_re.iloc[0, 0]),
         "resid_var": float(fit.scale),
         "reference": {condition: reference, task: task_reference},
@@ -433,28 +515,73 @@ def mixed_model(
 
 
 def learning_curves(
-    df: pd.DataFrame, *, dv: str, subject: str, condition: str, trial: str, success: str
+    df: pd.DataFrame, *, dv: str, subject: str, condition: str, trial: str, success: str, task: str | None = None
 ) -> tuple[pd.DataFrame, pd.DataFrame]:
-    """Group learning curves and a power-law fit T = a * trial^(-b) per condition.
+    """Group learning curves and a power-law fit T = a * trial^(-b) per condition (and task: the tasks take
+    different times, so pooling them would hide the curve).
 
-    Returns (curve, fits): ``curve`` has ``condition, trial, n_trials, geo_mean`` (geometric mean over successful
-    trials of all participants and tasks at that trial number); ``fits`` has ``condition, a, b, r2`` from
-    least squares of log time on log trial over the successful trials.
+    Returns (curve, fits): ``curve`` has ``condition, [task,] trial, n_trials, geo_mean`` (geometric mean
+    over the successful trials of all participants at that trial number); ``fits`` has ``condition, [task,]
+    a, b, r2``: ``a`` and ``b`` from least squares of log time on log trial over the successful trials, and
+    ``r2`` that of the fit on the curve's points (the geometric means the figure shows).
     """
     ok = df[df[success].astype(bool)].assign(_log=lambda d: np.log(d[dv]))
+    keys = [condition] + ([task] if task else [])
     curve = (
-        ok.groupby([condition, trial], observed=True)["_log"]
+        ok.groupby([*keys, trial], observed=True)["_log"]
         .agg(["mean", "size"])
         .reset_index()
         .rename(columns={"mean": "log_mean", "size": "n_trials"})
     )
-    curve["geo_mean"] = np.exp(curve.pop("log_mean"))
     fits = []
-    for cond, group in ok.groupby(condition, observed=True):
+    for key, group in ok.groupby(keys, observed=True):
+        key = key if isinstance(key, tuple) else (key,)
         x, y = np.log(group[trial].to_numpy(float)), group["_log"].to_numpy()
+        row = dict(zip(keys, key))
         if len(np.unique(x)) < 2:
-            fits.append({condition: cond, "a": math.nan, "b": math.nan, "r2": math.nan})
+            fits.append(row | {"a": math.nan, "b": math.nan, "r2": math.nan})
             continue
-        slope, intercept, r, _, _ = sps.linregress(x, y)
-        fits.append({condition: cond, "a": math.exp(intercept), "b": -slope, "r2": r * r})
+        slope, intercept, _, _, _ = sps.linregress(x, y)
+        points = curve
+        for k, v in zip(keys, key):
+            points = points[points[k] == v]
+        px, py = np.log(points[trial].to_numpy(float)), points["log_mean"].to_numpy()
+        residual = py - (intercept + slope * px)
+        spread = ((py - py.mean()) ** 2).sum()
+        r2 = 1 - (residual**2).sum() / spread if spread > 0 else math.nan
+        fits.append(row | {"a": math.exp(intercept), "b": -slope, "r2": float(r2)})
+    curve["geo_mean"] = np.exp(curve.pop("log_mean"))
     return curve, pd.DataFrame(fits)
+
+
+def order_effect(
+    df: pd.DataFrame, *, dv: str, subject: str, condition: str, task: str, order: str, success: str
+) -> dict:
+    """Whether the position of an interface in a participant's order changes its time (practice, fatigue,
+    carry-over that the Latin square balances but does not remove): a linear mixed model on log time with
+    condition x task and the order position as a factor, random intercept per participant, and the Wald
+    test of the position terms.
+
+    Returns ``{"chi2", "df", "p", "ratios": {position: time ratio vs position 1}}``.
+    """
+    import warnings
+
+    import statsmodels.formula.api as smf
+
+    rows = df[df[success].astype(bool)].copy()
+    rows["log_time"] = np.log(rows[dv])
+    rows["_c"], rows["_t"], rows["_o"] = rows[condition].astype(str), rows[task].astype(str), rows[order].astype(int)
+    formula = "log_time ~ C(_c) * C(_t) + C(_o)" if rows["_t"].nunique() > 1 else "log_time ~ C(_c) + C(_o)"
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        fit = smf.mixedlm(formula, rows, groups=rows[subject].astype(str)).fit(reml=True, method=["bfgs", "powell"])
+    names = [n for n in fit.fe_params.index if n.startswith("C(_o)")]
+    b = fit.fe_params[names].to_numpy()
+    cov = fit.cov_params().loc[names, names].to_numpy()
+    chi2 = float(b @ np.linalg.solve(cov, b))
+    return {
+        "chi2": chi2,
+        "df": len(names),
+        "p": float(sps.chi2.sf(chi2, len(names))),
+        "ratios": {int(n.split("[T.")[1].rstrip("]")): float(math.exp(v)) for n, v in zip(names, b)},
+    }

@@ -72,8 +72,8 @@ def test_identical_conditions_have_no_direction():
     frame = table(lambda p, c, t, k: 2.0 + p + 0.1 * k)  # the conditions are the same for everyone
     a = analyse(prepare_table(frame, COLS, "t"), COLS, "t")
     said = [s for s in a.sentences if "Wilcoxon" in s]
-    assert said and all("no difference by the median" in s for s in said)
-    assert not any("faster by the median" in s for s in said)
+    assert said and all("no difference in ranks" in s for s in said)
+    assert not any("faster" in s for s in said)
 
 
 def test_no_successful_trial_is_a_report_that_says_so(tmp_path):

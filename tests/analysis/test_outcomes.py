@@ -34,8 +34,11 @@ def test_km_median_against_the_product_limit_written_out(seed):
     frame = pd.DataFrame({"t": times, "ok": ~censored, "g": "a"})
     got = km_medians(frame, time="t", event="ok", by=["g"])
     expected = product_limit_median(times, ~censored)
-    assert got["km_median"].iloc[0] == pytest.approx(expected) if np.isfinite(expected) else np.isnan(
-        got["km_median"].iloc[0])
+    assert (
+        got["km_median"].iloc[0] == pytest.approx(expected)
+        if np.isfinite(expected)
+        else np.isnan(got["km_median"].iloc[0])
+    )
     assert got["censored"].iloc[0] == censored.sum()
     assert got["km_ci_low"].iloc[0] <= got["km_median"].iloc[0] <= got["km_ci_high"].iloc[0]
 
@@ -86,8 +89,13 @@ def test_gee_against_statsmodels_own_formula_fit():
 
     frame = clustered_trials(1)
     ours = success_gee(frame, success="ok", condition="c", subject="s", reference="a")
-    theirs = smf.gee("ok ~ C(c)", groups="s", data=frame.assign(ok=frame["ok"].astype(float)),
-                     family=sm.families.Binomial(), cov_struct=sm.cov_struct.Exchangeable()).fit()
+    theirs = smf.gee(
+        "ok ~ C(c)",
+        groups="s",
+        data=frame.assign(ok=frame["ok"].astype(float)),
+        family=sm.families.Binomial(),
+        cov_struct=sm.cov_struct.Exchangeable(),
+    ).fit()
     assert ours["terms"]["odds_ratio"].iloc[0] == pytest.approx(np.exp(theirs.params["C(c)[T.b]"]), rel=1e-6)
     assert ours["terms"]["p"].iloc[0] == pytest.approx(theirs.pvalues["C(c)[T.b]"], rel=1e-6)
     assert ours["within_correlation"] > 0.05  # the clustering is there, and the model sees it
@@ -102,8 +110,10 @@ def test_gee_refuses_a_perfect_condition():
 def test_the_cluster_bootstrap_widens_with_clustering_and_is_seeded():
     independent = clustered_trials(2, spread=0.0)
     clustered = clustered_trials(2, spread=2.5)
-    rates = [cluster_bootstrap_rates(f, success="ok", by=["c"], subject="s", rng=np.random.default_rng(7))
-             for f in (independent, clustered)]
+    rates = [
+        cluster_bootstrap_rates(f, success="ok", by=["c"], subject="s", rng=np.random.default_rng(7))
+        for f in (independent, clustered)
+    ]
     assert rates[0]["design_effect"].iloc[0] == pytest.approx(1.0, abs=0.5)
     assert rates[1]["design_effect"].iloc[0] > 2.0
     again = cluster_bootstrap_rates(clustered, success="ok", by=["c"], subject="s", rng=np.random.default_rng(7))

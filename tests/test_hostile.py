@@ -587,6 +587,10 @@ def cases() -> list[Case]:
             "settings.mouse",
         ),
         "unknown-key": (STUDY.replace('name = "s"', 'name = "s"\ncolour = "red"'), "field 'colour'"),
+        "analysis-primary": (STUDY + '[analysis]\nprimary = "t_test"\n', "analysis.primary"),
+        "analysis-number": (STUDY.replace('name = "s"', 'name = "s"\nanalysis = 5'), "field 'analysis'"),
+        "analysis-unknown": (STUDY + "[analysis]\nalpha = 0.01\n", "analysis.alpha"),
+        "analysis-replicates": (STUDY + "[analysis]\nbootstrap_replicates = 5\n", "analysis.bootstrap_replicates"),
         "not-toml": ("name = \n", "not valid TOML"),
     }
     for name, (text, message) in study_variants.items():
@@ -657,6 +661,7 @@ def cases() -> list[Case]:
     for name, (text, message) in csv_variants.items():
         add(Case(f"report-csv-{name}", ["report", "{d}/t.csv", "--out", "{d}/out"], 2, message, {"t.csv": text}))
     report_options = [
+        (["--primary", "anova"], "primary analysis 'anova'"),
         (["--subject", "task"], "is given for two roles"),
         (["--time", "participant"], "is given for two roles"),
         (["--condition", "colour"], "no column 'colour'"),

@@ -337,9 +337,22 @@ def conventions(cols: Columns) -> list[str]:
         "Friedman's test uses the tie correction (as R's friedman.test); Kendall's W = chi2 / (n (k - 1)). "
         "Pairwise Wilcoxon signed-rank tests are two-sided with Holm's correction; r is the matched-pairs "
         "rank-biserial correlation.",
-        "The linear mixed model is log time ~ interface + task + trial with a random intercept per participant "
-        "(REML); coefficients are shown as time ratios exp(b) with 95% Wald CIs.",
-        "Learning: T = a * trial^(-b), least squares on log time and log trial over successful trials.",
+        "The linear mixed model is log time ~ interface x task + trial with a random intercept and, where "
+        "estimable, random interface slopes per participant (REML; the sentence says which were fitted); "
+        "coefficients are shown as time ratios exp(b) with 95% Wald CIs.",
+        "The Holm family is the pairwise Wilcoxon comparisons of the interfaces within one task.",
+        "Timeouts are censored observations, not dropped: Kaplan-Meier median times (95% CI, Brookmeyer-Crowley "
+        "with the log-log transform) count a timed-out trial as still running at the time limit; a Cox model of "
+        "the time to success, stratified by participant (Efron ties), compares the interfaces within people.",
+        "Success rates: Wilson 95% CIs per cell treat trials as independent; the participant-cluster bootstrap "
+        "CIs (participants resampled with their trials; replicates and seed in stats.json) and the binomial GEE "
+        "(exchangeable working correlation, robust errors) account for clustering by participant.",
+        "Order: an interface's position in the participant's sequence, as a factor in a mixed model of log time "
+        "with interface x task, tested by a Wald chi-square.",
+        "Learning: T = a * trial^(-b) per interface and task, least squares on log time and log trial over "
+        "successful trials; R^2 is that of the fit on the per-trial geometric means the figure shows.",
+        "p values below .001 are written p < .001; Greenhouse-Geisser-corrected tests give their corrected df; "
+        "Friedman's p is exact below 10 participants.",
     ]
 
 

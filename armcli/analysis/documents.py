@@ -42,6 +42,9 @@ def stats_json(a: Analysis) -> dict:
     return _json_safe(
         {
             "title": a.title,
+            "provenance": a.provenance,
+            "banner": banner(a),
+            "primary_analysis": a.primary,
             "participants": a.participants,
             "orders": a.orders,
             "left_out": a.left_out,
@@ -53,6 +56,15 @@ def stats_json(a: Analysis) -> dict:
             },
             "per_task": {str(t): {k: v for k, v in e.items()} for t, e in a.per_task.items()},
             "mixed_model": a.mixed,
+            "censored_medians": a.censored if a.censored is not None else [],
+            "cox": {str(t): v for t, v in a.cox.items()},
+            "success_gee": {str(t): v for t, v in a.success_models.items()},
+            "success_bootstrap": {
+                "replicates": a.bootstrap[0],
+                "seed": a.bootstrap[1],
+                "rates": a.success_boot if a.success_boot is not None else [],
+            },
+            "order_effect": a.order_effect,
             "learning": {"curve": a.curve if a.curve is not None else [], "fits": a.fits if a.fits is not None else []},
             "findings": a.sentences,
             "conventions": a.conventions,
@@ -84,9 +96,43 @@ def _markdown_table(frame: pd.DataFrame) -> str:
     return "\n".join([head, rule, *body])
 
 
+def banner(a: Analysis) -> str | None:
+    """The warning a report opens with when any of its participants are simulated (scripted)."""
+    simulated = a.provenance.get("simulated_participants", [])
+    if not simulated:
+        return None
+    if len(simulated) == len(a.participants):
+        return "Simulated participants: not human data. Every participant here is a scripted operator."
+    return (
+        f"Simulated participants: not human data. {len(simulated)} of {len(a.participants)} participants "
+        f"here are scripted operators ({', '.join(simulated)})."
+    )
+
+
+def provenance_lines(a: Analysis) -> list[str]:
+    """Where the data came from, one line each: armcli's version, the date, the study seed, the sources."""
+    p = a.provenance
+    if not p:
+        return []
+    counts: dict[str, int] = {}
+    for kinds in p.get("participant_sources", {}).values():
+        for kind in kinds:
+            counts[kind] = counts.get(kind, 0) + 1
+    lines = [f"Written by armcli {p['armcli_version']} on {p['written_utc']} from {p['source']}."]
+    if p.get("study_seed") is not None:
+        lines.append(f"Study seed {p['study_seed']}.")
+    if counts:
+        lines.append("Data sources (participants): " + ", ".join(f"{k} {v}" for k, v in sorted(counts.items())) + ".")
+    return lines
+
+
 def report_tables(a: Analysis) -> dict[str, pd.DataFrame]:
     """The summary tables, by file stem."""
     tables = {"summary": a.summary}
+    if a.censored is not None:
+        tables["censored_medians"] = a.censored
+    if a.success_boot is not None:
+        tables["success_bootstrap"] = a.success_boot
     if a.anova is not None:
         tables["anova"] = a.anova
     for task, entry in a.per_task.items():
@@ -94,13 +140,23 @@ def report_tables(a: Analysis) -> dict[str, pd.DataFrame]:
             tables[f"wilcoxon_task{task}"] = entry["wilcoxon"]
     if a.mixed is not None:
         tables["mixed_model"] = a.mixed["terms"]
+    for task, cox in a.cox.items():
+        if "terms" in cox:
+            tables[f"cox_task{task}"] = cox["terms"]
+    for task, gee in a.success_models.items():
+        if "terms" in gee:
+            tables[f"success_gee_task{task}"] = gee["terms"]
     if a.fits is not None:
         tables["learning_fits"] = a.fits
     return tables
 
 
 def render_markdown(a: Analysis, figure_files: dict[str, str]) -> str:
-    lines = [f"# {_md(a.title)}", "", "## Findings", ""] + [f"- {_md(s)}" for s in a.sentences]
+    lines = [f"# {_md(a.title)}", ""]
+    if banner(a):
+        lines += [f"> **{_md(banner(a))}**", ""]
+    lines += [_md(line) for line in provenance_lines(a)] + ["", "## Findings", ""]
+    lines += [f"- {_md(s)}" for s in a.sentences]
     lines += ["", "## Participants", ""]
     lines.append(f"{len(a.participants)} participants: {', '.join(map(_md, a.participants))}.")
     if a.orders:
@@ -116,7 +172,11 @@ def render_markdown(a: Analysis, figure_files: dict[str, str]) -> str:
 
 
 def render_html(a: Analysis, pngs: dict[str, bytes]) -> str:
-    parts = [f"<h1>{html.escape(a.title)}</h1>", "<h2>Findings</h2><ul>"]
+    parts = [f"<h1>{html.escape(a.title)}</h1>"]
+    if banner(a):
+        parts.append(f'<p class="banner"><strong>{html.escape(banner(a) or "")}</strong></p>')
+    parts += [f"<p class='provenance'>{html.escape(line)}</p>" for line in provenance_lines(a)]
+    parts.append("<h2>Findings</h2><ul>")
     parts += [f"<li>{html.escape(s)}</li>" for s in a.sentences] + ["</ul>"]
     parts.append(f"<h2>Participants</h2><p>{len(a.participants)} participants.</p>")
     if a.orders:
@@ -145,6 +205,7 @@ def render_html(a: Analysis, pngs: dict[str, bytes]) -> str:
         "body{font-family:sans-serif;max-width:1100px;margin:2em auto;color:#222}"
         "table{border-collapse:collapse;margin:0.5em 0;font-size:0.85em}td,th{padding:2px 8px;"
         "border-bottom:1px solid #ddd;text-align:right}img{max-width:100%}"
+        ".banner{background:#fff3cd;border:1px solid #e0c060;padding:0.5em 1em}.provenance{color:#555;margin:0.2em 0}"
     )
     return (
         f"<!DOCTYPE html><html><head><meta charset='utf-8'><title>{html.escape(a.title)}</title>"

@@ -20,6 +20,16 @@ def _pyplot():
     return plt
 
 
+def _seconds_axis(ax) -> None:
+    """A log time axis labelled in plain seconds (1, 2, 5, 10, 20 s), not powers of ten."""
+    from matplotlib.ticker import FuncFormatter, LogLocator
+
+    ax.set_yscale("log")
+    ax.yaxis.set_major_locator(LogLocator(base=10, subs=(1.0, 2.0, 5.0)))
+    ax.yaxis.set_major_formatter(FuncFormatter(lambda value, _: f"{value:g}"))
+    ax.yaxis.set_minor_formatter(FuncFormatter(lambda value, _: ""))
+
+
 def make_figures(a: Analysis) -> dict[str, Any]:
     """The report's figures as matplotlib Figures, by name."""
     plt = _pyplot()
@@ -49,7 +59,7 @@ def make_figures(a: Analysis) -> dict[str, Any]:
         for i, d in enumerate(data, start=1):
             ax.scatter(i + rng.uniform(-0.18, 0.18, len(d)), d, s=4, alpha=0.35, color="tab:blue")
         ax.set_xticks(range(1, len(conditions) + 1), conditions)
-        ax.set_yscale("log")
+        _seconds_axis(ax)
         ax.set_title(f"Task {task}")
         ax.set_ylabel("task time (s, log)")
     fig.tight_layout()
@@ -57,29 +67,36 @@ def make_figures(a: Analysis) -> dict[str, Any]:
 
     curve, fits = a.curve, a.fits
     if curve is not None and fits is not None:
-        fig, ax = plt.subplots(figsize=(5.5, 3.4))
-        per = (
-            ok.assign(_log=np.log(ok[c.time])).groupby([c.subject, c.condition, c.trial], observed=True)["_log"].mean()
-        )
-        for cond in conditions:
-            for subject in per.index.get_level_values(0).unique()[:60]:
-                try:
-                    line = per.loc[(subject, cond)]
-                except KeyError:
-                    continue
-                ax.plot(line.index, np.exp(line.to_numpy()), color="0.8", lw=0.5, zorder=1)
-        for cond in conditions:
-            cur = curve[curve[c.condition].astype(str) == cond]
-            (line,) = ax.plot(cur[c.trial], cur["geo_mean"], marker="o", ms=3, label=cond, zorder=3)
-            fit = fits[fits[c.condition].astype(str) == cond]
-            if len(fit) and np.isfinite(fit.iloc[0]["a"]):
-                x = np.linspace(1, a.trials[c.trial].max(), 50)
-                ax.plot(x, fit.iloc[0]["a"] * x ** (-fit.iloc[0]["b"]), ls="--", lw=1, zorder=2, color=line.get_color())
-        ax.set_yscale("log")
-        ax.set_xlabel("trial")
-        ax.set_ylabel("task time (s, log; geometric mean)")
-        ax.legend(frameon=False)
-        ax.set_title("Learning over trials, both tasks (grey: participants; dashed: power law)")
+        fig, axes = plt.subplots(1, len(tasks), figsize=(4.4 * len(tasks), 3.6), sharey=True, squeeze=False)
+        for ax, task in zip(axes[0], tasks):
+            mine = ok[ok[c.task] == task]
+            per = (
+                mine.assign(_log=np.log(mine[c.time]))
+                .groupby([c.subject, c.condition, c.trial], observed=True)["_log"]
+                .mean()
+            )
+            for cond in conditions:
+                for subject in per.index.get_level_values(0).unique()[:60]:
+                    try:
+                        line = per.loc[(subject, cond)]
+                    except KeyError:
+                        continue
+                    ax.plot(line.index, np.exp(line.to_numpy()), color="0.85", lw=0.5, zorder=1)
+            for cond in conditions:
+                cur = curve[(curve[c.condition].astype(str) == cond) & (curve[c.task] == task)]
+                (line,) = ax.plot(cur[c.trial], cur["geo_mean"], marker="o", ms=3, label=cond, zorder=3)
+                fit = fits[(fits[c.condition].astype(str) == cond) & (fits[c.task] == task)]
+                if len(fit) and np.isfinite(fit.iloc[0]["a"]):
+                    x = np.linspace(1, a.trials[c.trial].max(), 50)
+                    ax.plot(
+                        x, fit.iloc[0]["a"] * x ** (-fit.iloc[0]["b"]), ls="--", lw=1, zorder=2, color=line.get_color()
+                    )
+            _seconds_axis(ax)
+            ax.set_xlabel("trial")
+            ax.set_title(f"Task {task}")
+        axes[0][0].set_ylabel("task time (s, log; geometric mean)")
+        axes[0][-1].legend(frameon=False)
+        fig.suptitle("Learning over trials (grey: participants; dashed: power law)")
         fig.tight_layout()
         figs["learning"] = fig
 
@@ -91,7 +108,7 @@ def make_figures(a: Analysis) -> dict[str, Any]:
         for _, row in wide.iloc[:200].iterrows():
             ax.plot(range(len(row)), np.exp(row.to_numpy()), color="tab:gray", alpha=0.4, lw=0.8, marker="o", ms=2)
         ax.set_xticks(range(len(wide.columns)), list(wide.columns))
-        ax.set_yscale("log")
+        _seconds_axis(ax)
         ax.set_title(f"Task {task}: each participant")
         ax.set_ylabel("geometric mean time (s, log)")
     fig.tight_layout()

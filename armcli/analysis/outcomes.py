@@ -78,7 +78,7 @@ def cox_by_participant(
         ).fit()
     params, cov = np.asarray(fit.params), np.asarray(fit.cov_params())
     se = np.sqrt(np.diag(cov))
-    if not (np.all(np.isfinite(se)) and np.all(np.abs(params) < 30)):
+    if not (np.all(np.isfinite(se)) and np.all(np.abs(params) + 3 * se < 60)):
         raise ValueError("the hazards separate (a condition whose trials all end first or last)")
     z = sps.norm.ppf(0.5 + confidence / 2)
     terms = pd.DataFrame(
@@ -135,7 +135,7 @@ def success_gee(df: pd.DataFrame, *, success: str, condition: str, subject: str,
         ).fit()
     params, cov = np.asarray(fit.params)[1:], np.asarray(fit.cov_params())[1:, 1:]
     se = np.sqrt(np.diag(cov))
-    if not (np.all(np.isfinite(se)) and np.all(np.abs(params) < 30)):
+    if not (np.all(np.isfinite(se)) and np.all(np.abs(params) + 3 * se < 60)):
         raise ValueError("the odds ratios are not estimable (the success rates separate)")
     z = sps.norm.ppf(0.975)
     terms = pd.DataFrame(

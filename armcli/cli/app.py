@@ -381,6 +381,15 @@ def report(
             "--out", help="Report folder. Default: DIR/report, or <csv>-report beside a CSV.", show_default=False
         ),
     ] = None,
+    primary: Annotated[
+        Optional[str],
+        typer.Option(
+            "--primary",
+            help="The primary analysis: rm_anova, lmm or friedman. Default: study.toml's [analysis] primary, "
+            "else rm_anova.",
+            show_default=False,
+        ),
+    ] = None,
 ) -> None:
     """Analyse a study (or a trials CSV) and write report.md, report.html, figures, tables and stats.json."""
     from armcli.cli.render import make_console, print_report
@@ -388,7 +397,15 @@ def report(
 
     with user_errors():
         analysis, target = build_report(
-            source, subject=subject, condition=condition, task=task, time=time, success=success, trial=trial, out=out
+            source,
+            subject=subject,
+            condition=condition,
+            task=task,
+            time=time,
+            success=success,
+            trial=trial,
+            out=out,
+            primary=primary,
         )
     print_report(make_console(), analysis, str(target / "report.html"))
 

@@ -156,7 +156,13 @@ def _pv(p: float) -> str:
 
 
 def print_report(console: Console, analysis, written: str | None = None) -> None:
-    """The key tables of a study report, then its findings."""
+    """The key tables of a study report, then its findings; a warning first when the data are simulated."""
+    from armcli.analysis.documents import banner, provenance_lines
+
+    if banner(analysis):
+        console.print(f"[bold yellow]{banner(analysis)}[/bold yellow]", highlight=False)
+    for line in provenance_lines(analysis):
+        console.print(line, highlight=False)
     c = analysis.columns
     table = Table(title=f"{analysis.title}: task time by {c.condition} and {c.task}", title_justify="left")
     for name in (

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from datetime import UTC
 from pathlib import Path
 
 from armcli.errors import ArmcliError
@@ -17,6 +18,7 @@ def build_report(
     success: str | None,
     trial: str | None,
     out: Path | None,
+    primary: str | None = None,
 ):
     """Returns (analysis, report folder)."""
     from armcli.analysis.documents import check_report_folder
@@ -61,6 +63,9 @@ def build_report(
             orders=data.orders,
             left_out=left_out,
             condition_order=list(spec.interfaces),
+            primary=primary or spec.primary,
+            bootstrap=spec.bootstrap,
+            provenance=provenance(source, data.sources, spec.seed),
         )
     else:
         try:
@@ -94,6 +99,31 @@ def build_report(
                 collisions=None,
                 order=None,
             )
-        analysis = analyse(table, cols, f"Trials from {source.name}")
+        sources = {str(p): ["imported CSV"] for p in table[cols.subject].unique()}
+        analysis = analyse(
+            table,
+            cols,
+            f"Trials from {source.name}",
+            primary=primary or "rm_anova",
+            provenance=provenance(source, sources, None),
+        )
     write_report(analysis, target)
     return analysis, target
+
+
+def provenance(source: Path, sources: dict[str, list[str]], study_seed: int | None) -> dict:
+    """Where a report's data came from, for its first lines: armcli's version, the date written (UTC), the
+    study seed, and each participant's source (scripted: simulated; recording; live; imported CSV)."""
+    from datetime import datetime
+
+    from armcli import __version__
+
+    simulated = sorted(p for p, kinds in sources.items() if "scripted" in kinds)
+    return {
+        "armcli_version": __version__,
+        "written_utc": datetime.now(UTC).strftime("%Y-%m-%d %H:%M UTC"),
+        "source": str(source),
+        "study_seed": study_seed,
+        "participant_sources": {p: sources[p] for p in sorted(sources)},
+        "simulated_participants": simulated,
+    }

@@ -81,6 +81,8 @@ class StudySpec:
     recordings: tuple[RecordedSession, ...] = ()
     speech_audio: bool = False
     settings_paths: dict[str, Path] = field(default_factory=dict)
+    primary: str = "rm_anova"
+    bootstrap: tuple[int, int] = (2000, 1)
 
     def orders(self) -> dict[str, list[str]]:
         """Each participant's interface order (balanced Latin square rows in turn, or the listed order)."""
@@ -114,6 +116,7 @@ _STUDY_KEYS = {
     "counterbalance",
     "participants",
     "recording",
+    "analysis",
 }
 
 
@@ -238,6 +241,20 @@ def load_study(folder: str | os.PathLike) -> StudySpec:
         settings_paths[interface] = folder / file
         if not settings_paths[interface].is_file():
             raise bad(f"settings.{interface}", f"{settings_paths[interface]}: file not found")
+    analysis = data.get("analysis", {})
+    if not isinstance(analysis, dict):
+        raise bad("analysis", "must be a table (primary, bootstrap_replicates, bootstrap_seed)")
+    extra = sorted(set(analysis) - {"primary", "bootstrap_replicates", "bootstrap_seed"})
+    if extra:
+        raise bad(f"analysis.{extra[0]}", "unknown key (expected: primary, bootstrap_replicates, bootstrap_seed)")
+    primary = analysis.get("primary", "rm_anova")
+    if primary not in ("rm_anova", "lmm", "friedman"):
+        raise bad("analysis.primary", f"must be 'rm_anova', 'lmm' or 'friedman', got {primary!r}")
+    replicates, boot_seed = analysis.get("bootstrap_replicates", 2000), analysis.get("bootstrap_seed", 1)
+    if type(replicates) is not int or not 100 <= replicates <= 100_000:
+        raise bad("analysis.bootstrap_replicates", f"must be a whole number from 100 to 100000, got {replicates!r}")
+    if type(boot_seed) is not int or not 0 <= boot_seed < 2**63:
+        raise bad("analysis.bootstrap_seed", f"must be a whole number >= 0, got {boot_seed!r}")
     paths = {}
     for key in ("arm", "world"):
         if key in data:
@@ -262,6 +279,8 @@ def load_study(folder: str | os.PathLike) -> StudySpec:
         recordings=tuple(recordings),
         speech_audio=speech_audio,
         settings_paths=settings_paths,
+        primary=primary,
+        bootstrap=(replicates, boot_seed),
     )
 
 

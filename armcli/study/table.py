@@ -2,13 +2,14 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import json
+from dataclasses import dataclass, field
 from pathlib import Path
 
 from armcli.errors import ArmcliError, StudyError
 from armcli.formats.atomic import atomic_write
 from armcli.formats.names import spreadsheet_frame
-from armcli.formats.trials import read_trials_csv, session_damage
+from armcli.formats.trials import SESSION_META, read_trials_csv, session_damage
 from armcli.sim.tasks import TRIAL_FIELDS
 from armcli.study.spec import SESSION_DIR, StudySpec, session_folder
 
@@ -21,6 +22,7 @@ class StudyData:
     problems: list[str]
     missing: list[tuple[str, str, int]]
     orders: dict[str, list[str]]
+    sources: dict[str, list[str]] = field(default_factory=dict)
 
 
 def load_study_trials(spec: StudySpec) -> StudyData:
@@ -31,6 +33,7 @@ def load_study_trials(spec: StudySpec) -> StudyData:
     rows: list[dict] = []
     problems: list[str] = []
     missing: list[tuple[str, str, int]] = []
+    sources: dict[str, list[str]] = {}
     orders = spec.orders()
     expected = {(p, i, t) for p, i, t in spec.sessions()}
     root = spec.folder / SESSION_DIR
@@ -72,9 +75,13 @@ def load_study_trials(spec: StudySpec) -> StudyData:
         for record in records:
             record["order"] = order
         rows += records
+        meta = json.loads((folder / SESSION_META).read_text(encoding="utf-8"))
+        kinds = sources.setdefault(participant, [])
+        if meta.get("source", "unknown") not in kinds:
+            kinds.append(meta.get("source", "unknown"))
     columns = list(TRIAL_FIELDS) + ["order"]
     frame = pd.DataFrame(rows, columns=columns)
-    return StudyData(frame, problems, missing, orders)
+    return StudyData(frame, problems, missing, orders, sources)
 
 
 def _session_key(participant: str, name: str):

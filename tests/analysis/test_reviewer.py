@@ -1,0 +1,206 @@
+"""What a reviewer checks in a report: the named primary analysis, the design-matched mixed model,
+censored timeouts, clustered success, directions from the test's own estimator, APA numbers, exact small-n
+p values, learning per task, order, and provenance with a banner for simulated data."""
+
+from __future__ import annotations
+
+import json
+import math
+import shutil
+
+import numpy as np
+import pandas as pd
+import pytest
+from helpers import ROOT
+
+from armcli.analysis import stats
+from armcli.analysis.analyse import Columns, _g, _interval, _p, analyse, prepare_table
+from armcli.cli.app import invoke
+
+
+@pytest.fixture(scope="module")
+def pilot_report(tmp_path_factory):
+    out = tmp_path_factory.mktemp("r") / "report"
+    assert invoke(["report", str(ROOT / "studies" / "pilot"), "--out", str(out)]) == 0
+    return out
+
+
+def test_the_primary_analysis_leads_and_is_named(pilot_report):
+    text = (pilot_report / "report.md").read_text()
+    primary = text.index("Primary analysis (the repeated-measures ANOVA on log time")
+    secondary = text.index("Secondary analyses:")
+    assert primary < text.index("RM-ANOVA on log time (12 participants), interface:") < secondary
+    assert secondary < text.index("Friedman") and secondary < text.index("Linear mixed model")
+    assert json.loads((pilot_report / "stats.json").read_text())["primary_analysis"] == "rm_anova"
+
+
+def test_a_study_can_name_another_primary_analysis(tmp_path):
+    study = tmp_path / "pilot"
+    shutil.copytree(ROOT / "studies" / "pilot", study, ignore=shutil.ignore_patterns("report"))
+    (study / "study.toml").write_text((study / "study.toml").read_text() + '\n[analysis]\nprimary = "lmm"\n')
+    assert invoke(["report", str(study), "--out", str(tmp_path / "r")]) == 0
+    text = (tmp_path / "r" / "report.md").read_text()
+    assert (
+        text.index("Primary analysis (the linear mixed model")
+        < text.index("Linear mixed model (")
+        < text.index("Secondary analyses:")
+        < text.index("RM-ANOVA on log time (12")
+    )
+
+
+def test_the_mixed_model_matches_the_design(pilot_report):
+    model = json.loads((pilot_report / "stats.json").read_text())["mixed_model"]
+    assert model["formula"] == "log_time ~ interface * task + trial"
+    assert model["random"] == "a random intercept and random interface slopes per participant"
+    terms = {t["term"] for t in model["terms"]}
+    assert {"interface=depth x task=2", "interface=joystick x task=2"} <= terms
+
+
+def test_slopes_fall_back_with_their_reason():
+    rows = [
+        {"p": f"P{p}", "c": c, "t": 1, "k": k, "y": 3.0 + 0.1 * k + (c == "b") * 0.5 + 0.01 * p, "ok": True}
+        for p in range(3)
+        for c in "ab"
+        for k in range(1, 4)
+    ]
+    model = stats.mixed_model(pd.DataFrame(rows), dv="y", subject="p", condition="c", task="t", trial="k", success="ok")
+    assert model["random"].startswith("a random intercept per participant (c slopes not estimable: ")
+
+
+def test_timeouts_count_as_censored_times(pilot_report):
+    """Excluding timeouts understates depth's slowness: task 2, 1.62x by successful trials, about 1.76x by
+    censored medians (the issue's figures)."""
+    km = pd.read_csv(pilot_report / "censored_medians.csv").set_index(["interface", "task"])
+    ratio = km.loc[("depth", 2), "km_median"] / km.loc[("keyboard", 2), "km_median"]
+    assert ratio == pytest.approx(1.76, abs=0.01)
+    assert (km["censored"] == km["trials"] - km["events"]).all()
+    cox = pd.read_csv(pilot_report / "cox_task2.csv")
+    assert (cox["hazard_ratio"] < 1).all()  # both slower than keyboard, censoring and all
+
+
+def test_success_respects_clustering(pilot_report):
+    boot = pd.read_csv(pilot_report / "success_bootstrap.csv")
+    assert (boot["design_effect"] > 1).any()
+    gee = pd.read_csv(pilot_report / "success_gee_task2.csv")
+    assert list(gee["term"]) == ["interface=joystick", "interface=depth"] or len(gee) == 2
+
+
+def test_directions_come_from_the_tests_own_estimator(pilot_report):
+    """Before: 'depth faster by the median' while the ranks (V = 46, r = +0.18) said slower."""
+    text = (pilot_report / "report.md").read_text()
+    assert "Task 1, depth vs joystick: Wilcoxon V = 46" in text
+    assert "r = +0.18: joystick faster (ranks)" in text
+
+
+def test_apa_numbers():
+    assert _p(0.031) == "p = .031" and _p(0.0004) == "p < .001" and _p(1.0) == "p = 1.000"
+    assert _g(4.5, 1) == "4.5" and _g(46.0, 1) == "46" and _g(17.83) == "17.83"
+    assert _interval(0.98, 0.981) == "[0.980, 0.981]" and _interval(1.0, 2.0) == "[1.00, 2.00]"
+
+
+def sphericity_violated(seed=0, n=12):
+    rng = np.random.default_rng(seed)
+    rows = []
+    for s in range(n):
+        base = rng.normal(0, 1)
+        shared = rng.normal(0, 3)  # a large factor in levels c and d only: unequal variances of differences
+        for level, mean in zip("abcd", (0.0, 0.2, 0.4, 0.6)):
+            value = base + mean + (shared if level in "cd" else 0.0) + rng.normal(0, 0.3)
+            rows.append({"s": s, "c": level, "v": value})
+    return pd.DataFrame(rows)
+
+
+def test_corrected_tests_report_their_corrected_df():
+    frame = sphericity_violated()
+    anova = stats.rm_anova(frame, dv="v", subject="s", within=["c"]).iloc[0]
+    assert anova["p_spher"] < 0.05 and anova["eps_gg"] < 0.9
+    cols = Columns(
+        subject="s",
+        condition="c",
+        task="t",
+        time="v",
+        success=None,
+        trial=None,
+        timeout=None,
+        collisions=None,
+        order=None,
+    )
+    table = frame.assign(t=1, v=np.exp(frame["v"]))
+    a = analyse(prepare_table(table, cols, "x"), cols, "x")
+    said = next(s for s in a.sentences if s.startswith("RM-ANOVA"))
+    df1, df2 = 3 * anova["eps_gg"], 33 * anova["eps_gg"]
+    assert f"F({df1:.2f}, {df2:.2f})" in said and "Greenhouse-Geisser corrected" in said
+
+
+def test_mauchly_with_the_second_order_term():
+    """R's mauchly.test written out (stats:::mauchly.test.mlm): p = P1 + w2 (P2 - P1)."""
+    frame = sphericity_violated(seed=4)
+    row = stats.rm_anova(frame, dv="v", subject="s", within=["c"]).iloc[0]
+    n, p = 11, 3  # residual df, contrasts
+    rho = 1 - (2 * p * p + p + 2) / (6 * p * n)
+    w2 = (p + 2) * (p - 1) * (p - 2) * (2 * p**3 + 6 * p * p + 3 * p + 2) / (288 * (n * p * rho) ** 2)
+    from scipy import stats as sps
+
+    z = -n * rho * math.log(row["W"])
+    expected = sps.chi2.sf(z, 5) + w2 * (sps.chi2.sf(z, 9) - sps.chi2.sf(z, 5))
+    assert row["p_spher"] == pytest.approx(expected, rel=1e-9)
+    assert row["p_spher"] != pytest.approx(sps.chi2.sf(z, 5), rel=1e-6)  # the term matters at 4 levels
+
+
+@pytest.mark.parametrize(
+    ("orders", "chi2", "p"),
+    [
+        (["abc", "abc", "acb"], 4.667, 0.194),  # the issue's n = 3 case; Friedman tables, k = 3, n = 3
+        (["abc", "abc", "abc"], 6.0, 0.028),
+    ],
+)
+def test_friedman_exact_at_small_n_against_the_published_table(orders, chi2, p):
+    rows = [{"s": s, "c": c, "v": float(order.index(c))} for s, order in enumerate(orders) for c in "abc"]
+    result = stats.friedman(pd.DataFrame(rows), dv="v", subject="s", within="c")
+    assert result["p_method"] == "exact"
+    assert result["chi2"] == pytest.approx(chi2, abs=1e-3) and result["p"] == pytest.approx(p, abs=5e-4)
+
+
+def test_learning_is_fitted_per_task_on_the_curve_shown(pilot_report):
+    fits = pd.read_csv(pilot_report / "learning_fits.csv")
+    assert set(zip(fits["interface"], fits["task"])) == {
+        (i, t) for i in ("keyboard", "joystick", "depth") for t in (1, 2)
+    }
+    text = (pilot_report / "report.md").read_text()
+    assert "trial^--" not in text and "Learning, keyboard, task 2: T = " in text
+
+
+def test_order_is_tested(pilot_report):
+    order = json.loads((pilot_report / "stats.json").read_text())["order_effect"]
+    assert order["df"] == 2 and 0 <= order["p"] <= 1
+    assert "Order (an interface's position" in (pilot_report / "report.md").read_text()
+
+
+def test_provenance_and_the_simulated_banner(pilot_report, tmp_path):
+    text = (pilot_report / "report.md").read_text()
+    assert (
+        text.splitlines()[2] == "> **Simulated participants: not human data. Every participant here is a "
+        "scripted operator.**"
+    )
+    assert "Written by armcli 0.1.0 on " in text and "Study seed 2026." in text
+    assert "Simulated participants: not human data" in (pilot_report / "report.html").read_text()
+    stats_json = json.loads((pilot_report / "stats.json").read_text())
+    assert stats_json["provenance"]["participant_sources"]["P01"] == ["scripted"]
+    rows = [
+        {
+            "participant": f"H{p}",
+            "interface": c,
+            "task": 1,
+            "trial": k,
+            "task_time_s": 2.0 + p + k + (c == "b"),
+            "success": True,
+        }
+        for p in range(4)
+        for c in "ab"
+        for k in (1, 2)
+    ]
+    path = tmp_path / "people.csv"
+    pd.DataFrame(rows).to_csv(path, index=False)
+    assert invoke(["report", str(path), "--out", str(tmp_path / "r")]) == 0
+    human = (tmp_path / "r" / "report.md").read_text()
+    assert "Simulated participants" not in human and "imported CSV 4" in human

@@ -56,6 +56,7 @@ class Analysis:
     order_effect: dict | None = None
     provenance: dict = field(default_factory=dict)
     bootstrap: tuple[int, int] = (2000, 1)
+    effects: dict = field(default_factory=dict)
 
 
 #: The analyses a study may name as its primary one (study.toml ``[analysis] primary``).
@@ -212,6 +213,14 @@ def analyse(
             if wide.shape[1] >= 3:
                 entry["friedman"] = stats.friedman(kept, dv="value", subject=cols.subject, within=cols.condition)
             entry["wilcoxon"] = stats.wilcoxon_pairwise(kept, dv="value", subject=cols.subject, within=cols.condition)
+            replicates, seed = bootstrap
+            analysis.effects[task] = outcomes.effect_sizes(
+                kept,
+                subject=cols.subject,
+                condition=cols.condition,
+                rng=np.random.default_rng([seed, int(task)]),
+                replicates=replicates,
+            )
         analysis.per_task[task] = entry
     if cols.trial and df[success].sum() >= 10 and len(participants) >= 3:
         try:
@@ -524,6 +533,14 @@ def findings(a: Analysis) -> list[str]:
         if name != a.primary:
             out += parts[name]
     out += _outcome_sentences(a)
+    for task, effects in a.effects.items():
+        listed = "; ".join(
+            f"{e['effect']} {e['estimate']:.2f} {_interval(e['ci_low'], e['ci_high'])}" for _, e in effects.iterrows()
+        )
+        out.append(
+            f"Task {task}, effect sizes with 95% participant-bootstrap CIs ({a.bootstrap[0]} replicates, "
+            f"seed {a.bootstrap[1]}): {listed}."
+        )
     if a.order_effect is not None:
         o = a.order_effect
         verdict = "order mattered" if o["p"] < 0.05 else "no evidence that order mattered"

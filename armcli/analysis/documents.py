@@ -65,6 +65,7 @@ def stats_json(a: Analysis) -> dict:
                 "rates": a.success_boot if a.success_boot is not None else [],
             },
             "order_effect": a.order_effect,
+            "effect_sizes": {str(t): v for t, v in a.effects.items()},
             "learning": {"curve": a.curve if a.curve is not None else [], "fits": a.fits if a.fits is not None else []},
             "findings": a.sentences,
             "conventions": a.conventions,
@@ -140,6 +141,8 @@ def report_tables(a: Analysis) -> dict[str, pd.DataFrame]:
             tables[f"wilcoxon_task{task}"] = entry["wilcoxon"]
     if a.mixed is not None:
         tables["mixed_model"] = a.mixed["terms"]
+    for task, effects in a.effects.items():
+        tables[f"effect_sizes_task{task}"] = effects
     for task, cox in a.cox.items():
         if "terms" in cox:
             tables[f"cox_task{task}"] = cox["terms"]

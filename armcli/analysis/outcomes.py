@@ -199,3 +199,66 @@ def cluster_bootstrap_rates(
             }
         )
     return pd.DataFrame(rows)
+
+
+def effect_sizes(
+    cells: pd.DataFrame,
+    *,
+    subject: str,
+    condition: str,
+    rng: np.random.Generator,
+    replicates: int = 2000,
+    confidence: float = 0.95,
+) -> pd.DataFrame:
+    """Effect sizes of one task with participant-bootstrap CIs (percentile): participants are drawn with
+    replacement and every effect size recomputed on the draw.
+
+    ``cells`` holds one ``value`` (mean log time) per participant and condition, complete. Returns one row
+    per effect: ``effect, estimate, ci_low, ci_high`` for the partial eta squared and Kendall's W of the
+    condition, and per pair the time ratio (geometric mean of a over b) and the rank-biserial r.
+    """
+    wide = cells.pivot(index=subject, columns=condition, values="value").dropna()
+    names = list(wide.columns)
+    y = wide.to_numpy(float)  # (n, k)
+    n, k = y.shape
+    draws = rng.integers(0, n, size=(replicates, n))
+
+    def partial_eta(data):  # data (..., n, k): one-way repeated-measures SS
+        grand = data.mean(axis=(-1, -2), keepdims=True)
+        subj = data.mean(axis=-1, keepdims=True)
+        cond = data.mean(axis=-2, keepdims=True)
+        ss_c = n * ((cond - grand) ** 2).sum(axis=(-1, -2))
+        ss_e = ((data - subj - cond + grand) ** 2).sum(axis=(-1, -2))
+        with np.errstate(invalid="ignore", divide="ignore"):
+            return ss_c / (ss_c + ss_e)
+
+    def kendall_w(data):
+        ranks = sps.rankdata(data, axis=-1)
+        sums = ranks.sum(axis=-2)
+        s = ((sums - n * (k + 1) / 2) ** 2).sum(axis=-1)
+        return 12 * s / (n * n * (k**3 - k))
+
+    def biserial(d):  # d (..., n): signed-rank r = (T+ - T-) / (T+ + T-)
+        ranks = sps.rankdata(np.abs(d), axis=-1) * (d != 0)
+        plus, minus = (ranks * (d > 0)).sum(axis=-1), (ranks * (d < 0)).sum(axis=-1)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            return (plus - minus) / (plus + minus)
+
+    sample = y[draws]  # (B, n, k)
+    tail = 100 * (1 - confidence) / 2
+    rows = []
+
+    def add(effect, estimate, boot):
+        boot = boot[np.isfinite(boot)]
+        low, high = np.percentile(boot, [tail, 100 - tail]) if len(boot) else (math.nan, math.nan)
+        rows.append({"effect": effect, "estimate": float(estimate), "ci_low": float(low), "ci_high": float(high)})
+
+    add(f"partial eta squared ({condition})", partial_eta(y), partial_eta(sample))
+    if k >= 3:
+        add(f"Kendall's W ({condition})", kendall_w(y), kendall_w(sample))
+    for i in range(k):
+        for j in range(i + 1, k):
+            d, boot_d = y[:, i] - y[:, j], sample[:, :, i] - sample[:, :, j]
+            add(f"time ratio {names[i]} / {names[j]}", math.exp(d.mean()), np.exp(boot_d.mean(axis=-1)))
+            add(f"rank-biserial r {names[i]} vs {names[j]}", biserial(d), biserial(boot_d))
+    return pd.DataFrame(rows)

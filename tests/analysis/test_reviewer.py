@@ -204,3 +204,19 @@ def test_provenance_and_the_simulated_banner(pilot_report, tmp_path):
     assert invoke(["report", str(path), "--out", str(tmp_path / "r")]) == 0
     human = (tmp_path / "r" / "report.md").read_text()
     assert "Simulated participants" not in human and "imported CSV 4" in human
+
+
+def test_effect_sizes_agree_with_the_tests_and_carry_bootstrap_cis(pilot_report):
+    effects = pd.read_csv(pilot_report / "effect_sizes_task1.csv").set_index("effect")
+    anova = pd.read_csv(pilot_report / "wilcoxon_task1.csv")
+    r = anova.set_index(["a", "b"]).loc[("depth", "joystick"), "rank_biserial"]
+    assert effects.loc["rank-biserial r depth vs joystick", "estimate"] == pytest.approx(r)
+    stats_json = json.loads((pilot_report / "stats.json").read_text())
+    assert effects.loc["Kendall's W (interface)", "estimate"] == pytest.approx(
+        stats_json["per_task"]["1"]["friedman"]["kendall_w"])
+    summary = pd.read_csv(pilot_report / "summary.csv").set_index(["interface", "task"])
+    ratio = summary.loc[("depth", 1), "geo_mean"] / summary.loc[("keyboard", 1), "geo_mean"]
+    assert effects.loc["time ratio depth / keyboard", "estimate"] == pytest.approx(ratio, rel=1e-9)
+    assert (effects["ci_low"] <= effects["estimate"] + 1e-12).all()
+    assert (effects["estimate"] <= effects["ci_high"] + 1e-12).all()
+    assert "participant-bootstrap CIs (2000 replicates, seed 1)" in (pilot_report / "report.md").read_text()

@@ -152,11 +152,23 @@ def _num(value, digits: int = 2) -> str:
 
 
 def _pv(p: float) -> str:
+    if p != p:
+        return "-"
     return "<.001" if p < 0.001 else f"{p:.3f}"
 
 
+def _table(title: str, columns: list[str], left: int = 1) -> Table:
+    """A table that fits 80 columns: its first ``left`` columns left-aligned, the numbers right-aligned."""
+    table = Table(title=title, title_justify="left", pad_edge=False, collapse_padding=True)
+    for i, name in enumerate(columns):
+        table.add_column(name, justify="left" if i < left else "right", overflow="fold")
+    return table
+
+
 def print_report(console: Console, analysis, written: str | None = None) -> None:
-    """The key tables of a study report, then its findings; a warning first when the data are simulated."""
+    """The key tables of a study report, then its findings; a warning first when the data are simulated.
+    Every table fits in 80 columns (a wide table is split in two), so a pipe or a narrow terminal reads
+    it whole."""
     from armcli.analysis.documents import banner, provenance_lines
 
     if banner(analysis):
@@ -164,70 +176,84 @@ def print_report(console: Console, analysis, written: str | None = None) -> None
     for line in provenance_lines(analysis):
         console.print(line, highlight=False)
     c = analysis.columns
-    table = Table(title=f"{analysis.title}: task time by {c.condition} and {c.task}", title_justify="left")
-    for name in (
-        c.condition,
-        c.task,
-        "trials",
-        "success",
-        "95% CI",
-        "median [IQR] s",
-        "geo mean [95% CI] s",
-        "collisions/trial",
-    ):
-        table.add_column(name, justify="left" if name in (c.condition,) else "right")
+    censored = {}
+    if analysis.censored is not None:
+        censored = {(str(r[c.condition]), r[c.task]): r for _, r in analysis.censored.iterrows()}
+    rates = _table(
+        f"{analysis.title}: success by {c.condition} and {c.task}",
+        [c.condition, c.task, "trials", "success", "Wilson 95% CI", "timeouts"],
+        left=2,
+    )
+    times = _table(
+        "Task time (s) of successful trials, and with timeouts censored",
+        [c.condition, c.task, "median [IQR]", "geo mean [95% CI]", "KM median"],
+        left=2,
+    )
     for _, r in analysis.summary.iterrows():
-        table.add_row(
-            str(r[c.condition]),
+        cell = (str(r[c.condition]), r[c.task])
+        rates.add_row(
+            cell[0],
             str(r[c.task]),
             str(r["trials"]),
             f"{r['success_rate']:.0%}",
             f"{r['success_ci_low']:.0%}-{r['success_ci_high']:.0%}",
+            str(r["timeouts"]),
+        )
+        km = censored.get(cell)
+        times.add_row(
+            cell[0],
+            str(r[c.task]),
             f"{_num(r['median'])} [{_num(r['q1'])}, {_num(r['q3'])}]",
             f"{_num(r['geo_mean'])} [{_num(r['geo_ci_low'])}, {_num(r['geo_ci_high'])}]",
-            _num(r["collisions_per_trial"]),
+            "-" if km is None else _num(km["km_median"]),
         )
-    console.print(table)
+    console.print(rates)
+    console.print(times)
     if analysis.anova is not None:
-        t = Table(title=f"RM-ANOVA on log time ({len(analysis.anova_subjects)} participants)", title_justify="left")
-        for name in ("effect", "df", "F", "p", "Mauchly W (p)", "eps GG", "p GG", "eps HF", "p HF", "eta2 G", "eta2 p"):
-            t.add_column(name, justify="left" if name == "effect" else "right")
+        tests = _table(
+            f"RM-ANOVA on log time ({len(analysis.anova_subjects)} participants)",
+            ["effect", "df", "F", "p", "eta2 G", "eta2 p"],
+        )
+        sphericity = _table("Sphericity", ["effect", "Mauchly W", "p", "eps GG", "p GG", "eps HF", "p HF"])
         for _, r in analysis.anova.iterrows():
-            t.add_row(
+            tests.add_row(
                 str(r["effect"]),
                 f"{r['df1']:.0f}, {r['df2']:.0f}",
                 _num(r["F"]),
                 _pv(r["p"]),
-                f"{r['W']:.3f} ({_pv(r['p_spher'])})" if r["df1"] > 1 else "-",
-                _num(r["eps_gg"], 3),
-                _pv(r["p_gg"]),
-                _num(r["eps_hf"], 3),
-                _pv(r["p_hf"]),
                 _num(r["ng2"], 3),
                 _num(r["np2"], 3),
             )
-        console.print(t)
+            if r["df1"] > 1:
+                sphericity.add_row(
+                    str(r["effect"]),
+                    _num(r["W"], 3),
+                    _pv(r["p_spher"]),
+                    _num(r["eps_gg"], 3),
+                    _pv(r["p_gg"]),
+                    _num(r["eps_hf"], 3),
+                    _pv(r["p_hf"]),
+                )
+        console.print(tests)
+        if sphericity.row_count:
+            console.print(sphericity)
     for task, entry in analysis.per_task.items():
         if "wilcoxon" not in entry:
             continue
-        title = f"Task {task}: pairwise Wilcoxon signed-rank (Holm), n = {entry['subjects']}"
-        if "friedman" in entry:
+        title = f"Task {task}: pairwise Wilcoxon (Holm), n = {entry['subjects']}"
+        if "friedman" in entry and entry["friedman"]["chi2"] == entry["friedman"]["chi2"]:
             f = entry["friedman"]
-            title += f"; Friedman chi2({f['df']}) = {f['chi2']:.2f}, p {_pv(f['p'])}, W = {f['kendall_w']:.2f}"
-        t = Table(title=title, title_justify="left")
-        for name in ("pair", "V", "p", "p Holm", "r"):
-            t.add_column(name, justify="left" if name == "pair" else "right")
+            title += f"; Friedman chi2({f['df']}) = {f['chi2']:.2f}, p {_pv(f['p'])}"
+        t = _table(title, ["pair", "V", "p", "p Holm", "r"])
         for _, w in entry["wilcoxon"].iterrows():
-            t.add_row(f"{w['a']} vs {w['b']}", f"{w['V']:.0f}", _pv(w["p"]), _pv(w["p_holm"]), _num(w["rank_biserial"]))
+            t.add_row(f"{w['a']} vs {w['b']}", f"{w['V']:g}", _pv(w["p"]), _pv(w["p_holm"]), _num(w["rank_biserial"]))
         console.print(t)
     if analysis.mixed is not None:
         m = analysis.mixed
-        t = Table(
-            title=f"Linear mixed model on log time ({m['n_obs']} trials, {m['n_groups']} participants)",
-            title_justify="left",
+        t = _table(
+            f"Linear mixed model on log time ({m['n_obs']} trials, {m['n_groups']} participants)",
+            ["term", "ratio", "95% CI", "p"],
         )
-        for name in ("term", "time ratio", "95% CI", "p"):
-            t.add_column(name, justify="left" if name == "term" else "right")
         for _, r in m["terms"].iterrows():
             t.add_row(
                 str(r["term"]), f"{r['ratio']:.3f}", f"{r['ratio_ci_low']:.3f}-{r['ratio_ci_high']:.3f}", _pv(r["p"])

@@ -213,7 +213,8 @@ def test_effect_sizes_agree_with_the_tests_and_carry_bootstrap_cis(pilot_report)
     assert effects.loc["rank-biserial r depth vs joystick", "estimate"] == pytest.approx(r)
     stats_json = json.loads((pilot_report / "stats.json").read_text())
     assert effects.loc["Kendall's W (interface)", "estimate"] == pytest.approx(
-        stats_json["per_task"]["1"]["friedman"]["kendall_w"])
+        stats_json["per_task"]["1"]["friedman"]["kendall_w"]
+    )
     summary = pd.read_csv(pilot_report / "summary.csv").set_index(["interface", "task"])
     ratio = summary.loc[("depth", 1), "geo_mean"] / summary.loc[("keyboard", 1), "geo_mean"]
     assert effects.loc["time ratio depth / keyboard", "estimate"] == pytest.approx(ratio, rel=1e-9)

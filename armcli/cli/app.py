@@ -270,27 +270,53 @@ def study_run(
 @study_app.command("export")
 def study_export(
     folder: StudyDir,
-    fmt: Annotated[str, typer.Option("--format", help="csv or parquet.")] = "csv",
+    fmt: Annotated[
+        str,
+        typer.Option(
+            "--format",
+            help="csv or parquet (one row per trial), wide (one row per participant, CSV, for JASP/jamovi) or "
+            "sav (the wide table for SPSS, with variable labels; the spss extra).",
+        ),
+    ] = "csv",
     out: Annotated[
-        Optional[Path], typer.Option("--out", help="Output file. Default: DIR/trials.<format>.", show_default=False)
+        Optional[Path],
+        typer.Option(
+            "--out",
+            help="Output file. Default: DIR/trials.<csv|parquet> or DIR/trials-wide.<csv|sav>.",
+            show_default=False,
+        ),
     ] = None,
 ) -> None:
-    """Export the tidy trials table of a study: one row per trial, long format."""
+    """Export a study's trials: the tidy long table or the wide one, with a codebook beside it."""
+    from armcli.cli.report import provenance
     from armcli.study.spec import load_study
-    from armcli.study.table import export_trials, load_study_trials
+    from armcli.study.table import EXPORT_FORMATS, export_trials, load_study_trials
 
     with user_errors():
         spec = load_study(folder)
+        if fmt not in EXPORT_FORMATS:
+            raise ArmcliError(f"unknown export format {fmt!r}; choose {', '.join(EXPORT_FORMATS)}")
         data = load_study_trials(spec)
-        if fmt not in ("csv", "parquet"):
-            raise ArmcliError(f"unknown export format {fmt!r}; choose csv or parquet")
-        target = out or folder / f"trials.{fmt}"
-        export_trials(data.trials, target, fmt)
+        default = {
+            "csv": "trials.csv",
+            "parquet": "trials.parquet",
+            "wide": "trials-wide.csv",
+            "sav": "trials-wide.sav",
+        }
+        target = out or folder / default[fmt]
+        origin = provenance(folder, data.sources, spec.seed)
+        lines = [
+            f"Exported by armcli {origin['armcli_version']} on {origin['written_utc']} from {folder}; study "
+            f"seed {spec.seed}."
+        ]
+        if origin["simulated_participants"]:
+            lines.append(f"Simulated participants: not human data ({len(origin['simulated_participants'])} scripted).")
+        codebook = export_trials(data.trials, target, fmt, lines)
     for problem in data.problems:
         typer.echo(f"Warning: {problem}", err=True)
     if data.missing:
         typer.echo(f"Warning: {len(data.missing)} session(s) missing; run `armcli study run {folder}`", err=True)
-    typer.echo(f"wrote {len(data.trials)} trials to {target}")
+    typer.echo(f"wrote {len(data.trials)} trials to {target} (codebook: {codebook})")
 
 
 @app.command()

@@ -73,6 +73,9 @@ def build_report(
             frame = pd.read_csv(source, dtype=str, keep_default_na=False)
         except (OSError, UnicodeDecodeError, pd.errors.ParserError, pd.errors.EmptyDataError, ValueError) as exc:
             raise ArmcliError(f"{source}: cannot read as CSV: {str(exc).splitlines()[0]}") from None
+        one_task = task not in frame.columns and task == "task"
+        if one_task:  # no task column: a one-task study, said so in the report
+            frame = frame.assign(task="1")
         success_col = success if success is not None else ("success" if "success" in frame.columns else None)
         trial_col = trial if trial is not None else ("trial" if "trial" in frame.columns else None)
         cols = Columns(
@@ -107,6 +110,8 @@ def build_report(
             primary=primary or "rm_anova",
             provenance=provenance(source, sources, None),
         )
+        if one_task:
+            analysis.conventions.append("The table has no task column: it is read as a one-task study (task 1).")
     write_report(analysis, target)
     return analysis, target
 

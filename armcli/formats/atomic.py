@@ -21,6 +21,11 @@ def _read_umask() -> int:
 _UMASK = _read_umask()
 
 
+def default_file_mode() -> int:
+    """The permissions a plain ``open`` gives a new file here (0o666 less the umask)."""
+    return 0o666 & ~_UMASK
+
+
 @contextmanager
 def atomic_folder(path: str | os.PathLike) -> Iterator[Path]:
     """Build a folder under a temporary name beside ``path`` and rename it into place only on success,

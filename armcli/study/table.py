@@ -7,7 +7,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from armcli.errors import ArmcliError, StudyError
-from armcli.formats.atomic import atomic_write
+from armcli.formats.atomic import atomic_write, default_file_mode
 from armcli.formats.names import spreadsheet_frame
 from armcli.formats.trials import SESSION_META, read_trials_csv, session_damage
 from armcli.sim.tasks import TRIAL_FIELDS
@@ -91,17 +91,109 @@ def _session_key(participant: str, name: str):
     return (participant, interface, int(task))
 
 
-def export_trials(frame, path: Path, fmt: str) -> None:
-    """Write the tidy table as CSV or Parquet, atomically."""
-    if fmt == "csv":
+#: The long table's columns: what each means, and its unit.
+LONG_CODEBOOK = {
+    "participant": ("participant id", ""),
+    "interface": ("the interface used", ""),
+    "task": ("1: reach and grab; 2: pick and drop into the bin", ""),
+    "trial": ("trial number in the session", ""),
+    "object_x_m": ("object position on the floor, x", "m"),
+    "object_z_m": ("object position on the floor, z", "m"),
+    "spawn_time_s": ("when the object appeared, from the session's start", "s"),
+    "grab_time_s": ("when it was grabbed (empty: never)", "s"),
+    "drop_time_s": ("when it was dropped (empty: never)", "s"),
+    "task_time_s": ("appearance to grab (task 1) or to landing in the bin (task 2); the time limit on a timeout", "s"),
+    "success": ("the trial succeeded (True/False)", ""),
+    "timeout": ("the trial ran out of time (True/False)", ""),
+    "collisions": ("end-effector collisions with the bin or obstacles", "count"),
+    "path_length_m": ("distance the end effector travelled", "m"),
+    "pick_commands": ("pick commands given", "count"),
+    "drop_commands": ("drop commands given", "count"),
+    "ik_failures": ("ticks on which the IK refused a step (out of reach)", "count"),
+    "order": ("the interface's position in the participant's order (1 = first)", ""),
+}
+EXPORT_FORMATS = ("csv", "parquet", "wide", "sav")
+
+
+def wide_table(frame):
+    """One row per participant, one column per interface x task and measure (for JASP, jamovi, SPSS):
+    ``<interface>_task<N>_time_s`` (geometric mean of the successful trials' times), ``_success`` (rate)
+    and ``_trials``, plus each interface's order position. Returns (table, codebook rows)."""
+    import numpy as np
+    import pandas as pd
+
+    rows, book = {}, {"participant": ("participant id", "")}
+    for (person, interface, task), group in frame.groupby(["participant", "interface", "task"], sort=True):
+        row = rows.setdefault(person, {"participant": person})
+        ok = group[group["success"].astype(bool)]
+        stem = f"{interface}_task{task}"
+        row[f"{stem}_time_s"] = float(np.exp(np.log(ok["task_time_s"]).mean())) if len(ok) else np.nan
+        row[f"{stem}_success"] = float(group["success"].astype(bool).mean())
+        row[f"{stem}_trials"] = len(group)
+        row[f"{interface}_order"] = int(group["order"].iloc[0])
+        book[f"{stem}_time_s"] = (f"{interface}, task {task}: geometric mean task time of the successful trials", "s")
+        book[f"{stem}_success"] = (f"{interface}, task {task}: share of trials that succeeded", "0-1")
+        book[f"{stem}_trials"] = (f"{interface}, task {task}: trials run", "count")
+        book[f"{interface}_order"] = (f"position of {interface} in the participant's order (1 = first)", "")
+    table = pd.DataFrame(list(rows.values()))
+    return table[[c for c in book if c in table.columns]], book
+
+
+def codebook_text(book: dict, provenance: list[str]) -> str:
+    """The codebook of an export: where it came from, then every column with its meaning and unit."""
+    lines = ["# Codebook", ""] + provenance + ["", "| column | meaning | unit |", "| --- | --- | --- |"]
+    lines += [f"| {name} | {meaning} | {unit} |" for name, (meaning, unit) in book.items()]
+    return "\n".join(lines) + "\n"
+
+
+def export_trials(frame, path: Path, fmt: str, provenance: list[str] | None = None) -> Path:
+    """Write the tidy table (``csv``, ``parquet``: one row per trial) or the wide one (``wide``: CSV,
+    ``sav``: SPSS with variable labels) atomically, and its codebook beside it (``<name>.codebook.md``);
+    returns the codebook's path."""
+    if fmt not in EXPORT_FORMATS:
+        raise ArmcliError(f"unknown export format {fmt!r}; choose {', '.join(EXPORT_FORMATS)}")
+    table, book = (
+        wide_table(frame)
+        if fmt in ("wide", "sav")
+        else (frame, {c: LONG_CODEBOOK.get(c, ("", "")) for c in frame.columns})
+    )
+    if fmt in ("csv", "wide"):
         with atomic_write(path) as handle:
-            handle.write(spreadsheet_frame(frame).to_csv(index=False))
+            handle.write(spreadsheet_frame(table).to_csv(index=False))
     elif fmt == "parquet":
         try:
             import pyarrow  # noqa: F401
         except ImportError:
             raise ArmcliError("Parquet needs pyarrow: pip install pyarrow") from None
         with atomic_write(path, "wb") as handle:
-            frame.to_parquet(handle, index=False)
+            table.to_parquet(handle, index=False)
     else:
-        raise ArmcliError(f"unknown export format {fmt!r}; choose csv or parquet")
+        _write_sav(table, book, path)
+    codebook = path.with_name(path.name + ".codebook.md")
+    with atomic_write(codebook) as handle:
+        handle.write(codebook_text(book, provenance or []))
+    return codebook
+
+
+def _write_sav(table, book: dict, path: Path) -> None:
+    """An SPSS .sav file with each column's meaning as its variable label (pyreadstat, the ``spss`` extra),
+    written under a temporary name and renamed into place."""
+    import os
+    import tempfile
+
+    try:
+        import pyreadstat
+    except ImportError:
+        raise ArmcliError("SPSS files need pyreadstat: pip install 'armcli[spss]'") from None
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    os.close(fd)
+    try:
+        labels = {name: (f"{meaning} ({unit})" if unit else meaning) for name, (meaning, unit) in book.items()}
+        pyreadstat.write_sav(table, tmp, column_labels=[labels.get(c, c) for c in table.columns])
+        os.chmod(tmp, default_file_mode())
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise

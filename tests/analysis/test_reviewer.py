@@ -221,3 +221,23 @@ def test_effect_sizes_agree_with_the_tests_and_carry_bootstrap_cis(pilot_report)
     assert (effects["ci_low"] <= effects["estimate"] + 1e-12).all()
     assert (effects["estimate"] <= effects["ci_high"] + 1e-12).all()
     assert "participant-bootstrap CIs (2000 replicates, seed 1)" in (pilot_report / "report.md").read_text()
+
+
+def test_a_trials_csv_without_a_task_column_is_a_one_task_study(tmp_path):
+    rows = [
+        {
+            "participant": f"P{p}",
+            "interface": c,
+            "trial": k,
+            "task_time_s": 2.0 + p + 0.2 * k + (c == "b"),
+            "success": True,
+        }
+        for p in range(5)
+        for c in "abc"
+        for k in (1, 2, 3)
+    ]
+    path = tmp_path / "one.csv"
+    pd.DataFrame(rows).to_csv(path, index=False)
+    assert invoke(["report", str(path), "--out", str(tmp_path / "r")]) == 0
+    text = (tmp_path / "r" / "report.md").read_text()
+    assert "read as a one-task study" in text and "Task 1, Friedman" in text

@@ -20,6 +20,9 @@ $(VENV)/.installed-test: $(VENV)/.installed
 	@# pyrealsense2 needs libusb from Debian; without it (no root) the RealSense tests are skipped.
 	@dpkg -s libusb-1.0-0 >/dev/null 2>&1 || (apt-get update -qq && apt-get install -y -qq libusb-1.0-0) \
 		>/dev/null 2>&1 || echo "note: could not install libusb-1.0-0; the RealSense tests will be skipped"
+	@# The browser tests drive Debian's chromium headless (playwright, with the system browser).
+	@command -v chromium >/dev/null 2>&1 || (apt-get update -qq && apt-get install -y -qq chromium) \
+		>/dev/null 2>&1 || echo "note: could not install chromium; the browser tests will be skipped"
 	@# The speech tests and benchmark synthesise their voices with espeak-ng and flite.
 	@(command -v espeak-ng && command -v flite) >/dev/null 2>&1 || (apt-get update -qq && \
 		apt-get install -y -qq espeak-ng flite) >/dev/null 2>&1 || \

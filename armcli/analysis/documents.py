@@ -174,16 +174,57 @@ def render_markdown(a: Analysis, figure_files: dict[str, str]) -> str:
     return "\n".join(lines) + "\n"
 
 
+#: What each figure shows, for its caption.
+CAPTIONS = {
+    "task_times": "Task time of the successful trials by interface, one panel per task: boxes are quartiles, "
+    "dots single trials; log scale in seconds.",
+    "learning": "Learning over trials, one panel per task: the geometric mean time at each trial number per "
+    "interface (points), a power-law fit (dashed) and each participant (grey); log scale in seconds.",
+    "participants": "Each participant's geometric mean time per interface, one line per participant and panel "
+    "per task; log scale in seconds.",
+    "success": "Share of trials that succeeded per interface and task, with Wilson 95% intervals.",
+}
+
+
+def _html_text(text: str) -> str:
+    """Escaped text with ``code`` spans as <code> (no literal backticks on the page)."""
+    parts = html.escape(text).split("`")
+    return "".join(f"<code>{p}</code>" if i % 2 else p for i, p in enumerate(parts))
+
+
+def display_summary(a: Analysis) -> pd.DataFrame:
+    """The per-cell summary as a reader wants it on a page: a few columns of formatted values (the CSV keeps
+    every number)."""
+    c = a.columns
+    km = {} if a.censored is None else {(str(r[c.condition]), r[c.task]): r for _, r in a.censored.iterrows()}
+    rows = []
+    for _, r in a.summary.iterrows():
+        k = km.get((str(r[c.condition]), r[c.task]))
+        rows.append(
+            {
+                c.condition: r[c.condition],
+                c.task: r[c.task],
+                "trials": r["trials"],
+                "success [95% CI]": f"{r['success_rate']:.0%} [{r['success_ci_low']:.0%}, {r['success_ci_high']:.0%}]",
+                "timeouts": r["timeouts"],
+                "median [IQR] s": f"{r['median']:.2f} [{r['q1']:.2f}, {r['q3']:.2f}]",
+                "geo mean [95% CI] s": f"{r['geo_mean']:.2f} [{r['geo_ci_low']:.2f}, {r['geo_ci_high']:.2f}]",
+                "KM median [95% CI] s": "-"
+                if k is None
+                else f"{k['km_median']:.2f} [{k['km_ci_low']:.2f}, {k['km_ci_high']:.2f}]",
+            }
+        )
+    return pd.DataFrame(rows)
+
+
 def render_html(a: Analysis, pngs: dict[str, bytes]) -> str:
-    parts = [f"<h1>{html.escape(a.title)}</h1>"]
-    if banner(a):
-        parts.append(f'<p class="banner"><strong>{html.escape(banner(a) or "")}</strong></p>')
-    parts += [f"<p class='provenance'>{html.escape(line)}</p>" for line in provenance_lines(a)]
-    parts.append("<h2>Findings</h2><ul>")
-    parts += [f"<li>{html.escape(s)}</li>" for s in a.sentences] + ["</ul>"]
-    parts.append(f"<h2>Participants</h2><p>{len(a.participants)} participants.</p>")
+    """One self-contained page: no script, nothing fetched (figures inline), a table of contents, captions."""
+    sections: list[tuple[str, str, str]] = []  # (anchor, title, body)
+    findings = "<ul>" + "".join(f"<li>{_html_text(s)}</li>" for s in a.sentences) + "</ul>"
+    sections.append(("findings", "Findings", findings))
+    people = f"<p>{len(a.participants)} participants.</p>"
     if a.orders:
-        parts.append(
+        people += (
             "<table><tr><th>participant</th><th>interface order</th></tr>"
             + "".join(
                 f"<tr><td>{html.escape(str(p))}</td><td>{html.escape(' -> '.join(o))}</td></tr>"
@@ -192,27 +233,45 @@ def render_html(a: Analysis, pngs: dict[str, bytes]) -> str:
             + "</table>"
         )
     if a.left_out:
-        parts.append("<h3>Left out</h3><ul>" + "".join(f"<li>{html.escape(x)}</li>" for x in a.left_out) + "</ul>")
-    for stem, frame in report_tables(a).items():
-        parts.append(
-            f"<h2>{html.escape(stem.replace('_', ' '))}</h2>" + _fmt_frame(frame).to_html(index=False, border=0)
-        )
-    parts.append("<h2>Figures</h2>")
-    for name, data in pngs.items():
-        parts.append(
-            f'<figure><img alt="{name}" src="data:image/png;base64,{base64.b64encode(data).decode()}">'
-            f"<figcaption>{html.escape(name)}</figcaption></figure>"
-        )
-    parts.append("<h2>Conventions</h2><ul>" + "".join(f"<li>{html.escape(c)}</li>" for c in a.conventions) + "</ul>")
+        people += "<h3>Left out</h3><ul>" + "".join(f"<li>{_html_text(x)}</li>" for x in a.left_out) + "</ul>"
+    sections.append(("participants", "Participants", people))
+    tables = {"summary": display_summary(a), **{k: v for k, v in report_tables(a).items() if k != "summary"}}
+    for stem, frame in tables.items():
+        body = f'<div class="table">{_fmt_frame(frame).to_html(index=False, border=0)}</div>'
+        sections.append((stem, stem.replace("_", " "), body))
+    figures = "".join(
+        f'<figure id="figure-{name}"><img alt="{html.escape(CAPTIONS.get(name, name))}" '
+        f'src="data:image/png;base64,{base64.b64encode(data).decode()}">'
+        f"<figcaption>{html.escape(CAPTIONS.get(name, name))}</figcaption></figure>"
+        for name, data in pngs.items()
+    )
+    sections.append(("figures", "Figures", figures))
+    sections.append(
+        ("conventions", "Conventions", "<ul>" + "".join(f"<li>{_html_text(c)}</li>" for c in a.conventions) + "</ul>")
+    )
+    head = [f"<h1>{html.escape(a.title)}</h1>"]
+    if banner(a):
+        head.append(f'<p class="banner"><strong>{html.escape(banner(a) or "")}</strong></p>')
+    head += [f"<p class='provenance'>{html.escape(line)}</p>" for line in provenance_lines(a)]
+    toc = (
+        "<nav><h2>Contents</h2><ol>"
+        + "".join(f'<li><a href="#{anchor}">{html.escape(title)}</a></li>' for anchor, title, _ in sections)
+        + "</ol></nav>"
+    )
+    body = "".join(
+        f'<section id="{anchor}"><h2>{html.escape(title)}</h2>{content}</section>'
+        for anchor, title, content in sections
+    )
     style = (
-        "body{font-family:sans-serif;max-width:1100px;margin:2em auto;color:#222}"
+        "body{font-family:sans-serif;max-width:1100px;margin:2em auto;padding:0 1em;color:#222}"
         "table{border-collapse:collapse;margin:0.5em 0;font-size:0.85em}td,th{padding:2px 8px;"
-        "border-bottom:1px solid #ddd;text-align:right}img{max-width:100%}"
+        "border-bottom:1px solid #ddd;text-align:right}img{max-width:100%}.table{overflow-x:auto}"
+        "figure{margin:1em 0}figcaption{color:#444;font-size:0.9em}code{background:#f3f3f3;padding:0 2px}"
         ".banner{background:#fff3cd;border:1px solid #e0c060;padding:0.5em 1em}.provenance{color:#555;margin:0.2em 0}"
     )
     return (
         f"<!DOCTYPE html><html><head><meta charset='utf-8'><title>{html.escape(a.title)}</title>"
-        f"<style>{style}</style></head><body>{''.join(parts)}</body></html>\n"
+        f"<style>{style}</style></head><body>{''.join(head)}{toc}{body}</body></html>\n"
     )
 
 

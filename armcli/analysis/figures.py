@@ -145,7 +145,7 @@ def figure_files(a: Analysis) -> dict[str, tuple[bytes, bytes]]:
     files = {}
     for name, fig in make_figures(a).items():
         png, svg = io.BytesIO(), io.BytesIO()
-        fig.savefig(png, format="png", dpi=110, metadata={"Software": None})
+        fig.savefig(png, format="png", dpi=150, metadata={"Software": None})
         fig.savefig(svg, format="svg", metadata={"Date": None})
         plt.close(fig)
         files[name] = (png.getvalue(), svg.getvalue())

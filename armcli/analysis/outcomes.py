@@ -56,27 +56,18 @@ def cox_by_participant(
     """A Cox proportional-hazards model of the time to success, stratified by participant (each person their
     own baseline hazard), with the condition as the only covariate: censoring-aware, within-subject.
 
+    The partial likelihood (Breslow's handling of tied times) is maximised by Newton's method, vectorised
+    over all participants at once, so that a study of thousands fits in a second.
+
     Returns ``{"terms": DataFrame(term, hazard_ratio, ci_low, ci_high, p), "wald_chi2", "df", "p", "n"}``.
     A hazard ratio below 1 means a lower rate of success per second: slower than ``reference``.
     """
-    from statsmodels.duration.hazard_regression import PHReg
-
-    data = pd.DataFrame(
-        {
-            "t": df[time].to_numpy(float),
-            "e": df[event].astype(bool).to_numpy().astype(int),
-            "c": df[condition].astype(str).to_numpy(),
-            "s": df[subject].astype(str).to_numpy(),
-        }
+    c = df[condition].astype(str).to_numpy()
+    levels = [reference] + sorted(set(c) - {reference})
+    x = np.column_stack([(c == level).astype(float) for level in levels[1:]])
+    params, cov = _stratified_cox(
+        df[time].to_numpy(float), df[event].astype(bool).to_numpy(), df[subject].astype(str).to_numpy(), x
     )
-    levels = [reference] + sorted(set(data["c"]) - {reference})
-    design = np.column_stack([(data["c"] == level).to_numpy(float) for level in levels[1:]])
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        fit = PHReg(
-            data["t"].to_numpy(), design, status=data["e"].to_numpy(), strata=data["s"].to_numpy(), ties="efron"
-        ).fit()
-    params, cov = np.asarray(fit.params), np.asarray(fit.cov_params())
     se = np.sqrt(np.diag(cov))
     if not (np.all(np.isfinite(se)) and np.all(np.abs(params) + 3 * se < 60)):
         raise ValueError("the hazards separate (a condition whose trials all end first or last)")
@@ -96,9 +87,50 @@ def cox_by_participant(
         "wald_chi2": chi2,
         "df": len(params),
         "p": float(sps.chi2.sf(chi2, len(params))),
-        "n": len(data),
+        "n": len(df),
         "reference": reference,
     }
+
+
+def _stratified_cox(
+    time: np.ndarray, event: np.ndarray, stratum: np.ndarray, x: np.ndarray, iterations: int = 50
+) -> tuple[np.ndarray, np.ndarray]:
+    """Coefficients and their covariance (the inverse information) of a stratified Cox model, Breslow ties.
+
+    Rows are sorted by stratum and time, latest first, so that each row's risk set (its stratum's rows with
+    a time at least its own) is a running sum; tied times share the sum at the end of their group.
+    """
+    codes = np.unique(stratum, return_inverse=True)[1]
+    order = np.lexsort((-time, codes))
+    t, e, s, x = time[order], event[order].astype(bool), codes[order], x[order]
+    n, k = x.shape
+    # The last row (in this order) of each row's tie group, and where each stratum starts.
+    key_change = np.r_[(s[1:] != s[:-1]) | (t[1:] != t[:-1]), True]
+    group_end = np.flip(np.minimum.accumulate(np.flip(np.where(key_change, np.arange(n), n))))
+    starts = np.r_[True, s[1:] != s[:-1]]
+    start_index = np.maximum.accumulate(np.where(starts, np.arange(n), 0))
+
+    def running(values: np.ndarray) -> np.ndarray:  # sums within the stratum, up to each row's tie group
+        total = np.cumsum(values, axis=0)
+        before = np.where(
+            (start_index > 0)[:, None] if values.ndim > 1 else start_index > 0, total[start_index - 1], 0.0
+        )
+        return (total - before)[group_end]
+
+    beta = np.zeros(k)
+    for _ in range(iterations):
+        w = np.exp(x @ beta)
+        s0 = running(w)
+        s1 = running(w[:, None] * x)
+        s2 = running((w[:, None, None] * x[:, :, None] * x[:, None, :]).reshape(n, k * k)).reshape(n, k, k)
+        mean = s1[e] / s0[e, None]
+        gradient = (x[e] - mean).sum(axis=0)
+        information = (s2[e] / s0[e, None, None] - mean[:, :, None] * mean[:, None, :]).sum(axis=0)
+        step = np.linalg.solve(information, gradient)
+        beta = beta + step
+        if np.max(np.abs(step)) < 1e-10:
+            break
+    return beta, np.linalg.inv(information)
 
 
 def success_gee(df: pd.DataFrame, *, success: str, condition: str, subject: str, reference: str) -> dict:
@@ -233,13 +265,14 @@ def effect_sizes(
             return ss_c / (ss_c + ss_e)
 
     def kendall_w(data):
-        ranks = sps.rankdata(data, axis=-1)
+        ranks = _ranks(data)
         sums = ranks.sum(axis=-2)
         s = ((sums - n * (k + 1) / 2) ** 2).sum(axis=-1)
         return 12 * s / (n * n * (k**3 - k))
 
     def biserial(d):  # d (..., n): signed-rank r = (T+ - T-) / (T+ + T-)
-        ranks = sps.rankdata(np.abs(d), axis=-1) * (d != 0)
+        ranks = _ranks(np.where(d != 0, np.abs(d), -np.inf)) - (d == 0).sum(axis=-1, keepdims=True)
+        ranks = ranks * (d != 0)  # zero differences drop out, as in the Wilcoxon test
         plus, minus = (ranks * (d > 0)).sum(axis=-1), (ranks * (d < 0)).sum(axis=-1)
         with np.errstate(invalid="ignore", divide="ignore"):
             return (plus - minus) / (plus + minus)
@@ -262,3 +295,12 @@ def effect_sizes(
             add(f"time ratio {names[i]} / {names[j]}", math.exp(d.mean()), np.exp(boot_d.mean(axis=-1)))
             add(f"rank-biserial r {names[i]} vs {names[j]}", biserial(d), biserial(boot_d))
     return pd.DataFrame(rows)
+
+
+def _ranks(values: np.ndarray) -> np.ndarray:
+    """Ranks along the last axis (1 = smallest), mid-ranks for ties: a double argsort when there is no tie
+    (fast on bootstrap arrays), scipy's rankdata when there is one."""
+    ordered = np.sort(values, axis=-1)
+    if np.all(np.diff(ordered, axis=-1) != 0):
+        return np.argsort(np.argsort(values, axis=-1), axis=-1).astype(float) + 1.0
+    return sps.rankdata(values, axis=-1)

@@ -409,6 +409,10 @@ def wilcoxon_pairwise(df: pd.DataFrame, *, dv: str, subject: str, within: str) -
 # ------------------------------------------------------------------------------------------------------
 
 
+#: Random slopes are fitted for up to this many participants (statsmodels' fit grows steeply past it).
+MAX_SLOPE_GROUPS = 300
+
+
 def mixed_model(
     df: pd.DataFrame,
     *,
@@ -459,7 +463,13 @@ def mixed_model(
             return model.fit(reml=True, method=["bfgs", "powell"])
 
     fit, random = None, "a random intercept per participant"
-    if slopes and rows["_condition"].nunique() > 1:
+    groups = rows["_subject"].nunique()
+    if slopes and groups > MAX_SLOPE_GROUPS:
+        random = (
+            f"a random intercept per participant ({condition} slopes not attempted above {MAX_SLOPE_GROUPS} "
+            "participants: that fit takes minutes there)"
+        )
+    elif slopes and rows["_condition"].nunique() > 1:
         why = None
         try:
             fit = fitted(f"~{coded}")

@@ -120,3 +120,29 @@ def test_the_cluster_bootstrap_widens_with_clustering_and_is_seeded():
     pd.testing.assert_frame_equal(again, rates[1])
     for r in rates:
         assert (r["boot_ci_low"] <= r["success_rate"]).all() and (r["success_rate"] <= r["boot_ci_high"]).all()
+
+
+def test_the_stratified_cox_against_statsmodels_phreg():
+    """Many participants (strata), tied and censored times: statsmodels' PHReg (Breslow ties) agrees."""
+    from statsmodels.duration.hazard_regression import PHReg
+
+    rng = np.random.default_rng(11)
+    rows = []
+    for p in range(25):
+        frailty = rng.normal(0, 0.5)
+        for c, rate in (("a", 1.0), ("b", 0.6), ("c", 0.4)):
+            for _ in range(6):
+                t = round(rng.exponential(1 / (rate * np.exp(frailty))), 1)  # rounded: ties
+                rows.append({"s": f"P{p}", "c": c, "t": min(t, 3.0), "ok": t < 3.0})
+    frame = pd.DataFrame(rows)
+    ours = cox_by_participant(frame, time="t", event="ok", condition="c", subject="s", reference="a")
+    design = np.column_stack([(frame["c"] == level).to_numpy(float) for level in ("b", "c")])
+    theirs = PHReg(
+        frame["t"].to_numpy(),
+        design,
+        status=frame["ok"].to_numpy().astype(int),
+        strata=frame["s"].to_numpy(),
+        ties="breslow",
+    ).fit()
+    assert np.log(ours["terms"]["hazard_ratio"]).to_numpy() == pytest.approx(theirs.params, rel=1e-8)
+    assert ours["terms"]["p"].to_numpy() == pytest.approx(theirs.pvalues, rel=1e-6)

@@ -50,6 +50,30 @@ def km_medians(df: pd.DataFrame, *, time: str, event: str, by: list[str], confid
     return pd.DataFrame(rows)
 
 
+def _ratio_terms(
+    params: np.ndarray, cov: np.ndarray, names: list[str], ratio: str, confidence: float, not_estimable: str
+) -> dict:
+    """Log-scale coefficients as ratios with Wald CIs and p values, and the joint Wald test of them all.
+
+    Raises ValueError (``not_estimable``) when a coefficient or its error runs off (separation).
+    """
+    se = np.sqrt(np.diag(cov))
+    if not (np.all(np.isfinite(se)) and np.all(np.abs(params) + 3 * se < 60)):
+        raise ValueError(not_estimable)
+    z = sps.norm.ppf(0.5 + confidence / 2)
+    terms = pd.DataFrame(
+        {
+            "term": names,
+            ratio: np.exp(params),
+            "ci_low": np.exp(params - z * se),
+            "ci_high": np.exp(params + z * se),
+            "p": 2 * sps.norm.sf(np.abs(params / se)),
+        }
+    )
+    chi2 = float(params @ np.linalg.solve(cov, params))
+    return {"terms": terms, "wald_chi2": chi2, "df": len(params), "p": float(sps.chi2.sf(chi2, len(params)))}
+
+
 def cox_by_participant(
     df: pd.DataFrame, *, time: str, event: str, condition: str, subject: str, reference: str, confidence: float = 0.95
 ) -> dict:
@@ -68,25 +92,15 @@ def cox_by_participant(
     params, cov = _stratified_cox(
         df[time].to_numpy(float), df[event].astype(bool).to_numpy(), df[subject].astype(str).to_numpy(), x
     )
-    se = np.sqrt(np.diag(cov))
-    if not (np.all(np.isfinite(se)) and np.all(np.abs(params) + 3 * se < 60)):
-        raise ValueError("the hazards separate (a condition whose trials all end first or last)")
-    z = sps.norm.ppf(0.5 + confidence / 2)
-    terms = pd.DataFrame(
-        {
-            "term": [f"{condition}={level}" for level in levels[1:]],
-            "hazard_ratio": np.exp(params),
-            "ci_low": np.exp(params - z * se),
-            "ci_high": np.exp(params + z * se),
-            "p": 2 * sps.norm.sf(np.abs(params / se)),
-        }
-    )
-    chi2 = float(params @ np.linalg.solve(cov, params))
     return {
-        "terms": terms,
-        "wald_chi2": chi2,
-        "df": len(params),
-        "p": float(sps.chi2.sf(chi2, len(params))),
+        **_ratio_terms(
+            params,
+            cov,
+            [f"{condition}={level}" for level in levels[1:]],
+            "hazard_ratio",
+            confidence,
+            "the hazards separate (a condition whose trials all end first or last)",
+        ),
         "n": len(df),
         "reference": reference,
     }
@@ -166,25 +180,15 @@ def success_gee(df: pd.DataFrame, *, success: str, condition: str, subject: str,
             cov_struct=sm.cov_struct.Exchangeable(),
         ).fit()
     params, cov = np.asarray(fit.params)[1:], np.asarray(fit.cov_params())[1:, 1:]
-    se = np.sqrt(np.diag(cov))
-    if not (np.all(np.isfinite(se)) and np.all(np.abs(params) + 3 * se < 60)):
-        raise ValueError("the odds ratios are not estimable (the success rates separate)")
-    z = sps.norm.ppf(0.975)
-    terms = pd.DataFrame(
-        {
-            "term": [f"{condition}={level}" for level in levels[1:]],
-            "odds_ratio": np.exp(params),
-            "ci_low": np.exp(params - z * se),
-            "ci_high": np.exp(params + z * se),
-            "p": 2 * sps.norm.sf(np.abs(params / se)),
-        }
-    )
-    chi2 = float(params @ np.linalg.solve(cov, params))
     return {
-        "terms": terms,
-        "wald_chi2": chi2,
-        "df": len(params),
-        "p": float(sps.chi2.sf(chi2, len(params))),
+        **_ratio_terms(
+            params,
+            cov,
+            [f"{condition}={level}" for level in levels[1:]],
+            "odds_ratio",
+            0.95,
+            "the odds ratios are not estimable (the success rates separate)",
+        ),
         "within_correlation": float(fit.cov_struct.dep_params),
         "reference": reference,
     }

@@ -275,7 +275,7 @@ def effect_sizes(
         return 12 * s / (n * n * (k**3 - k))
 
     def biserial(d):  # d (..., n): signed-rank r = (T+ - T-) / (T+ + T-)
-        ranks = _ranks(np.where(d != 0, np.abs(d), -np.inf)) - (d == 0).sum(axis=-1, keepdims=True)
+        ranks = _ranks(np.where(d != 0, np.abs(d), -1.0)) - (d == 0).sum(axis=-1, keepdims=True)
         ranks = ranks * (d != 0)  # zero differences drop out, as in the Wilcoxon test
         plus, minus = (ranks * (d > 0)).sum(axis=-1), (ranks * (d < 0)).sum(axis=-1)
         with np.errstate(invalid="ignore", divide="ignore"):

@@ -176,8 +176,8 @@ def render_markdown(a: Analysis, figure_files: dict[str, str]) -> str:
 
 #: What each figure shows, for its caption.
 CAPTIONS = {
-    "task_times": "Task time of the successful trials by interface, one panel per task: boxes are quartiles, "
-    "dots single trials; log scale in seconds.",
+    "task_times": "Task time of the successful trials by interface, one panel per task: boxes are quartiles of "
+    "every trial, dots single trials (a random 1,500 per box in larger studies); log scale in seconds.",
     "learning": "Learning over trials, one panel per task: the geometric mean time at each trial number per "
     "interface (points), a power-law fit (dashed) and each participant (grey); log scale in seconds.",
     "participants": "Each participant's geometric mean time per interface, one line per participant and panel "

@@ -20,6 +20,10 @@ def _pyplot():
     return plt
 
 
+#: The most trials drawn as dots per box; past it a seeded sample is drawn (the boxes use every trial).
+MAX_DOTS = 1500
+
+
 def _seconds_axis(ax) -> None:
     """A log time axis labelled in plain seconds (1, 2, 5, 10, 20 s), not powers of ten."""
     from matplotlib.ticker import FuncFormatter, LogLocator
@@ -57,6 +61,8 @@ def make_figures(a: Analysis) -> dict[str, Any]:
         ]
         ax.boxplot([d if len(d) else [np.nan] for d in data], showfliers=False)
         for i, d in enumerate(data, start=1):
+            if len(d) > MAX_DOTS:  # a seeded sample: the file stays small whatever the study's size
+                d = rng.choice(d, MAX_DOTS, replace=False)
             ax.scatter(i + rng.uniform(-0.18, 0.18, len(d)), d, s=4, alpha=0.35, color="tab:blue")
         ax.set_xticks(range(1, len(conditions) + 1), conditions)
         _seconds_axis(ax)

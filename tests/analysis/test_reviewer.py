@@ -241,3 +241,16 @@ def test_a_trials_csv_without_a_task_column_is_a_one_task_study(tmp_path):
     assert invoke(["report", str(path), "--out", str(tmp_path / "r")]) == 0
     text = (tmp_path / "r" / "report.md").read_text()
     assert "read as a one-task study" in text and "Task 1, Friedman" in text
+
+
+@pytest.mark.slow
+def test_figures_stay_small_whatever_the_size(tmp_path):
+    rng = np.random.default_rng(5)
+    rows = [{"participant": f"S{p:04d}", "interface": c, "task": t, "trial": k,
+             "task_time_s": float(np.exp(2 + 0.3 * (c == "b") + 0.5 * t + rng.normal(0, 0.4))), "success": True}
+            for p in range(600) for c in "ab" for t in (1, 2) for k in range(1, 16)]
+    path = tmp_path / "big.csv"
+    pd.DataFrame(rows).to_csv(path, index=False)
+    assert invoke(["report", str(path), "--out", str(tmp_path / "r")]) == 0
+    for figure in [*(tmp_path / "r").glob("*.svg"), *(tmp_path / "r").glob("*.png")]:
+        assert figure.stat().st_size < 2_000_000, figure.name

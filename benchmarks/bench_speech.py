@@ -1,11 +1,11 @@
-"""Speech benchmark: the grip-command recogniser on the synthetic corpus (armcli.speech_corpus).
+"""Speech benchmark: the grip-command recogniser on the synthetic corpus (armcli.speech.corpus).
 
 Targets, on the held-out half (voices never used for tuning, and other words the tuning half never says):
 >= 90% of commands recognised, <= 2% false commands on other words, none on noise, the command known within
 0.5 s of the end of speech. They are judged with armcli's default settings; the tuning half also shows the
 trade-off of the verifier's acceptance threshold, and the held-out figures of the best threshold the tuning
 half allows (<= 2% false, no noise) are printed beside. The verifier was trained on other voices
-(``armcli.speech_training``); the grammar's own verdict (its command word) is shown for comparison, and
+(``armcli.speech.training``); the grammar's own verdict (its command word) is shown for comparison, and
 the share of held-out utterances whose verdict changes when the verifier's window is moved a little.
 Audio is streamed in 20 ms chunks, as a microphone delivers it.
 

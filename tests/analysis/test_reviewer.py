@@ -246,9 +246,20 @@ def test_a_trials_csv_without_a_task_column_is_a_one_task_study(tmp_path):
 @pytest.mark.slow
 def test_figures_stay_small_whatever_the_size(tmp_path):
     rng = np.random.default_rng(5)
-    rows = [{"participant": f"S{p:04d}", "interface": c, "task": t, "trial": k,
-             "task_time_s": float(np.exp(2 + 0.3 * (c == "b") + 0.5 * t + rng.normal(0, 0.4))), "success": True}
-            for p in range(600) for c in "ab" for t in (1, 2) for k in range(1, 16)]
+    rows = [
+        {
+            "participant": f"S{p:04d}",
+            "interface": c,
+            "task": t,
+            "trial": k,
+            "task_time_s": float(np.exp(2 + 0.3 * (c == "b") + 0.5 * t + rng.normal(0, 0.4))),
+            "success": True,
+        }
+        for p in range(600)
+        for c in "ab"
+        for t in (1, 2)
+        for k in range(1, 16)
+    ]
     path = tmp_path / "big.csv"
     pd.DataFrame(rows).to_csv(path, index=False)
     assert invoke(["report", str(path), "--out", str(tmp_path / "r")]) == 0

@@ -51,9 +51,10 @@ def make_figures(a: Analysis) -> dict[str, Any]:
     tasks = sorted(a.trials[c.task].unique())
     figs = {}
     rng = np.random.default_rng(0)
+    colour = interface_colours(conditions)
 
     if ok.empty:  # no successful trial: no time to draw, only the success rates
-        return {"success": _success_figure(plt, a, conditions, tasks)}
+        return {"success": _success_figure(plt, a, conditions, tasks, colour)}
     fig, axes = plt.subplots(1, len(tasks), figsize=(3.6 * len(tasks), 3.4), sharey=True, squeeze=False)
     for ax, task in zip(axes[0], tasks):
         data = [
@@ -63,7 +64,7 @@ def make_figures(a: Analysis) -> dict[str, Any]:
         for i, d in enumerate(data, start=1):
             if len(d) > MAX_DOTS:  # a seeded sample: the file stays small whatever the study's size
                 d = rng.choice(d, MAX_DOTS, replace=False)
-            ax.scatter(i + rng.uniform(-0.18, 0.18, len(d)), d, s=4, alpha=0.35, color="tab:blue")
+            ax.scatter(i + rng.uniform(-0.18, 0.18, len(d)), d, s=4, alpha=0.35, color=colour[conditions[i - 1]])
         ax.set_xticks(range(1, len(conditions) + 1), conditions)
         _seconds_axis(ax)
         ax.set_title(f"Task {task}")
@@ -90,7 +91,9 @@ def make_figures(a: Analysis) -> dict[str, Any]:
                     ax.plot(line.index, np.exp(line.to_numpy()), color="0.85", lw=0.5, zorder=1)
             for cond in conditions:
                 cur = curve[(curve[c.condition].astype(str) == cond) & (curve[c.task] == task)]
-                (line,) = ax.plot(cur[c.trial], cur["geo_mean"], marker="o", ms=3, label=cond, zorder=3)
+                (line,) = ax.plot(
+                    cur[c.trial], cur["geo_mean"], marker="o", ms=3, label=cond, zorder=3, color=colour[cond]
+                )
                 fit = fits[(fits[c.condition].astype(str) == cond) & (fits[c.task] == task)]
                 if len(fit) and np.isfinite(fit.iloc[0]["a"]):
                     x = np.linspace(1, a.trials[c.trial].max(), 50)
@@ -111,8 +114,28 @@ def make_figures(a: Analysis) -> dict[str, Any]:
     for ax, task in zip(axes[0], tasks):
         wide = cells[cells[c.task] == task].pivot(index=c.subject, columns=c.condition, values="value")
         wide = wide.reindex(columns=[x for x in conditions if x in wide.columns])
-        for _, row in wide.iloc[:200].iterrows():
-            ax.plot(range(len(row)), np.exp(row.to_numpy()), color="tab:gray", alpha=0.4, lw=0.8, marker="o", ms=2)
+        named = len(wide) <= 20  # few enough to tell apart: a colour and a name each
+        for n, (person, row) in enumerate(wide.iloc[:200].iterrows()):
+            line_colour = plt.cm.tab20(n % 20) if named else "tab:gray"
+            ax.plot(
+                range(len(row)),
+                np.exp(row.to_numpy()),
+                color=line_colour,
+                alpha=0.8 if named else 0.4,
+                lw=0.8,
+                marker="o",
+                ms=2,
+            )
+            if named and np.isfinite(row.to_numpy()[-1]):
+                ax.annotate(
+                    str(person),
+                    (len(row) - 1, float(np.exp(row.to_numpy()[-1]))),
+                    xytext=(3, 0),
+                    textcoords="offset points",
+                    fontsize=6,
+                    color=line_colour,
+                    va="center",
+                )
         ax.set_xticks(range(len(wide.columns)), list(wide.columns))
         _seconds_axis(ax)
         ax.set_title(f"Task {task}: each participant")
@@ -120,12 +143,29 @@ def make_figures(a: Analysis) -> dict[str, Any]:
     fig.tight_layout()
     figs["participants"] = fig
 
-    figs["success"] = _success_figure(plt, a, conditions, tasks)
+    figs["success"] = _success_figure(plt, a, conditions, tasks, colour)
     return figs
 
 
-def _success_figure(plt, a: Analysis, conditions: list[str], tasks: list):
-    """Success rate per interface and task, with Wilson intervals."""
+def interface_colours(conditions: list[str]) -> dict[str, Any]:
+    """One colour per interface, the same in every figure (matplotlib's tab10, in the study's order)."""
+    palette = [
+        "tab:blue",
+        "tab:orange",
+        "tab:green",
+        "tab:red",
+        "tab:purple",
+        "tab:brown",
+        "tab:pink",
+        "tab:olive",
+        "tab:cyan",
+        "tab:gray",
+    ]
+    return {cond: palette[i % len(palette)] for i, cond in enumerate(conditions)}
+
+
+def _success_figure(plt, a: Analysis, conditions: list[str], tasks: list, colour: dict):
+    """Success rate per interface (its colour) and task (shade), with Wilson intervals."""
     fig, ax = plt.subplots(figsize=(5.5, 3.2))
     c = a.columns
     s = a.summary
@@ -135,7 +175,18 @@ def _success_figure(plt, a: Analysis, conditions: list[str], tasks: list):
         x = np.arange(len(conditions)) + (j - (len(tasks) - 1) / 2) * width
         rate = part["success_rate"].to_numpy()
         err = np.vstack([rate - part["success_ci_low"].to_numpy(), part["success_ci_high"].to_numpy() - rate])
-        ax.bar(x, rate, width, yerr=err, capsize=3, label=f"task {task}")
+        ax.bar(
+            x,
+            rate,
+            width,
+            yerr=err,
+            capsize=3,
+            label=f"task {task}",
+            color=[colour[k] for k in conditions],
+            alpha=1.0 - 0.45 * j,
+            edgecolor="black",
+            linewidth=0.5,
+        )
     ax.set_xticks(np.arange(len(conditions)), conditions)
     ax.set_ylim(0, 1.05)
     ax.set_ylabel("success rate (95% Wilson CI)")

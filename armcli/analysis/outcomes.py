@@ -252,36 +252,18 @@ def effect_sizes(
     ``cells`` holds one ``value`` (mean log time) per participant and condition, complete. Returns one row
     per effect: ``effect, estimate, ci_low, ci_high`` for the partial eta squared and Kendall's W of the
     condition, and per pair the time ratio (geometric mean of a over b) and the rank-biserial r.
+
+    A draw is kept as counts (how often each participant was drawn), so that each statistic of every draw
+    comes from the participants' own numbers: ranks within a participant do not change with the draw, and
+    copies of one participant share a mid-rank, as ties do in the signed-rank test.
     """
     wide = cells.pivot(index=subject, columns=condition, values="value").dropna()
     names = list(wide.columns)
     y = wide.to_numpy(float)  # (n, k)
     n, k = y.shape
     draws = rng.integers(0, n, size=(replicates, n))
-
-    def partial_eta(data):  # data (..., n, k): one-way repeated-measures SS
-        grand = data.mean(axis=(-1, -2), keepdims=True)
-        subj = data.mean(axis=-1, keepdims=True)
-        cond = data.mean(axis=-2, keepdims=True)
-        ss_c = n * ((cond - grand) ** 2).sum(axis=(-1, -2))
-        ss_e = ((data - subj - cond + grand) ** 2).sum(axis=(-1, -2))
-        with np.errstate(invalid="ignore", divide="ignore"):
-            return ss_c / (ss_c + ss_e)
-
-    def kendall_w(data):
-        ranks = _ranks(data)
-        sums = ranks.sum(axis=-2)
-        s = ((sums - n * (k + 1) / 2) ** 2).sum(axis=-1)
-        return 12 * s / (n * n * (k**3 - k))
-
-    def biserial(d):  # d (..., n): signed-rank r = (T+ - T-) / (T+ + T-)
-        ranks = _ranks(np.where(d != 0, np.abs(d), -1.0)) - (d == 0).sum(axis=-1, keepdims=True)
-        ranks = ranks * (d != 0)  # zero differences drop out, as in the Wilcoxon test
-        plus, minus = (ranks * (d > 0)).sum(axis=-1), (ranks * (d < 0)).sum(axis=-1)
-        with np.errstate(invalid="ignore", divide="ignore"):
-            return (plus - minus) / (plus + minus)
-
-    sample = y[draws]  # (B, n, k)
+    counts = np.bincount((np.arange(replicates)[:, None] * n + draws).ravel(), minlength=replicates * n)
+    counts = counts.reshape(replicates, n).astype(float)
     tail = 100 * (1 - confidence) / 2
     rows = []
 
@@ -290,21 +272,56 @@ def effect_sizes(
         low, high = np.percentile(boot, [tail, 100 - tail]) if len(boot) else (math.nan, math.nan)
         rows.append({"effect": effect, "estimate": float(estimate), "ci_low": float(low), "ci_high": float(high)})
 
-    add(f"partial eta squared ({condition})", partial_eta(y), partial_eta(sample))
+    # Partial eta squared of the condition, from weighted sums over participants (weights: the counts).
+    def partial_eta(weights):
+        total = weights.sum(axis=-1, keepdims=True)
+        subj = y.mean(axis=1)
+        cond = (weights @ y) / total  # (B, k)
+        grand = cond.mean(axis=-1, keepdims=True)
+        ss_c = total[:, 0] * ((cond - grand) ** 2).sum(axis=-1)
+        # residual y_ij - subj_i - cond_j + grand, squared and weighted: expanded into weighted moments
+        centred = y - subj[:, None]  # (n, k)
+        m1 = (weights @ centred) / total  # (B, k): weighted mean of centred values per condition
+        m2 = (weights @ (centred**2)) / total
+        ss_e = total[:, 0] * (m2 - m1**2).sum(axis=-1)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            return ss_c / (ss_c + ss_e)
+
+    ones = np.ones((1, n))
+    add(f"partial eta squared ({condition})", partial_eta(ones)[0], partial_eta(counts))
     if k >= 3:
-        add(f"Kendall's W ({condition})", kendall_w(y), kendall_w(sample))
+        within = sps.rankdata(y, axis=1)  # ranks within a participant: the same in every draw
+
+        def kendall_w(weights):
+            total = weights.sum(axis=-1)
+            sums = weights @ within  # (B, k)
+            s = ((sums - total[:, None] * (k + 1) / 2) ** 2).sum(axis=-1)
+            return 12 * s / (total**2 * (k**3 - k))
+
+        add(f"Kendall's W ({condition})", kendall_w(ones)[0], kendall_w(counts))
     for i in range(k):
         for j in range(i + 1, k):
-            d, boot_d = y[:, i] - y[:, j], sample[:, :, i] - sample[:, :, j]
-            add(f"time ratio {names[i]} / {names[j]}", math.exp(d.mean()), np.exp(boot_d.mean(axis=-1)))
-            add(f"rank-biserial r {names[i]} vs {names[j]}", biserial(d), biserial(boot_d))
+            d = y[:, i] - y[:, j]
+            mean = (counts @ d) / n
+            add(f"time ratio {names[i]} / {names[j]}", math.exp(d.mean()), np.exp(mean))
+            add(f"rank-biserial r {names[i]} vs {names[j]}", _signed_rank_r(d, ones)[0], _signed_rank_r(d, counts))
     return pd.DataFrame(rows)
 
 
-def _ranks(values: np.ndarray) -> np.ndarray:
-    """Ranks along the last axis (1 = smallest), mid-ranks for ties: a double argsort when there is no tie
-    (fast on bootstrap arrays), scipy's rankdata when there is one."""
-    ordered = np.sort(values, axis=-1)
-    if np.all(np.diff(ordered, axis=-1) != 0):
-        return np.argsort(np.argsort(values, axis=-1), axis=-1).astype(float) + 1.0
-    return sps.rankdata(values, axis=-1)
+def _signed_rank_r(d: np.ndarray, weights: np.ndarray) -> np.ndarray:
+    """The matched-pairs rank-biserial r, (T+ - T-) / (T+ + T-), of ``d`` taken ``weights`` times each (a row
+    per draw): zero differences drop out, equal |d| (copies included) share their mid-rank."""
+    keep = d != 0
+    d, weights = d[keep], weights[:, keep]
+    order = np.argsort(np.abs(d), kind="stable")
+    d, weights = d[order], weights[:, order]
+    magnitude = np.abs(d)
+    groups = np.r_[0, np.cumsum(magnitude[1:] != magnitude[:-1])]  # equal |d| values form one tie group
+    group_weight = np.zeros((weights.shape[0], groups[-1] + 1 if len(groups) else 0))
+    np.add.at(group_weight.T, groups, weights.T)
+    below = np.cumsum(group_weight, axis=1) - group_weight
+    midrank = below + (group_weight + 1) / 2  # (B, groups)
+    ranks = midrank[:, groups] * weights  # each element's copies, at their group's mid-rank
+    plus, minus = (ranks * (d > 0)).sum(axis=1), (ranks * (d < 0)).sum(axis=1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return (plus - minus) / (plus + minus)

@@ -146,3 +146,46 @@ def test_the_stratified_cox_against_statsmodels_phreg():
     ).fit()
     assert np.log(ours["terms"]["hazard_ratio"]).to_numpy() == pytest.approx(theirs.params, rel=1e-8)
     assert ours["terms"]["p"].to_numpy() == pytest.approx(theirs.pvalues, rel=1e-6)
+
+
+def test_effect_size_bootstrap_against_recomputing_each_draw():
+    """The counts-based bootstrap against the plain one: every draw's effect sizes recomputed from scratch
+    with scipy (the same draws: the same generator calls)."""
+    from scipy import stats as sps
+
+    from armcli.analysis.outcomes import effect_sizes
+
+    rng = np.random.default_rng(4)
+    n, k, replicates = 14, 3, 300
+    y = rng.normal(0, 1, (n, 1)) + np.array([0.0, 0.3, 0.5]) + rng.normal(0, 0.4, (n, k))
+    y[3, 1] = y[3, 0]  # a zero difference, which the signed-rank statistics drop
+    cells = pd.DataFrame([{"s": f"P{i:02d}", "c": "abc"[j], "value": y[i, j]} for i in range(n) for j in range(k)])
+    got = effect_sizes(cells, subject="s", condition="c", rng=np.random.default_rng(9), replicates=replicates)
+    draws = np.random.default_rng(9).integers(0, n, size=(replicates, n))
+
+    def np2(a):
+        grand, subj, cond = a.mean(), a.mean(axis=1, keepdims=True), a.mean(axis=0, keepdims=True)
+        ss_c = len(a) * ((cond - grand) ** 2).sum()
+        return ss_c / (ss_c + ((a - subj - cond + grand) ** 2).sum())
+
+    def r(d):
+        d = d[d != 0]
+        ranks = sps.rankdata(np.abs(d))
+        return (ranks[d > 0].sum() - ranks[d < 0].sum()) / ranks.sum()
+
+    def w(a):
+        sums = sps.rankdata(a, axis=1).sum(axis=0)
+        return 12 * ((sums - len(a) * (k + 1) / 2) ** 2).sum() / (len(a) ** 2 * (k**3 - k))
+
+    naive = {
+        "partial eta squared (c)": [np2(y[i]) for i in draws],
+        "Kendall's W (c)": [w(y[i]) for i in draws],
+        "rank-biserial r a vs b": [r(y[i, 0] - y[i, 1]) for i in draws],
+        "time ratio a / c": [np.exp((y[i, 0] - y[i, 2]).mean()) for i in draws],
+    }
+    table = got.set_index("effect")
+    for effect, values in naive.items():
+        assert table.loc[effect, ["ci_low", "ci_high"]].to_numpy() == pytest.approx(
+            np.percentile(values, [2.5, 97.5]), rel=1e-9
+        ), effect
+    assert table.loc["rank-biserial r a vs b", "estimate"] == pytest.approx(r(y[:, 0] - y[:, 1]))

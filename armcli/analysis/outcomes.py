@@ -313,6 +313,8 @@ def _signed_rank_r(d: np.ndarray, weights: np.ndarray) -> np.ndarray:
     per draw): zero differences drop out, equal |d| (copies included) share their mid-rank."""
     keep = d != 0
     d, weights = d[keep], weights[:, keep]
+    if not len(d):  # every difference zero: r = 0, as the Wilcoxon table says
+        return np.zeros(weights.shape[0])
     order = np.argsort(np.abs(d), kind="stable")
     d, weights = d[order], weights[:, order]
     magnitude = np.abs(d)

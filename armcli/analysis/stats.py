@@ -14,6 +14,7 @@ never modifies its input, documents its output columns, and leaves rounding to t
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from itertools import combinations
 
 import numpy as np
@@ -485,7 +486,7 @@ def mixed_model(
         else:
             fit, random = None, f"a random intercept per participant ({condition} slopes not estimable: {why})"
     if fit is None:
-        fit = fitted(None)
+        fit = random_intercept_reml(formula, rows, rows["_subject"].to_numpy())
     z = sps.norm.ppf(0.5 + confidence / 2)
     task_reference = sorted(rows["_task"].unique())[0]
     terms = []
@@ -522,6 +523,74 @@ def mixed_model(
         "resid_var": float(fit.scale),
         "reference": {condition: reference, task: task_reference},
     }
+
+
+@dataclass
+class InterceptFit:
+    """A random-intercept linear mixed model fitted by REML (the attributes statsmodels' results have)."""
+
+    fe_params: pd.Series
+    bse_fe: pd.Series
+    nobs: int
+    converged: bool
+    cov_re: pd.DataFrame
+    scale: float
+    cov_fe: pd.DataFrame
+
+
+def random_intercept_reml(formula: str, data: pd.DataFrame, groups: np.ndarray) -> InterceptFit:
+    """y = X b + u_group + e with u ~ N(0, tau^2), e ~ N(0, sigma^2), fitted by REML in closed form per group.
+
+    Each group's covariance is sigma^2 (I + g J) with g = tau^2 / sigma^2, whose inverse and determinant have
+    closed forms; X'V^-1 X, X'V^-1 y and y'V^-1 y then need only the groups' sums, and the restricted
+    likelihood, profiled over sigma^2, is a function of g alone, maximised on a bounded log scale. The same
+    estimates as statsmodels' ``mixedlm(...).fit(reml=True)`` (tested), in a fraction of the time on large
+    studies.
+    """
+    import patsy
+
+    y_frame, x_frame = patsy.dmatrices(formula, data, return_type="dataframe")
+    y, x = y_frame.to_numpy()[:, 0], x_frame.to_numpy()
+    n, p = x.shape
+    codes = np.unique(groups, return_inverse=True)[1]
+    sizes = np.bincount(codes).astype(float)
+    sum_x = np.zeros((len(sizes), p))
+    np.add.at(sum_x, codes, x)
+    sum_y = np.bincount(codes, weights=y)
+    xtx, xty, yty = x.T @ x, x.T @ y, float(y @ y)
+
+    def pieces(log_g):
+        c = np.exp(log_g) / (1 + sizes * np.exp(log_g))
+        a = xtx - (sum_x * c[:, None]).T @ sum_x
+        b = xty - (sum_x * c[:, None]).T @ sum_y
+        beta = np.linalg.solve(a, b)
+        q = yty - float((c * sum_y**2).sum()) - float(b @ beta)
+        return a, beta, q
+
+    def negative_reml(log_g):
+        a, _, q = pieces(log_g)
+        sign, logdet = np.linalg.slogdet(a)
+        if sign <= 0 or q <= 0:
+            return math.inf
+        g = math.exp(log_g)
+        return 0.5 * ((n - p) * math.log(q / (n - p)) + float(np.log1p(sizes * g).sum()) + logdet)
+
+    from scipy.optimize import minimize_scalar
+
+    best = minimize_scalar(negative_reml, bounds=(-25.0, 12.0), method="bounded", options={"xatol": 1e-10})
+    a, beta, q = pieces(best.x)
+    sigma2 = q / (n - p)
+    cov = sigma2 * np.linalg.inv(a)
+    names = list(x_frame.columns)
+    return InterceptFit(
+        fe_params=pd.Series(beta, index=names),
+        bse_fe=pd.Series(np.sqrt(np.diag(cov)), index=names),
+        nobs=n,
+        converged=bool(best.success),
+        cov_re=pd.DataFrame([[math.exp(best.x) * sigma2]], index=["Group"], columns=["Group"]),
+        scale=float(sigma2),
+        cov_fe=pd.DataFrame(cov, index=names, columns=names),
+    )
 
 
 def learning_curves(
@@ -574,20 +643,14 @@ def order_effect(
 
     Returns ``{"chi2", "df", "p", "ratios": {position: time ratio vs position 1}}``.
     """
-    import warnings
-
-    import statsmodels.formula.api as smf
-
     rows = df[df[success].astype(bool)].copy()
     rows["log_time"] = np.log(rows[dv])
     rows["_c"], rows["_t"], rows["_o"] = rows[condition].astype(str), rows[task].astype(str), rows[order].astype(int)
     formula = "log_time ~ C(_c) * C(_t) + C(_o)" if rows["_t"].nunique() > 1 else "log_time ~ C(_c) + C(_o)"
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        fit = smf.mixedlm(formula, rows, groups=rows[subject].astype(str)).fit(reml=True, method=["bfgs", "powell"])
+    fit = random_intercept_reml(formula, rows, rows[subject].astype(str).to_numpy())
     names = [n for n in fit.fe_params.index if n.startswith("C(_o)")]
     b = fit.fe_params[names].to_numpy()
-    cov = fit.cov_params().loc[names, names].to_numpy()
+    cov = fit.cov_fe.loc[names, names].to_numpy()
     chi2 = float(b @ np.linalg.solve(cov, b))
     return {
         "chi2": chi2,

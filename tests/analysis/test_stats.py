@@ -207,3 +207,32 @@ def test_mixed_model_recovers_ratios():
     assert terms.loc["c=c", "ratio"] == pytest.approx(2.0, rel=0.05)
     assert terms.loc["task=2", "ratio"] == pytest.approx(1.3, rel=0.05)
     assert result["n_groups"] == 30 and result["converged"]
+
+
+def test_random_intercept_reml_against_statsmodels():
+    """armcli's closed-form REML against statsmodels' mixedlm (REML) on an unbalanced design."""
+    import warnings
+
+    import statsmodels.formula.api as smf
+
+    from armcli.analysis.stats import random_intercept_reml
+
+    rng = np.random.default_rng(8)
+    rows = []
+    for p in range(15):
+        u = rng.normal(0, 0.3)
+        for c in "abc":
+            for k in range(int(rng.integers(3, 9))):  # unequal numbers of trials per participant
+                rows.append(
+                    {"g": f"P{p}", "c": c, "k": k, "y": 1 + u + 0.2 * (c == "b") + 0.05 * k + rng.normal(0, 0.4)}
+                )
+    frame = pd.DataFrame(rows)
+    ours = random_intercept_reml("y ~ C(c) + k", frame, frame["g"].to_numpy())
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        theirs = smf.mixedlm("y ~ C(c) + k", frame, groups=frame["g"]).fit(reml=True, method=["bfgs", "powell"])
+    assert ours.fe_params.to_numpy() == pytest.approx(theirs.fe_params.to_numpy(), abs=1e-5)
+    # statsmodels stops its optimiser on a looser tolerance: its errors agree to a few parts in a thousand
+    assert ours.bse_fe.to_numpy() == pytest.approx(theirs.bse_fe.to_numpy(), rel=5e-3)
+    assert ours.cov_re.iloc[0, 0] == pytest.approx(float(theirs.cov_re.iloc[0, 0]), rel=1e-2)
+    assert ours.scale == pytest.approx(theirs.scale, rel=1e-4)

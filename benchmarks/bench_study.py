@@ -1,7 +1,7 @@
 """Study benchmark: the pilot's `study run` with 1 and 2 workers (in a scratch copy), `report` on the pilot,
 and `report` on a synthetic table of 1,000 participants x 3 interfaces x 2 tasks x 15 trials (figures
 included). Prints the times and PASS/FAIL against the targets (pilot < 30 s with 2 workers; the large report
-< 10 s)."""
+< 10 s, and < 3 s, the target the full reviewer's report aims at)."""
 
 from __future__ import annotations
 
@@ -87,6 +87,7 @@ def main() -> int:
         took = time.perf_counter() - start
         print(f"report, 1,000 participants x 3 x 2 x 15 = {len(table):,} trials, figures included: {took:.1f} s")
         checks.append((f"1,000-participant report {took:.1f} s < 10 s", took < 10))
+        checks.append((f"1,000-participant report {took:.1f} s < 3 s (the reviewer-report target)", took < 3))
     print_checks(checks)
     return 0
 

@@ -56,12 +56,11 @@ test: lint
 test-fast: $(VENV)/.installed-test
 	$(BIN)/python -m pytest -q -m "not slow"
 
-## bench: set up with the bench extras, then print the benchmark tables
+## bench: set up with the bench extras, print the benchmark tables; exits non-zero when a target fails
 bench: $(VENV)/.installed-bench
-	$(BIN)/python benchmarks/bench_ik.py
-	$(BIN)/python benchmarks/bench_session.py
-	$(BIN)/python benchmarks/bench_study.py
-	$(BIN)/python benchmarks/bench_speech.py
+	@# Every benchmark runs and prints its table; make bench fails when any target failed.
+	@status=0; for b in ik session study speech; do $(BIN)/python benchmarks/bench_$$b.py || status=1; done; \
+		exit $$status
 
 ## speech-model: retrain the grip-command verifier on synthetic voices (about 35 min on 2 cores)
 speech-model: $(VENV)/.installed-test

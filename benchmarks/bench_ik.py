@@ -278,8 +278,7 @@ def main() -> int:
     if "IKPy 4.2.1" in by:
         ratio = by["IKPy 4.2.1"]["us_med"] / default["us_med"]
         checks.append((f"default {ratio:,.0f}x faster than IKPy >= 1000x", ratio >= 1000))
-    print_checks(checks)
-    return 0
+    return print_checks(checks)
 
 
 if __name__ == "__main__":

@@ -48,8 +48,7 @@ def main() -> int:
                 f"{factor:>12.0f} {successes / trials:>8.0%} {median:>9.1f}"
             )
             checks.append((f"{interface} task {task}: {factor:.0f}x real time >= 1000x", factor >= 1000))
-    print_checks(checks)
-    return 0
+    return print_checks(checks)
 
 
 if __name__ == "__main__":

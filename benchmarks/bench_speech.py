@@ -150,7 +150,7 @@ def main() -> int:
             f"earlier or later: {changed}/{total} = {changed / max(total, 1):.0%}"
         )
     hit, false, noise, *_ = rates(table)
-    print_checks(
+    return print_checks(
         [
             (f"held-out commands recognised {hit:.1%} >= 90%", hit >= 0.90),
             (f"held-out false commands on other words {false:.1%} <= 2%", false <= 0.02),
@@ -158,7 +158,6 @@ def main() -> int:
             (f"command known within {worst:.2f} s of the end of speech <= 0.5 s", bool(latencies) and worst <= 0.5),
         ]
     )
-    return 0
 
 
 if __name__ == "__main__":

@@ -88,8 +88,7 @@ def main() -> int:
         print(f"report, 1,000 participants x 3 x 2 x 15 = {len(table):,} trials, figures included: {took:.1f} s")
         checks.append((f"1,000-participant report {took:.1f} s < 10 s", took < 10))
         checks.append((f"1,000-participant report {took:.1f} s < 3 s (the reviewer-report target)", took < 3))
-    print_checks(checks)
-    return 0
+    return print_checks(checks)
 
 
 if __name__ == "__main__":

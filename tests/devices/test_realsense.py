@@ -103,16 +103,24 @@ def recorded(tmp_path_factory):
 
 @pytest.mark.slow
 def test_tracked_positions_within_5_mm_and_cells_right(recorded):
-    """Playback may drop a frame now and then (150, 148, 150 frames on three reads of one file), so each
-    sample is checked against the truth of its own frame, found by its time stamp."""
+    """Playback may drop a frame now and then (150, 148, 150 frames on three reads of one file), the first
+    one too, which shifts every time stamp (they count from the first frame delivered). So each sample is
+    checked against the truth of its own frame: its time stamp's frame, plus the frames dropped at the
+    start (the shift that fits best, at most a few frames)."""
     path, truth = recorded
     samples = hand_samples(path)
     assert len(samples) >= 0.95 * len(truth)
-    frames = [round(s.t * 30) for s in samples]
-    assert all(abs(s.t - f / 30) < 1e-6 for s, f in zip(samples, frames))
-    assert frames == sorted(set(frames)) and frames[-1] < len(truth)
-    errors = [math.dist((s.x, s.y, s.z), truth[f]) for s, f in zip(samples, frames)]
-    assert max(errors) < 0.005
+    stamps = [round(s.t * 30) for s in samples]
+    assert all(abs(s.t - f / 30) < 1e-6 for s, f in zip(samples, stamps))
+    assert stamps == sorted(set(stamps))
+
+    def worst(shift):
+        return max(math.dist((s.x, s.y, s.z), truth[f + shift]) for s, f in zip(samples, stamps))
+
+    shift = min(range(0, len(truth) - stamps[-1]), key=worst)
+    assert shift <= 5
+    frames = [f + shift for f in stamps]
+    assert worst(shift) < 0.005
     d = DepthSettings()
     cell = lambda x, y, z: (cell_of(x, d.x_range_m), cell_of(y, d.y_range_m), cell_of(z, d.z_range_m))
     right = np.mean([cell(s.x, s.y, s.z) == cell(*truth[f]) for s, f in zip(samples, frames)])

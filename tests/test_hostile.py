@@ -588,6 +588,10 @@ def cases() -> list[Case]:
         ),
         "unknown-key": (STUDY.replace('name = "s"', 'name = "s"\ncolour = "red"'), "field 'colour'"),
         "analysis-primary": (STUDY + '[analysis]\nprimary = "t_test"\n', "analysis.primary"),
+        "counterbalance-tasks": (
+            STUDY.replace("tasks = [1, 2]", 'tasks = [1, 2]\ncounterbalance_tasks = "yes"'),
+            "field 'counterbalance_tasks'",
+        ),
         "analysis-number": (STUDY.replace('name = "s"', 'name = "s"\nanalysis = 5'), "field 'analysis'"),
         "analysis-unknown": (STUDY + "[analysis]\nalpha = 0.01\n", "analysis.alpha"),
         "analysis-replicates": (STUDY + "[analysis]\nbootstrap_replicates = 5\n", "analysis.bootstrap_replicates"),

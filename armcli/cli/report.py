@@ -48,9 +48,9 @@ def build_report(
             )
         if not spec.balanced():
             left_out.append(
-                f"the design is unbalanced: {len(spec.participants)} participants is not a multiple "
-                f"of the {2 * len(spec.interfaces) if len(spec.interfaces) % 2 else len(spec.interfaces)}"
-                " interface orders of the balanced Latin square"
+                f"the design is unbalanced: {len(spec.participants)} participants is not a multiple of the "
+                f"{spec.cycle()} orders of the counterbalancing (the balanced Latin square of interfaces"
+                f"{', times two task orders' if spec.counterbalance_tasks and len(spec.tasks) > 1 else ''})"
             )
         if data.trials.empty:
             raise ArmcliError(f"{source}: no valid sessions to report on")

@@ -83,6 +83,7 @@ class StudySpec:
     settings_paths: dict[str, Path] = field(default_factory=dict)
     primary: str = "rm_anova"
     bootstrap: tuple[int, int] = (2000, 1)
+    counterbalance_tasks: bool = False
 
     def orders(self) -> dict[str, list[str]]:
         """Each participant's interface order (balanced Latin square rows in turn, or the listed order)."""
@@ -91,16 +92,31 @@ class StudySpec:
         square = balanced_latin_square(list(self.interfaces))
         return {p: square[i % len(square)] for i, p in enumerate(self.participants)}
 
+    def task_orders(self) -> dict[str, list[int]]:
+        """Each participant's task order within an interface: the listed order, or, with
+        ``counterbalance_tasks``, the listed order for the first run through the interface orders and the
+        reverse for the next (so each interface order meets each task order equally often)."""
+        if not self.counterbalance_tasks or len(self.tasks) < 2:
+            return {p: list(self.tasks) for p in self.participants}
+        cycle = 1 if self.counterbalance == "none" else len(balanced_latin_square(list(self.interfaces)))
+        return {
+            p: list(self.tasks) if (i // cycle) % 2 == 0 else list(reversed(self.tasks))
+            for i, p in enumerate(self.participants)
+        }
+
+    def cycle(self) -> int:
+        """Participants in one full turn of the counterbalancing (interface orders, times task orders)."""
+        interfaces = 1 if self.counterbalance == "none" else len(balanced_latin_square(list(self.interfaces)))
+        return interfaces * (2 if self.counterbalance_tasks and len(self.tasks) > 1 else 1)
+
     def balanced(self) -> bool:
-        if self.counterbalance == "none":
-            return True
-        return len(self.participants) % len(balanced_latin_square(list(self.interfaces))) == 0
+        return len(self.participants) % self.cycle() == 0
 
     def sessions(self) -> list[tuple[str, str, int]]:
         """Every (participant, interface, task) in run order: interfaces in the participant's order, the
-        tasks in the listed order within each interface."""
-        orders = self.orders()
-        return [(p, i, t) for p in self.participants for i in orders[p] for t in self.tasks]
+        tasks in the participant's task order within each interface."""
+        orders, tasks = self.orders(), self.task_orders()
+        return [(p, i, t) for p in self.participants for i in orders[p] for t in tasks[p]]
 
 
 _STUDY_KEYS = {
@@ -114,6 +130,7 @@ _STUDY_KEYS = {
     "trials",
     "time_limit_s",
     "counterbalance",
+    "counterbalance_tasks",
     "participants",
     "recording",
     "analysis",
@@ -179,6 +196,9 @@ def load_study(folder: str | os.PathLike) -> StudySpec:
         TaskRules(tasks[0], trials, float(limit))
     except ArmcliError as exc:
         raise bad("trials", str(exc)) from None
+    counterbalance_tasks = data.get("counterbalance_tasks", False)
+    if not isinstance(counterbalance_tasks, bool):
+        raise bad("counterbalance_tasks", f"must be true or false, got {counterbalance_tasks!r}")
     counterbalance = data.get("counterbalance", "latin")
     if counterbalance not in ("latin", "none"):
         raise bad("counterbalance", f"must be 'latin' (balanced Latin square) or 'none', got {counterbalance!r}")
@@ -281,6 +301,7 @@ def load_study(folder: str | os.PathLike) -> StudySpec:
         settings_paths=settings_paths,
         primary=primary,
         bootstrap=(replicates, boot_seed),
+        counterbalance_tasks=counterbalance_tasks,
     )
 
 

@@ -169,3 +169,26 @@ def test_shipped_pilot_sessions_are_what_the_code_makes(tmp_path):
         run_job(type(job)(**{**job.__dict__, "folder": str(fresh)}))
         for name in ("trials.csv", "events.jsonl.gz", "session.json"):
             assert (fresh / name).read_bytes() == (shipped / name).read_bytes(), name
+
+
+def test_task_order_is_counterbalanced_when_asked(tmp_path):
+    folder = make_study(
+        tmp_path,
+        SMALL.replace("tasks = [1]", "tasks = [1, 2]\ncounterbalance_tasks = true").replace("count = 2", "count = 12"),
+    )
+    spec = load_study(folder)
+    orders = spec.task_orders()
+    assert [orders[p] for p in spec.participants] == [[1, 2]] * 6 + [[2, 1]] * 6
+    assert spec.cycle() == 12 and spec.balanced()
+    firsts = [s for s in spec.sessions() if s[0] == "P07"][:2]
+    assert [t for _, _, t in firsts] == [2, 1]
+    assert not load_study(
+        make_study(
+            tmp_path / "six",
+            SMALL.replace("tasks = [1]", "tasks = [1, 2]\ncounterbalance_tasks = true").replace(
+                "count = 2", "count = 6"
+            ),
+        )
+    ).balanced()
+    plain = load_study(make_study(tmp_path / "plain", SMALL.replace("tasks = [1]", "tasks = [1, 2]")))
+    assert all(order == [1, 2] for order in plain.task_orders().values())

@@ -306,12 +306,13 @@ def friedman(df: pd.DataFrame, *, dv: str, subject: str, within: str) -> dict:
     """
     wide = df.pivot(index=subject, columns=within, values=dv).dropna()
     n, k = wide.shape
-    if (wide.nunique(axis=1) <= 1).all():  # every participant tied across the conditions: nothing to rank
+    values = wide.to_numpy()
+    if np.all(np.ptp(values, axis=1) == 0):  # every participant tied across the conditions: nothing to rank
         return {"chi2": math.nan, "df": k - 1, "p": math.nan, "p_method": "none", "kendall_w": math.nan, "n": n}
-    chi2, p = sps.friedmanchisquare(*[wide[c].to_numpy() for c in wide.columns])
+    chi2, p = sps.friedmanchisquare(*values.T)
     method = "chi2"
     if n < FRIEDMAN_EXACT_N and k <= 5:
-        p, method = _friedman_exact_p(sps.rankdata(wide.to_numpy(), axis=1), float(chi2)), "exact"
+        p, method = _friedman_exact_p(sps.rankdata(values, axis=1), float(chi2)), "exact"
     return {
         "chi2": float(chi2),
         "df": k - 1,

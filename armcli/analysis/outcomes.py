@@ -10,6 +10,8 @@ from __future__ import annotations
 
 import math
 import warnings
+from collections.abc import Callable
+from functools import partial
 
 import numpy as np
 import pandas as pd
@@ -194,6 +196,24 @@ def success_gee(df: pd.DataFrame, *, success: str, condition: str, subject: str,
     }
 
 
+#: A bootstrap draws participants in chunks of at most this many (replicates x participants) at a time.
+DRAW_CHUNK = 20_000_000
+
+
+def _draw_counts(rng: np.random.Generator, replicates: int, n: int):
+    """The bootstrap's draws of ``n`` participants with replacement, ``replicates`` times, as counts (how
+    often each participant was drawn: a float array of rows of ``n``), made in chunks so that memory stays
+    bounded; the same numbers as one call for all the draws."""
+    per_chunk = max(1, DRAW_CHUNK // max(n, 1))
+    done = 0
+    while done < replicates:
+        size = min(per_chunk, replicates - done)
+        draws = rng.integers(0, n, size=(size, n))
+        flat = (np.arange(size)[:, None] * n + draws).ravel()
+        yield np.bincount(flat, minlength=size * n).reshape(size, n).astype(float)
+        done += size
+
+
 def cluster_bootstrap_rates(
     df: pd.DataFrame,
     *,
@@ -211,12 +231,20 @@ def cluster_bootstrap_rates(
     bootstrap variance over the binomial variance p(1-p)/n that independent trials would have.
     """
     subjects = np.array(sorted(df[subject].astype(str).unique()))
-    rows = []
-    draws = rng.integers(0, len(subjects), size=(replicates, len(subjects)))
-    for key, group in df.groupby(by, observed=True, sort=True):
-        key = key if isinstance(key, tuple) else (key,)
+    groups = list(df.groupby(by, observed=True, sort=True))
+    # Per participant and group: successes and trials; a draw's totals are its counts times these.
+    wins_of = np.zeros((len(subjects), len(groups)))
+    trials_of = np.zeros((len(subjects), len(groups)))
+    for g, (_, group) in enumerate(groups):
         per = group.groupby(group[subject].astype(str))[success].agg(["sum", "size"]).reindex(subjects, fill_value=0)
-        wins, sizes = per["sum"].to_numpy(float)[draws].sum(axis=1), per["size"].to_numpy(float)[draws].sum(axis=1)
+        wins_of[:, g], trials_of[:, g] = per["sum"].to_numpy(float), per["size"].to_numpy(float)
+    chunks = list(_draw_counts(rng, replicates, len(subjects)))
+    wins_all = np.vstack([counts @ wins_of for counts in chunks])
+    trials_all = np.vstack([counts @ trials_of for counts in chunks])
+    rows = []
+    for g, (key, group) in enumerate(groups):
+        key = key if isinstance(key, tuple) else (key,)
+        wins, sizes = wins_all[:, g], trials_all[:, g]
         rates = np.divide(wins, sizes, out=np.full(replicates, np.nan), where=sizes > 0)
         rates = rates[np.isfinite(rates)]
         n, p = len(group), float(group[success].astype(bool).mean())
@@ -261,16 +289,8 @@ def effect_sizes(
     names = list(wide.columns)
     y = wide.to_numpy(float)  # (n, k)
     n, k = y.shape
-    draws = rng.integers(0, n, size=(replicates, n))
-    counts = np.bincount((np.arange(replicates)[:, None] * n + draws).ravel(), minlength=replicates * n)
-    counts = counts.reshape(replicates, n).astype(float)
     tail = 100 * (1 - confidence) / 2
-    rows = []
-
-    def add(effect, estimate, boot):
-        boot = boot[np.isfinite(boot)]
-        low, high = np.percentile(boot, [tail, 100 - tail]) if len(boot) else (math.nan, math.nan)
-        rows.append({"effect": effect, "estimate": float(estimate), "ci_low": float(low), "ci_high": float(high)})
+    within = sps.rankdata(y, axis=1)  # ranks within a participant: the same in every draw
 
     # Partial eta squared of the condition, from weighted sums over participants (weights: the counts).
     def partial_eta(weights):
@@ -287,25 +307,40 @@ def effect_sizes(
         with np.errstate(invalid="ignore", divide="ignore"):
             return ss_c / (ss_c + ss_e)
 
-    ones = np.ones((1, n))
-    add(f"partial eta squared ({condition})", partial_eta(ones)[0], partial_eta(counts))
+    def kendall_w(weights):
+        total = weights.sum(axis=-1)
+        sums = weights @ within  # (B, k)
+        s = ((sums - total[:, None] * (k + 1) / 2) ** 2).sum(axis=-1)
+        return 12 * s / (total**2 * (k**3 - k))
+
+    # Every effect size as a function of the weights (ones: the sample itself; counts: a draw).
+    measures: dict[str, Callable[[np.ndarray], np.ndarray]] = {f"partial eta squared ({condition})": partial_eta}
     if k >= 3:
-        within = sps.rankdata(y, axis=1)  # ranks within a participant: the same in every draw
-
-        def kendall_w(weights):
-            total = weights.sum(axis=-1)
-            sums = weights @ within  # (B, k)
-            s = ((sums - total[:, None] * (k + 1) / 2) ** 2).sum(axis=-1)
-            return 12 * s / (total**2 * (k**3 - k))
-
-        add(f"Kendall's W ({condition})", kendall_w(ones)[0], kendall_w(counts))
+        measures[f"Kendall's W ({condition})"] = kendall_w
     for i in range(k):
         for j in range(i + 1, k):
             d = y[:, i] - y[:, j]
-            mean = (counts @ d) / n
-            add(f"time ratio {names[i]} / {names[j]}", math.exp(d.mean()), np.exp(mean))
-            add(f"rank-biserial r {names[i]} vs {names[j]}", _signed_rank_r(d, ones)[0], _signed_rank_r(d, counts))
+            measures[f"time ratio {names[i]} / {names[j]}"] = partial(_time_ratio, d)
+            measures[f"rank-biserial r {names[i]} vs {names[j]}"] = partial(_signed_rank_r, d)
+    boot: dict[str, list] = {effect: [] for effect in measures}
+    for counts in _draw_counts(rng, replicates, n):  # chunk by chunk: memory stays bounded
+        for effect, measure in measures.items():
+            boot[effect].append(measure(counts))
+    rows = []
+    ones = np.ones((1, n))
+    for effect, measure in measures.items():
+        values = np.concatenate(boot[effect])
+        values = values[np.isfinite(values)]
+        low, high = np.percentile(values, [tail, 100 - tail]) if len(values) else (math.nan, math.nan)
+        rows.append(
+            {"effect": effect, "estimate": float(measure(ones)[0]), "ci_low": float(low), "ci_high": float(high)}
+        )
     return pd.DataFrame(rows)
+
+
+def _time_ratio(d: np.ndarray, weights: np.ndarray) -> np.ndarray:
+    """exp of the weighted mean of log-time differences: the ratio of the geometric means."""
+    return np.exp((weights @ d) / weights.sum(axis=-1))
 
 
 def _signed_rank_r(d: np.ndarray, weights: np.ndarray) -> np.ndarray:

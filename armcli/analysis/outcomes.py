@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import math
 import warnings
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from functools import partial
 
 import numpy as np
@@ -200,7 +200,7 @@ def success_gee(df: pd.DataFrame, *, success: str, condition: str, subject: str,
 DRAW_CHUNK = 20_000_000
 
 
-def _draw_counts(rng: np.random.Generator, replicates: int, n: int):
+def _draw_counts(rng: np.random.Generator, replicates: int, n: int) -> Iterator[np.ndarray]:
     """The bootstrap's draws of ``n`` participants with replacement, ``replicates`` times, as counts (how
     often each participant was drawn: a float array of rows of ``n``), made in chunks so that memory stays
     bounded; the same numbers as one call for all the draws."""
@@ -238,9 +238,10 @@ def cluster_bootstrap_rates(
     for g, (_, group) in enumerate(groups):
         per = group.groupby(group[subject].astype(str))[success].agg(["sum", "size"]).reindex(subjects, fill_value=0)
         wins_of[:, g], trials_of[:, g] = per["sum"].to_numpy(float), per["size"].to_numpy(float)
-    chunks = list(_draw_counts(rng, replicates, len(subjects)))
-    wins_all = np.vstack([counts @ wins_of for counts in chunks])
-    trials_all = np.vstack([counts @ trials_of for counts in chunks])
+    # Each chunk of draws is reduced to its totals at once, so only (replicates x groups) is ever kept.
+    totals = [(counts @ wins_of, counts @ trials_of) for counts in _draw_counts(rng, replicates, len(subjects))]
+    wins_all = np.vstack([wins for wins, _ in totals])
+    trials_all = np.vstack([trials for _, trials in totals])
     rows = []
     for g, (key, group) in enumerate(groups):
         key = key if isinstance(key, tuple) else (key,)

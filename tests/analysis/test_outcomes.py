@@ -189,3 +189,27 @@ def test_effect_size_bootstrap_against_recomputing_each_draw():
             np.percentile(values, [2.5, 97.5]), rel=1e-9
         ), effect
     assert table.loc["rank-biserial r a vs b", "estimate"] == pytest.approx(r(y[:, 0] - y[:, 1]))
+
+
+def test_drawing_in_small_chunks_gives_the_same_numbers(monkeypatch):
+    """The bootstrap draws participants chunk by chunk to bound memory; a chunk of a few draws must give the
+    same intervals as one chunk for all of them (the same generator stream, the same statistics)."""
+    from armcli.analysis import outcomes
+
+    clustered = clustered_trials(2, spread=2.5)
+    rng = np.random.default_rng(3)
+    cells = pd.DataFrame(
+        [{"s": f"P{i:02d}", "c": c, "value": rng.normal()} for i in range(11) for c in ("a", "b", "c")]
+    )
+
+    def both():
+        rates = cluster_bootstrap_rates(clustered, success="ok", by=["c"], subject="s", rng=np.random.default_rng(7))
+        effects = outcomes.effect_sizes(cells, subject="s", condition="c", rng=np.random.default_rng(9), replicates=500)
+        return rates, effects
+
+    whole = both()
+    subjects = clustered["s"].nunique()
+    monkeypatch.setattr(outcomes, "DRAW_CHUNK", 3 * max(subjects, 11))  # a few draws per chunk, many chunks
+    chunked = both()
+    pd.testing.assert_frame_equal(chunked[0], whole[0])
+    pd.testing.assert_frame_equal(chunked[1], whole[1])

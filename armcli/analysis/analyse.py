@@ -26,6 +26,13 @@ class Columns:
     collisions: str | None = "collisions"
     order: str | None = "order"
 
+    @classmethod
+    def plain(
+        cls, *, subject: str, condition: str, task: str, time: str, success: str | None, trial: str | None
+    ) -> Columns:
+        """The columns of a table from elsewhere (a CSV): it names no timeout, collisions or order column."""
+        return cls(subject, condition, task, time, success, trial, timeout=None, collisions=None, order=None)
+
 
 @dataclass
 class Analysis:
@@ -233,7 +240,7 @@ def analyse(
                 trial=cols.trial,
                 success=success,
             )
-        except (np.linalg.LinAlgError, ValueError) as exc:
+        except stats.NOT_ESTIMABLE as exc:
             analysis.left_out.append(f"linear mixed model not fitted: {exc}")
         analysis.curve, analysis.fits = stats.learning_curves(
             df,
@@ -255,7 +262,7 @@ def analyse(
                 order=cols.order,
                 success=success,
             )
-        except (np.linalg.LinAlgError, ValueError) as exc:
+        except stats.NOT_ESTIMABLE as exc:
             analysis.left_out.append(f"order effect not tested: {exc}")
     analysis.conventions = conventions(cols)
     analysis.sentences = findings(analysis)
@@ -305,13 +312,13 @@ def _outcomes(a: Analysis, success: str, levels: dict) -> None:
                 a.cox[task] = outcomes.cox_by_participant(
                     part, time=c.time, event=success, condition=c.condition, subject=c.subject, reference=reference
                 )
-            except (np.linalg.LinAlgError, ValueError) as exc:
+            except stats.NOT_ESTIMABLE as exc:
                 a.cox[task] = {"reason": f"not estimable ({exc})"}
         try:
             a.success_models[task] = outcomes.success_gee(
                 sub, success=success, condition=c.condition, subject=c.subject, reference=reference
             )
-        except (np.linalg.LinAlgError, ValueError) as exc:
+        except stats.NOT_ESTIMABLE as exc:
             a.success_models[task] = {"reason": str(exc)}
 
 

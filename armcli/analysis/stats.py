@@ -21,6 +21,10 @@ import numpy as np
 import pandas as pd
 from scipy import stats as sps
 
+#: What a model fit raises when the data cannot identify it (a singular design, a perfect predictor): the
+#: report then says which model was left out and why, and goes on.
+NOT_ESTIMABLE = (np.linalg.LinAlgError, ValueError)
+
 # ------------------------------------------------------------------------------------------------------
 # Summaries
 # ------------------------------------------------------------------------------------------------------
@@ -480,7 +484,7 @@ def mixed_model(
                 why = "the fit did not converge"
             elif eigen.min() <= 1e-8 * max(eigen.max(), 1e-12) or not np.all(np.isfinite(fit.bse_fe)):
                 why = "their covariance is singular (too few participants or too little spread)"
-        except (np.linalg.LinAlgError, ValueError) as exc:
+        except NOT_ESTIMABLE as exc:
             why = f"the fit failed ({exc})"
         if why is None:
             random = f"a random intercept and random {condition} slopes per participant"

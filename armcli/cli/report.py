@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
 from datetime import UTC
 from pathlib import Path
 
@@ -78,30 +79,12 @@ def build_report(
             frame = frame.assign(task="1")
         success_col = success if success is not None else ("success" if "success" in frame.columns else None)
         trial_col = trial if trial is not None else ("trial" if "trial" in frame.columns else None)
-        cols = Columns(
-            subject=subject,
-            condition=condition,
-            task=task,
-            time=time,
-            success=success_col,
-            trial=trial_col,
-            timeout=None,
-            collisions=None,
-            order=None,
+        cols = Columns.plain(
+            subject=subject, condition=condition, task=task, time=time, success=success_col, trial=trial_col
         )
         table = prepare_table(frame, cols, str(source))
-        if cols.success is None:
-            cols = Columns(
-                subject=subject,
-                condition=condition,
-                task=task,
-                time=time,
-                success="_success",
-                trial=trial_col,
-                timeout=None,
-                collisions=None,
-                order=None,
-            )
+        if cols.success is None:  # prepare_table made it: a trial with a time succeeded
+            cols = replace(cols, success="_success")
         sources = {str(p): ["imported CSV"] for p in table[cols.subject].unique()}
         analysis = analyse(
             table,

@@ -32,19 +32,13 @@ def synthetic(participants=8, seed=2):
     return pd.DataFrame(rows)
 
 
+# The synthetic table's own column names, as `armcli report` flags.
+SYNTHETIC_FLAGS = "--subject who --condition device --task job --time secs --success done --trial n".split()
+
+
 @pytest.mark.slow
 def test_analysis_and_files(tmp_path):
-    cols = Columns(
-        subject="who",
-        condition="device",
-        task="job",
-        time="secs",
-        success="done",
-        trial="n",
-        timeout=None,
-        collisions=None,
-        order=None,
-    )
+    cols = Columns.plain(subject="who", condition="device", task="job", time="secs", success="done", trial="n")
     a = analyse(
         prepare_table(synthetic(), cols, "x"), cols, "Synthetic", condition_order=["keyboard", "joystick", "depth"]
     )
@@ -80,17 +74,7 @@ def test_analysis_and_files(tmp_path):
 def test_participant_with_an_empty_cell_is_left_out_of_anova_but_not_the_mixed_model():
     frame = synthetic()
     frame.loc[(frame.who == "S0") & (frame.device == "depth") & (frame.job == 2), "done"] = False
-    cols = Columns(
-        subject="who",
-        condition="device",
-        task="job",
-        time="secs",
-        success="done",
-        trial="n",
-        timeout=None,
-        collisions=None,
-        order=None,
-    )
+    cols = Columns.plain(subject="who", condition="device", task="job", time="secs", success="done", trial="n")
     a = analyse(prepare_table(frame, cols, "x"), cols, "x")
     assert a.anova_dropped == ["S0"] and len(a.anova_subjects) == 7
     assert a.mixed["n_groups"] == 8
@@ -103,22 +87,7 @@ def test_report_from_a_plain_csv(tmp_path):
     synthetic().to_csv(path, index=False)
     result = runner.invoke(
         app,
-        [
-            "report",
-            str(path),
-            "--subject",
-            "who",
-            "--condition",
-            "device",
-            "--task",
-            "job",
-            "--time",
-            "secs",
-            "--success",
-            "done",
-            "--trial",
-            "n",
-        ],
+        ["report", str(path), *SYNTHETIC_FLAGS],
     )
     assert result.exit_code == 0, result.output
     assert "RM-ANOVA" in result.output and (tmp_path / "trials-report" / "report.html").exists()
@@ -137,22 +106,7 @@ def test_bad_csv_is_one_line_error(tmp_path, change, message):
     change(synthetic()).to_csv(path, index=False)
     result = runner.invoke(
         app,
-        [
-            "report",
-            str(path),
-            "--subject",
-            "who",
-            "--condition",
-            "device",
-            "--task",
-            "job",
-            "--time",
-            "secs",
-            "--success",
-            "done",
-            "--trial",
-            "n",
-        ],
+        ["report", str(path), *SYNTHETIC_FLAGS],
     )
     assert result.exit_code == 2
     assert message in result.output and "Traceback" not in result.output

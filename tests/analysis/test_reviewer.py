@@ -114,17 +114,7 @@ def test_corrected_tests_report_their_corrected_df():
     frame = sphericity_violated()
     anova = stats.rm_anova(frame, dv="v", subject="s", within=["c"]).iloc[0]
     assert anova["p_spher"] < 0.05 and anova["eps_gg"] < 0.9
-    cols = Columns(
-        subject="s",
-        condition="c",
-        task="t",
-        time="v",
-        success=None,
-        trial=None,
-        timeout=None,
-        collisions=None,
-        order=None,
-    )
+    cols = Columns.plain(subject="s", condition="c", task="t", time="v", success=None, trial=None)
     table = frame.assign(t=1, v=np.exp(frame["v"]))
     a = analyse(prepare_table(table, cols, "x"), cols, "x")
     said = next(s for s in a.sentences if s.startswith("RM-ANOVA"))

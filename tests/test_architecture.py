@@ -25,6 +25,8 @@ OWNERS = {
     "sklearn": {"speech.training"},
     "scipy": {"analysis.stats", "analysis.outcomes", "speech.audio", "speech.verifier"},
     "openwakeword": set(),
+    "dask": {"study.dask_engine"},
+    "distributed": {"study.dask_engine"},
 }
 #: The rooms from the bottom up: a module may import its own room and the rooms below it, never above.
 #: formats sits above sim because a recording's header, a world file and a trials table describe the

@@ -59,7 +59,8 @@ def _ratio_terms(
 
     Raises ValueError (``not_estimable``) when a coefficient or its error runs off (separation).
     """
-    se = np.sqrt(np.diag(cov))
+    with np.errstate(invalid="ignore"):  # a negative variance is a fit that ran off: not estimable
+        se = np.sqrt(np.diag(cov))
     if not (np.all(np.isfinite(se)) and np.all(np.abs(params) + 3 * se < 60)):
         raise ValueError(not_estimable)
     z = sps.norm.ppf(0.5 + confidence / 2)
@@ -168,8 +169,14 @@ def success_gee(df: pd.DataFrame, *, success: str, condition: str, subject: str,
     size = (clusters.max() + 1) * len(levels)
     wins = np.bincount(cells, weights=y, minlength=size).reshape(-1, len(levels))
     trials = np.bincount(cells, minlength=size).reshape(-1, len(levels)).astype(float)
+    return success_gee_tables(wins, trials, levels, condition)
+
+
+def success_gee_tables(wins: np.ndarray, trials: np.ndarray, levels: list[str], condition: str = "condition") -> dict:
+    """:func:`success_gee` from (clusters x conditions) tables of successes and trials, the first column
+    the reference; ``levels`` names the columns."""
     if trials[:, 0].sum() == 0:
-        raise ValueError(f"no trial of {reference} here: the odds ratios have no reference")
+        raise ValueError(f"no trial of {levels[0]} here: the odds ratios have no reference")
     rates = wins.sum(axis=0) / trials.sum(axis=0)
     if ((rates == 0) | (rates == 1)).any():
         raise ValueError("a condition succeeded in every trial or in none: its odds ratio is not estimable")
@@ -188,7 +195,7 @@ def success_gee(df: pd.DataFrame, *, success: str, condition: str, subject: str,
             "the odds ratios are not estimable (the success rates separate)",
         ),
         "within_correlation": rho,
-        "reference": reference,
+        "reference": levels[0],
     }
 
 

@@ -20,9 +20,11 @@ import typer
 from armcli import __version__
 from armcli.cli.options import (
     ArmOption,
+    EngineOption,
     InterfaceOption,
     JsonOption,
     ParticipantOption,
+    SchedulerOption,
     SeedOption,
     StudyDir,
     TaskOption,
@@ -250,6 +252,8 @@ def study_run(
     folder: StudyDir,
     workers: Annotated[int, typer.Option("--workers", "-w", help="Sessions run in parallel on local cores.")] = 1,
     force: Annotated[bool, typer.Option("--force", help="Run every session again, not only the missing ones.")] = False,
+    engine: EngineOption = "local",
+    scheduler: SchedulerOption = None,
 ) -> None:
     """Run every missing or damaged session of a study, in parallel; a killed run resumes where it stopped."""
     from armcli.cli.render import TrialProgress
@@ -262,7 +266,15 @@ def study_run(
             if job.damage is not None:
                 typer.echo(f"Warning: {job.folder}: {job.damage}; running it again", err=True)
         with TrialProgress(f"study {spec.name}", max(len(todo), 1)) as bar:
-            done = run_study(spec, workers=workers, force=force, progress=bar.update, planned=todo)
+            done = run_study(
+                spec,
+                workers=workers,
+                force=force,
+                progress=bar.update,
+                planned=todo,
+                engine=engine,
+                scheduler=scheduler,
+            )
     from armcli.study.progress import DONE, session_state
 
     total = len(spec.sessions())
@@ -542,11 +554,22 @@ def power(
     replicates: Annotated[int, typer.Option("--replicates", help="Cohorts drawn per size.")] = 200,
     alpha: Annotated[float, typer.Option("--alpha", help="The significance level.")] = 0.05,
     seed: Annotated[int, typer.Option("--seed", help="The cohorts' seed.")] = 1,
-    workers: Annotated[int, typer.Option("--workers", "-w", help="Pool sessions run in parallel.")] = 2,
+    workers: Annotated[int, typer.Option("--workers", "-w", help="Sessions run in parallel.")] = 2,
+    mode: Annotated[
+        str,
+        typer.Option(
+            "--mode",
+            help="pool: draw cohorts from one simulated pool (fast); fresh: simulate new participants for "
+            "every cohort (exact, costly: for a cluster).",
+        ),
+    ] = "pool",
+    engine: EngineOption = "local",
+    scheduler: SchedulerOption = None,
 ) -> None:
-    """Plan a study: power at each cohort size for every effect the report tests, from cohorts drawn out of a
-    pool of simulated participants (kept in DIR/power/pool and reused while nothing it depends on changes);
-    writes DIR/power/results/ (power.csv, smallest_n.csv, power.json, power.md, power.png and .svg)."""
+    """Plan a study: power at each cohort size for every effect the report tests, from simulated cohorts:
+    drawn out of a pool of simulated participants (kept in DIR/power/pool and reused while nothing it depends
+    on changes), or simulated afresh; writes DIR/power/results/ (power.csv, smallest_n.csv, power.json,
+    power.md, power.png and .svg)."""
     from armcli.cli.power import run_power
     from armcli.cli.render import make_console, print_power
 
@@ -563,6 +586,9 @@ def power(
             seed=seed,
             workers=workers,
             say=lambda text: typer.echo(text, err=True),
+            mode=mode,
+            engine=engine,
+            scheduler=scheduler,
         )
     print_power(make_console(), table, smallest, str(target))
 

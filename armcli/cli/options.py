@@ -31,6 +31,23 @@ SeedOption = Annotated[
     int, typer.Option("--seed", help="Seed: object positions (and a scripted participant's parameters and noise).")
 ]
 TimeLimitOption = Annotated[float, typer.Option("--time-limit", help="Per-trial time limit in s.")]
+EngineOption = Annotated[
+    str,
+    typer.Option(
+        "--engine",
+        help="Where sessions run: local (processes on this machine) or dask (a Dask cluster; pip install "
+        "'armcli[dask]').",
+    ),
+]
+SchedulerOption = Annotated[
+    Optional[str],
+    typer.Option(
+        "--scheduler",
+        help="With --engine dask: the scheduler, tcp://HOST:8786 (default $ARMCLI_DASK_SCHEDULER, else a "
+        "local cluster of --workers processes on 127.0.0.1).",
+        show_default=False,
+    ),
+]
 StudyDir = Annotated[Path, typer.Argument(help="The study folder (holds study.toml).", show_default=False)]
 
 

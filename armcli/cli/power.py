@@ -8,6 +8,7 @@ import hashlib
 import json
 import math
 import shutil
+import zlib
 from pathlib import Path
 
 from armcli.errors import ArmcliError
@@ -36,27 +37,51 @@ def pool_key(spec, size: int) -> str:
     return digest.hexdigest()
 
 
-def run_power(folder: Path, *, sizes: list[int], replicates: int, alpha: float, seed: int, workers: int, say):
-    """Returns (power table, smallest sizes, the files written)."""
+#: How cohorts are made: ``pool`` (drawn from one simulated pool) or ``fresh`` (new participants each time).
+MODES = ("pool", "fresh")
+
+
+def cohort_tables(trials):
+    """A cohort's trials as the analysis's inputs: the mean log time of the successful trials per
+    participant and cell (``participant, interface, task, value``) and the successes and trials per cell
+    (``participant, interface, task, wins, trials``)."""
+    from armcli.analysis import stats
+
+    cells = stats.cell_means(
+        trials, dv="task_time_s", subject="participant", within=["interface", "task"], success="success"
+    )
+    success = (
+        trials.groupby(["participant", "interface", "task"], observed=True)["success"]
+        .agg(wins="sum", trials="size")
+        .reset_index()
+    )
+    return cells, success.astype({"wins": float, "trials": float})
+
+
+def _trials_frame(records: list[dict], source: str):
+    import pandas as pd
+
+    from armcli.analysis.analyse import Columns, prepare_table
+
+    return prepare_table(pd.DataFrame(records), Columns(), source)
+
+
+def _complete(cells, success, cells_per_person: int):
+    counts = cells.groupby("participant")["value"].count()
+    complete = set(counts[counts == cells_per_person].index)
+    return cells[cells["participant"].isin(complete)], success[success["participant"].isin(complete)], complete
+
+
+def pool_cohorts(spec, folder: Path, *, sizes, replicates, alpha, seed, primary, workers, engine, scheduler, say):
+    """Pool mode: simulate (or reuse) a pool of POOL_FACTOR x the largest N participants, then draw every
+    cohort from it. Returns the power table and the assumptions to state."""
     import numpy as np
 
-    from armcli.analysis import stats
-    from armcli.analysis.analyse import Columns, prepare_table
-    from armcli.analysis.figures import power_figure
-    from armcli.analysis.power import power_table, smallest_sizes
-    from armcli.formats.atomic import atomic_folder
-    from armcli.study import load_study, run_study
+    from armcli.analysis.power import power_table
+    from armcli.study import run_study
     from armcli.study.table import load_study_trials
 
-    spec = load_study(folder)
     cycle = spec.cycle()
-    bad = [n for n in sizes if n < cycle or n % cycle]
-    if bad:
-        raise ArmcliError(f"--participants {bad[0]}: cohorts must be multiples of the {cycle} counterbalancing orders")
-    if not 10 <= replicates <= 100_000:
-        raise ArmcliError(f"--replicates must be from 10 to 100000, got {replicates}")
-    if not 0 < alpha < 1:
-        raise ArmcliError(f"--alpha must be between 0 and 1, got {alpha}")
     size = math.ceil(POOL_FACTOR * max(sizes) / cycle) * cycle
     pool_folder = folder / "power" / "pool"
     key = pool_key(spec, size)
@@ -74,34 +99,155 @@ def run_power(folder: Path, *, sizes: list[int], replicates: int, alpha: float, 
         kinds={},
         recordings=(),
     )
-    ran = run_study(pool, workers=workers)
+    ran = run_study(pool, workers=workers, engine=engine, scheduler=scheduler)
     say(f"pool: {size} simulated participants, {len(ran)} session(s) run now, the rest reused")
     stamp.write_text(json.dumps({"key": key, "participants": size}) + "\n", encoding="utf-8")
     data = load_study_trials(pool)
-    table = prepare_table(data.trials, Columns(), str(pool_folder))
-    cells = stats.cell_means(
-        table, dv="task_time_s", subject="participant", within=["interface", "task"], success="success"
-    )
-    counts = cells.groupby("participant")["value"].count()
-    complete = set(counts[counts == len(spec.interfaces) * len(spec.tasks)].index)
-    cells = cells[cells["participant"].isin(complete)]
+    from armcli.analysis.analyse import Columns, prepare_table
+
+    cells, success = cohort_tables(prepare_table(data.trials, Columns(), str(pool_folder)))
+    cells, success, complete = _complete(cells, success, len(spec.interfaces) * len(spec.tasks))
     orders = pool.orders()
     groups = {p: " > ".join(orders[p]) for p in complete}
-    primary = spec.primary if spec.primary in ("rm_anova", "friedman") else "rm_anova"
     result = power_table(
-        cells, groups, sizes=sizes, replicates=replicates, rng=np.random.default_rng(seed), primary=primary, alpha=alpha
+        cells,
+        groups,
+        sizes=sizes,
+        replicates=replicates,
+        rng=np.random.default_rng(seed),
+        primary=primary,
+        alpha=alpha,
+        success=success,
+    )
+    return result, {
+        "mode": "pool",
+        "pool_participants": size,
+        "pool_complete": len(complete),
+        "cohorts": "drawn with replacement from the pool, the same number from each counterbalancing order",
+    }
+
+
+def fresh_seed(seed: int, n: int, replicate: int) -> int:
+    """The study seed of fresh replicate ``replicate`` at cohort size ``n``: new participants every time."""
+    return zlib.crc32(f"armcli-power/{seed}/{n}/{replicate}".encode())
+
+
+def fresh_cohorts(spec, folder: Path, *, sizes, replicates, alpha, seed, primary, workers, engine, scheduler, say):
+    """Fresh mode: every replicate is a new study of N simulated participants (its own seed, the study's
+    counterbalancing), every session simulated; only each session's trials come back. Exact, and costly:
+    replicates x sum(sizes) x conditions sessions."""
+    from armcli.analysis.power import cohort_effects, tally
+    from armcli.formats.trials import parse_trials_csv
+    from armcli.study.runner import map_jobs, plan_runs, simulate_trials
+
+    tasks = sorted(spec.tasks)
+    jobs, replicate_of, expected = [], {}, {}
+    for n in sizes:
+        for r in range(replicates):
+            width = max(2, len(str(n)))
+            cohort = dataclasses.replace(
+                spec,
+                folder=folder / "power" / "fresh" / f"n{n}-r{r}",  # never written: only the trials come back
+                participants=tuple(f"P{i:0{width}d}" for i in range(1, n + 1)),
+                seed=fresh_seed(seed, n, r),
+                kind="scripted",
+                kinds={},
+                recordings=(),
+            )
+            planned = plan_runs(cohort, force=True)
+            expected[(n, r)] = len(planned)
+            for job in planned:
+                replicate_of[id(job)] = (n, r)
+            jobs += planned
+    say(f"fresh: {len(jobs)} sessions to simulate ({replicates} replicates of {', '.join(map(str, sizes))})")
+    collected: dict[tuple[int, int], list[dict]] = {}
+    hits: dict[int, dict[str, int]] = {n: {} for n in sizes}
+    done = 0
+    for job, text in map_jobs(simulate_trials, jobs, engine=engine, workers=workers, scheduler=scheduler):
+        n, r = replicate_of[id(job)]
+        collected.setdefault((n, r), []).extend(
+            parse_trials_csv(text, f"{job.participant}/{job.interface}-task{job.task}")  # type: ignore[arg-type]
+        )
+        expected[(n, r)] -= 1
+        done += 1
+        if done % 500 == 0:
+            say(f"fresh: {done} of {len(jobs)} sessions")
+        if expected[(n, r)]:
+            continue  # a session of this replicate is still running
+        cells, success = cohort_tables(_trials_frame(collected.pop((n, r)), f"replicate {r} of N = {n}"))
+        cells, success, _ = _complete(cells, success, len(spec.interfaces) * len(spec.tasks))
+        if cells["participant"].nunique() < 2:
+            effects = {}
+        else:
+            effects = cohort_effects(cells, primary=primary, alpha=alpha, tasks=tasks, success=success)
+        for effect, significant in effects.items():
+            hits[n][effect] = hits[n].get(effect, 0) + int(significant)
+    return tally(hits, replicates), {
+        "mode": "fresh",
+        "sessions_simulated": len(jobs),
+        "cohorts": "every replicate a new study of N simulated participants (its own seed), counterbalanced",
+    }
+
+
+def run_power(
+    folder: Path,
+    *,
+    sizes: list[int],
+    replicates: int,
+    alpha: float,
+    seed: int,
+    workers: int,
+    say,
+    mode: str = "pool",
+    engine: str = "local",
+    scheduler: str | None = None,
+):
+    """Returns (power table, smallest sizes, the folder written)."""
+    from armcli.analysis.figures import power_figure
+    from armcli.analysis.power import smallest_sizes
+    from armcli.formats.atomic import atomic_folder
+    from armcli.study import load_study
+
+    spec = load_study(folder)
+    cycle = spec.cycle()
+    sizes = sorted(set(sizes))
+    bad = [n for n in sizes if n < cycle or n % cycle]
+    if not sizes:
+        raise ArmcliError("--participants: give at least one cohort size")
+    if bad:
+        raise ArmcliError(f"--participants {bad[0]}: cohorts must be multiples of the {cycle} counterbalancing orders")
+    if not 10 <= replicates <= 100_000:
+        raise ArmcliError(f"--replicates must be from 10 to 100000, got {replicates}")
+    if not 0 < alpha < 1:
+        raise ArmcliError(f"--alpha must be between 0 and 1, got {alpha}")
+    if mode not in MODES:
+        raise ArmcliError(f"--mode {mode!r}: choose one of {', '.join(MODES)}")
+    primary = spec.primary if spec.primary in ("rm_anova", "friedman") else "rm_anova"
+    make = pool_cohorts if mode == "pool" else fresh_cohorts
+    result, how = make(
+        spec,
+        folder,
+        sizes=sizes,
+        replicates=replicates,
+        alpha=alpha,
+        seed=seed,
+        primary=primary,
+        workers=workers,
+        engine=engine,
+        scheduler=scheduler,
+        say=say,
     )
     smallest = smallest_sizes(result)
     assumptions = {
         "study": str(folder),
-        "pool_participants": size,
-        "pool_complete": len(complete),
+        **{k: v for k, v in how.items() if k != "cohorts"},
         "population": str(spec.population_path or "the shipped population table (armcli/data/population.toml)"),
         "primary": primary + (" (the LMM's power is estimated with the RM-ANOVA)" if spec.primary == "lmm" else ""),
         "alpha": alpha,
         "replicates": replicates,
         "seed": seed,
-        "cohorts": "drawn with replacement from the pool, the same number from each counterbalancing order",
+        "engine": engine,
+        "cohorts": how["cohorts"],
     }
     png, svg = power_figure(result)
     target = folder / "power" / "results"

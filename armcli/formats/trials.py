@@ -100,6 +100,11 @@ def read_trials_csv(path: Path) -> list[dict]:
         text = path.read_text(encoding="utf-8")
     except (OSError, UnicodeDecodeError) as exc:
         raise StudyError(f"{path}: cannot read: {exc}") from None
+    return parse_trials_csv(text, path)
+
+
+def parse_trials_csv(text: str, path: str | os.PathLike) -> list[dict]:
+    """:func:`read_trials_csv` on text already read; ``path`` names it in errors."""
     reader = csv.reader(text.splitlines())
     header = next(reader, None)
     if header != list(TRIAL_FIELDS):

@@ -9,12 +9,15 @@ number of workers.
 from __future__ import annotations
 
 import fcntl
+import functools
 import multiprocessing
 import os
 import shutil
 import signal
 import sys
-from collections.abc import Iterator
+import tempfile
+import uuid
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
@@ -23,7 +26,7 @@ from armcli.errors import ArmcliError, StudyError
 from armcli.formats.atomic import atomic_folder
 from armcli.formats.recording import config_from_header
 from armcli.formats.toml_files import load_arm, load_interface_settings, load_world
-from armcli.formats.trials import session_damage, write_session, write_session_meta
+from armcli.formats.trials import SESSION_META, session_damage, trials_csv_text, write_session, write_session_meta
 from armcli.sim.participants import ParticipantParams
 from armcli.speech.replay import read_replay
 from armcli.study.spec import LOCK_FILE, SESSION_DIR, StudySpec, participant_params, session_folder, session_seed
@@ -90,9 +93,23 @@ def plan_runs(spec: StudySpec, force: bool = False) -> list[SessionJob]:
     return jobs
 
 
-def run_job(job: SessionJob) -> str:
-    """Run one session and move its folder into place; returns the folder. Runs in a worker process."""
-    from armcli.sim.session import SessionConfig, run_session
+@dataclass(frozen=True)
+class SessionInputs:
+    """Everything a session needs, read from the study's files where the run is planned, so that a worker on
+    another machine needs no access to the study's folder: the arm, the world, the interface's settings, the
+    session's config and (for a replayed session) the recorded events."""
+
+    job: SessionJob
+    arm: object
+    layout: object
+    settings: object
+    config: object  # armcli.sim.session.SessionConfig
+    events: list | None
+
+
+def read_inputs(job: SessionJob) -> SessionInputs:
+    """Read what ``job`` needs from its files (see :class:`SessionInputs`)."""
+    from armcli.sim.session import SessionConfig
     from armcli.sim.tasks import TaskRules
 
     arm, layout = load_arm(job.arm_path), load_world(job.world_path)
@@ -113,28 +130,70 @@ def run_job(job: SessionJob) -> str:
                 f"the study wants task {job.task} with {job.trials}"
             )
         config = config_from_header(header, participant=job.participant)
+    return SessionInputs(job, arm, layout, settings, config, events)
+
+
+def _run(inputs: SessionInputs):
+    from armcli.sim.session import run_session
+
+    job = inputs.job
     params = None if job.params is None else ParticipantParams(**job.params)
     listener = None
     if job.voice_seed is not None:
         from armcli.speech.synth import SyntheticListener
 
         listener = SyntheticListener(job.participant, job.voice_seed)
-    result = run_session(arm, layout, config, recording=events, params=params, settings=settings, listener=listener)
-    target = Path(job.folder)
-    with atomic_folder(target) as staging:
-        write_session(staging, result, compress=True)
+    return run_session(
+        inputs.arm,
+        inputs.layout,
+        inputs.config,
+        recording=inputs.events,
+        params=params,
+        settings=inputs.settings,
+        listener=listener,
+    )
+
+
+def simulate(inputs: SessionInputs) -> dict[str, bytes]:
+    """Run one session and return its folder's files (name -> bytes, ``session.json`` among them): what a
+    worker, local or on a cluster, sends back to be written with :func:`store`."""
+    job = inputs.job
+    result = _run(inputs)
+    with tempfile.TemporaryDirectory(prefix="armcli-session-") as scratch:
+        folder = Path(scratch)
+        write_session(folder, result, compress=True)
         meta = {
             "participant": job.participant,
             "interface": job.interface,
             "task": job.task,
             "order": job.order,
             "practice_trials_before": {"study": job.practice[0], "interface": job.practice[1]},
-            "seed": config.seed,
-            "source": "recording" if events is not None else "scripted",
+            "seed": inputs.config.seed,  # type: ignore[attr-defined]
+            "source": "recording" if inputs.events is not None else "scripted",
             "simulated_s": result.simulated_s,
         }
-        write_session_meta(staging, meta)  # last: it marks the session complete
+        write_session_meta(folder, meta)
+        return {path.name: path.read_bytes() for path in sorted(folder.iterdir())}
+
+
+def simulate_trials(inputs: SessionInputs) -> str:
+    """Run one session and return only its ``trials.csv`` text (what a power replicate analyses)."""
+    return trials_csv_text(_run(inputs).trials)
+
+
+def store(job: SessionJob, files: dict[str, bytes]) -> str:
+    """Write a session's files (from :func:`simulate`) into its folder atomically, ``session.json`` last
+    (it marks the session complete); returns the folder."""
+    target = Path(job.folder)
+    with atomic_folder(target) as staging:
+        for name in sorted(files, key=lambda name: name == SESSION_META):
+            (staging / name).write_bytes(files[name])
     return str(target)
+
+
+def run_job(job: SessionJob) -> str:
+    """Run one session and move its folder into place; returns the folder. Runs in a local worker process."""
+    return store(job, simulate(read_inputs(job)))
 
 
 def clean_staging(spec: StudySpec) -> int:
@@ -187,34 +246,90 @@ def worker_start() -> None:
         os._exit(1)
 
 
-def run_study(
-    spec: StudySpec, workers: int = 1, force: bool = False, progress=None, planned: list[SessionJob] | None = None
-) -> list[str]:
-    """Run every missing or damaged session (see :func:`plan_runs`; or ``planned``) on up to ``workers``
-    local processes, holding the study's lock; returns the folders written."""
+#: Where sessions run: ``local`` (processes on this machine) or ``dask`` (a Dask cluster; the dask extra).
+ENGINES = ("local", "dask")
+
+
+def _local_task(function: Callable, indexed: tuple[int, SessionJob]) -> tuple[int, object]:
+    index, job = indexed
+    return index, function(read_inputs(job))
+
+
+def map_jobs(
+    function: Callable[[SessionInputs], object],
+    jobs: list[SessionJob],
+    *,
+    engine: str = "local",
+    workers: int = 1,
+    scheduler: str | None = None,
+) -> Iterator[tuple[SessionJob, object]]:
+    """``function(inputs)`` for every job, yielded as ``(job, result)`` as each finishes.
+
+    ``local``: on up to ``workers`` forked processes of this machine (in this process for one worker), each
+    reading its job's inputs; ``dask``: as tasks on a Dask cluster (``scheduler``, else a LocalCluster of
+    ``workers`` processes on 127.0.0.1), the inputs read here and sent with the task. Either way the results
+    are the same: a session depends on its inputs and its seed only."""
     if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
         raise ArmcliError(f"workers must be a whole number >= 1, got {workers!r}")
+    if engine not in ENGINES:
+        raise ArmcliError(f"--engine {engine!r}: choose one of {', '.join(ENGINES)}")
+    if scheduler is not None and engine != "dask":
+        raise ArmcliError(f"--scheduler {scheduler}: a scheduler is for --engine dask")
+    if engine == "dask":
+        from armcli.study import dask_engine
+
+        scheduler = dask_engine.scheduler_address(scheduler)
+    return _map_jobs(function, jobs, engine, workers, scheduler)
+
+
+def _map_jobs(function, jobs, engine, workers, scheduler) -> Iterator[tuple[SessionJob, object]]:
+    if not jobs:
+        return
+    if engine == "dask":
+        from armcli.study import dask_engine
+
+        run = uuid.uuid4().hex[:12]  # task keys unique on a shared scheduler
+        keys = {f"armcli-{run}-{i}-{job.participant}-{job.interface}-task{job.task}": job for i, job in enumerate(jobs)}
+        with dask_engine.dask_client(workers, scheduler) as client:
+            items = ((key, read_inputs(job)) for key, job in keys.items())
+            for key, result in dask_engine.stream(client, function, items):
+                yield keys[key], result
+        return
+    if workers == 1 or len(jobs) == 1:
+        for job in jobs:
+            yield job, function(read_inputs(job))
+        return
+    context = multiprocessing.get_context("fork")
+    pool = context.Pool(min(workers, len(jobs)), initializer=worker_start)
+    try:
+        for index, result in pool.imap_unordered(functools.partial(_local_task, function), enumerate(jobs)):
+            yield jobs[index], result
+        pool.close()
+    except BaseException:
+        pool.terminate()  # no worker outlives a failed or interrupted run
+        raise
+    finally:
+        pool.join()
+
+
+def run_study(
+    spec: StudySpec,
+    workers: int = 1,
+    force: bool = False,
+    progress=None,
+    planned: list[SessionJob] | None = None,
+    engine: str = "local",
+    scheduler: str | None = None,
+) -> list[str]:
+    """Run every missing or damaged session (see :func:`plan_runs`; or ``planned``) on ``engine`` (see
+    :func:`map_jobs`), holding the study's lock; each session is written here, atomically, as it arrives.
+    Returns the folders written."""
     with study_lock(spec):
         clean_staging(spec)
         jobs = plan_runs(spec, force) if planned is None else planned
         done: list[str] = []
-        if workers == 1 or len(jobs) <= 1:
-            for job in jobs:
-                done.append(run_job(job))
-                if progress:
-                    progress(len(done), len(jobs))
-            return done
-        context = multiprocessing.get_context("fork")
-        pool = context.Pool(min(workers, len(jobs)), initializer=worker_start)
-        try:
-            for folder in pool.imap_unordered(run_job, jobs):
-                done.append(folder)
-                if progress:
-                    progress(len(done), len(jobs))
-            pool.close()
-        except BaseException:
-            pool.terminate()  # no worker outlives a failed or interrupted run
-            raise
-        finally:
-            pool.join()
+        for job, files in map_jobs(simulate, jobs, engine=engine, workers=workers, scheduler=scheduler):
+            done.append(store(job, files))  # type: ignore[arg-type]
+            if progress:
+                progress(len(done), len(jobs))
         return sorted(done)

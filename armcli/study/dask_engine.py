@@ -1,0 +1,106 @@
+"""The Dask engine: sessions run as tasks on a Dask distributed cluster, an existing one (``--scheduler
+tcp://HOST:8786`` or ``ARMCLI_DASK_SCHEDULER``) or a LocalCluster of worker processes on this machine.
+
+The only module that imports dask. The client reads every input (see :class:`~armcli.study.runner.SessionInputs`)
+and writes every result, so workers need armcli installed but no access to the study's folder. Dask retries a
+task whose worker was lost (up to ``distributed.scheduler.allowed-failures`` times, 3 by default); the result
+of a task is the same bytes wherever it ran, so a retried or moved session changes nothing.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+from collections.abc import Callable, Iterable, Iterator
+from contextlib import contextmanager
+
+from armcli.errors import ArmcliError, StudyError
+
+#: Where ``--engine dask`` finds an existing cluster's scheduler when ``--scheduler`` is not given.
+SCHEDULER_VARIABLE = "ARMCLI_DASK_SCHEDULER"
+#: What to install when dask is missing.
+INSTALL_HINT = "the dask engine needs the dask extra: pip install 'armcli[dask]'"
+#: How long to try to reach an existing scheduler.
+CONNECT_TIMEOUT = "10s"
+
+
+def scheduler_address(given: str | None) -> str | None:
+    """The scheduler to use: ``given``, else ``$ARMCLI_DASK_SCHEDULER``, else None (start a LocalCluster)."""
+    address = given if given else os.environ.get(SCHEDULER_VARIABLE) or None
+    if address is not None and "://" not in address and ":" not in address:
+        raise ArmcliError(f"--scheduler {address!r}: give the scheduler's address as tcp://HOST:PORT")
+    return address
+
+
+def _armcli_version() -> str:
+    from armcli import __version__
+
+    return __version__
+
+
+@contextmanager
+def dask_client(workers: int, scheduler: str | None = None) -> Iterator[object]:
+    """A connected ``distributed.Client``: to ``scheduler`` if given, else to a new LocalCluster of
+    ``workers`` single-threaded worker processes that listens on 127.0.0.1 only, with no dashboard.
+    Everything it started is closed on the way out."""
+    try:
+        from dask.distributed import Client, LocalCluster
+    except ImportError:
+        raise ArmcliError(INSTALL_HINT) from None
+    cluster = None
+    quiet = logging.getLogger("distributed")
+    level = quiet.level
+    quiet.setLevel(logging.ERROR)  # a lost worker is retried: the run reports it, not Dask's log
+    try:
+        if scheduler is None:
+            cluster = LocalCluster(
+                n_workers=workers,
+                threads_per_worker=1,  # a session is one core's work; a process per core sidesteps the GIL
+                processes=True,
+                host="127.0.0.1",
+                dashboard_address=None,
+                silence_logs=logging.ERROR,
+            )
+            client = Client(cluster)
+        else:
+            try:
+                client = Client(scheduler, timeout=CONNECT_TIMEOUT)
+            except (OSError, TimeoutError) as exc:
+                raise StudyError(f"cannot reach the Dask scheduler at {scheduler}: {exc}") from None
+        try:
+            versions = set(client.run(_armcli_version).values())
+            mine = _armcli_version()
+            if versions - {mine}:
+                raise StudyError(
+                    f"the Dask workers run armcli {', '.join(sorted(versions - {mine}))}, this is {mine}: "
+                    "install the same armcli on every worker"
+                )
+            yield client
+        finally:
+            client.close()
+    finally:
+        if cluster is not None:
+            cluster.close()
+        quiet.setLevel(level)
+
+
+def stream(client, function: Callable, items: Iterable[tuple[str, object]]) -> Iterator[tuple[str, object]]:
+    """Run ``function(item)`` for every ``(key, item)`` as a task on the cluster and yield ``(key,
+    result)`` as each finishes (in no particular order). A task that fails raises its error here; a task
+    that kept killing its workers raises a StudyError."""
+    from dask.distributed import as_completed
+    from distributed import KilledWorker
+
+    futures = {}
+    for key, item in items:
+        futures[client.submit(function, item, key=key, pure=False)] = key
+    try:
+        for future in as_completed(futures):
+            try:
+                result = future.result()
+            except KilledWorker as exc:
+                raise StudyError(f"{futures[future]}: its Dask workers died every time it ran ({exc})") from None
+            yield futures.pop(future), result
+            future.release()
+    finally:
+        client.cancel(list(futures))

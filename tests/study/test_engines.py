@@ -1,0 +1,129 @@
+"""Engines: a study run on Dask (a LocalCluster on 127.0.0.1, or an existing scheduler) writes the same bytes
+as the local process pool, even when a worker is killed mid-run; the errors a user can meet are one line."""
+
+from __future__ import annotations
+
+import os
+import signal
+import sys
+from pathlib import Path
+
+import pytest
+
+from armcli.cli.app import invoke
+from armcli.errors import ArmcliError, StudyError
+from armcli.study import dask_engine
+from armcli.study.runner import run_study
+from armcli.study.spec import load_study
+
+distributed = pytest.importorskip("distributed", reason="the dask extra is not installed")
+
+STUDY = """
+format_version = 1
+name = "engines"
+interfaces = ["keyboard", "joystick"]
+tasks = [1]
+trials = 2
+time_limit_s = 30.0
+[participants]
+count = {count}
+seed = 9
+"""
+
+
+def make_study(folder: Path, count: int = 2) -> Path:
+    folder.mkdir(parents=True)
+    (folder / "study.toml").write_text(STUDY.format(count=count))
+    return folder
+
+
+def session_bytes(folder: Path) -> dict[str, bytes]:
+    root = folder / "sessions"
+    return {str(p.relative_to(root)): p.read_bytes() for p in sorted(root.rglob("*")) if p.is_file()}
+
+
+def local_cluster(workers: int = 2):
+    """A cluster that listens on this machine's loopback only, with no dashboard."""
+    return distributed.LocalCluster(
+        n_workers=workers, threads_per_worker=1, host="127.0.0.1", dashboard_address=None, silence_logs=50
+    )
+
+
+@pytest.mark.slow
+def test_a_dask_local_cluster_writes_the_same_bytes_as_the_local_pool(tmp_path):
+    local, dask = make_study(tmp_path / "local"), make_study(tmp_path / "dask")
+    run_study(load_study(local), workers=2)
+    done = run_study(load_study(dask), workers=2, engine="dask")
+    assert len(done) == 4
+    assert session_bytes(dask) == session_bytes(local)
+    assert run_study(load_study(dask), engine="dask") == []  # resumable: nothing is missing
+
+
+@pytest.mark.slow
+def test_a_worker_killed_mid_run_is_replaced_and_the_bytes_stay_the_same(tmp_path):
+    local, dask = make_study(tmp_path / "local", count=6), make_study(tmp_path / "dask", count=6)
+    run_study(load_study(local), workers=2)
+    killed = []
+    with local_cluster() as cluster, distributed.Client(cluster) as watcher:
+
+        def kill_a_busy_worker(done, total):
+            if killed:
+                return
+            busy = [address for address, keys in watcher.processing().items() if keys]
+            if busy:
+                pid = watcher.run(os.getpid, workers=[busy[0]])[busy[0]]
+                os.kill(pid, signal.SIGKILL)
+                killed.append((pid, len(watcher.processing()[busy[0]])))
+
+        spec = load_study(dask)
+        done = run_study(spec, engine="dask", scheduler=cluster.scheduler_address, progress=kill_a_busy_worker)
+    assert killed and killed[0][1] >= 1  # a worker died while it held a session
+    assert len(done) == 12
+    assert session_bytes(dask) == session_bytes(local)
+    assert not list((dask / "sessions").rglob(".*.tmp"))  # nothing half-written
+
+
+def test_the_local_cluster_binds_loopback_only_and_has_no_dashboard(monkeypatch):
+    seen = {}
+    real = distributed.LocalCluster
+
+    def spy(**options):
+        seen.update(options)
+        return real(**options)
+
+    monkeypatch.setattr(distributed, "LocalCluster", spy)
+    monkeypatch.setattr(sys.modules["dask.distributed"], "LocalCluster", spy)
+    with dask_engine.dask_client(1) as client:
+        addresses = [client.scheduler.address, *client.scheduler_info()["workers"]]
+    assert seen["host"] == "127.0.0.1" and seen["dashboard_address"] is None
+    assert all(address.startswith("tcp://127.0.0.1:") for address in addresses)
+
+
+def test_the_scheduler_comes_from_the_option_or_the_environment(monkeypatch):
+    monkeypatch.delenv(dask_engine.SCHEDULER_VARIABLE, raising=False)
+    assert dask_engine.scheduler_address(None) is None
+    monkeypatch.setenv(dask_engine.SCHEDULER_VARIABLE, "tcp://127.0.0.1:8786")
+    assert dask_engine.scheduler_address(None) == "tcp://127.0.0.1:8786"
+    assert dask_engine.scheduler_address("tcp://127.0.0.1:9000") == "tcp://127.0.0.1:9000"
+    with pytest.raises(ArmcliError, match="tcp://HOST:PORT"):
+        dask_engine.scheduler_address("cluster")
+
+
+def test_an_unreachable_scheduler_is_one_line(tmp_path, monkeypatch, capsys):
+    monkeypatch.setattr(dask_engine, "CONNECT_TIMEOUT", "1s")
+    study = make_study(tmp_path / "s")
+    with pytest.raises(StudyError, match="cannot reach the Dask scheduler at tcp://127.0.0.1:9"):
+        run_study(load_study(study), engine="dask", scheduler="tcp://127.0.0.1:9")
+    assert not (study / "sessions").exists() or not any((study / "sessions").rglob("*.json"))
+
+
+def test_engine_errors_are_one_line(tmp_path, capsys, monkeypatch):
+    study = make_study(tmp_path / "s")
+    assert invoke(["study", "run", str(study), "--engine", "spark"]) == 2
+    assert "--engine 'spark': choose one of local, dask" in capsys.readouterr().err
+    assert invoke(["study", "run", str(study), "--scheduler", "tcp://127.0.0.1:8786"]) == 2
+    assert "a scheduler is for --engine dask" in capsys.readouterr().err
+    monkeypatch.setitem(sys.modules, "dask.distributed", None)  # as if the extra were not installed
+    assert invoke(["study", "run", str(study), "--engine", "dask"]) == 2
+    err = capsys.readouterr().err
+    assert "pip install 'armcli[dask]'" in err and "Traceback" not in err and len(err.strip().splitlines()) == 1

@@ -6,6 +6,7 @@ comes out significant under the report's own tests. Pure: cell means in, a power
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 import pandas as pd
@@ -13,55 +14,90 @@ import pandas as pd
 from armcli.analysis import outcomes, stats
 
 
-def success_effects(success: pd.DataFrame, *, alpha: float, tasks: list) -> dict[str, bool]:
-    """Per task, whether the success rate differs by interface at ``alpha``: the report's binomial GEE
-    (exchangeable within participants, robust Wald test). Not significant when not estimable (an
-    interface succeeded in every trial or in none: there is no difference the test can find).
+@dataclass(frozen=True)
+class CohortArrays:
+    """A pool (or a cohort) as arrays, participants x interfaces x tasks, the interfaces and tasks sorted as
+    the report's tests sort them: ``times`` the mean log time of the successful trials; ``wins`` and
+    ``trials`` the successes and trials (None: no success-rate effects)."""
 
-    ``success``: one row per participant, interface and task with ``wins`` and ``trials``."""
-    out = {}
-    for task in tasks:
-        part = success[success["task"] == task]
-        wins = part.pivot(index="participant", columns="interface", values="wins")
-        trials = part.pivot(index="participant", columns="interface", values="trials")
-        try:
-            p = outcomes.success_gee_tables(wins.to_numpy(float), trials.to_numpy(float), list(wins.columns))["p"]
-        except stats.NOT_ESTIMABLE:
-            p = math.nan
-        out[f"success rate, task {task} (GEE)"] = bool(p < alpha) if math.isfinite(p) else False
+    people: list[str]
+    interfaces: list[str]
+    tasks: list
+    times: np.ndarray
+    wins: np.ndarray | None = None
+    trials: np.ndarray | None = None
+
+
+def cohort_arrays(cells: pd.DataFrame, success: pd.DataFrame | None = None) -> CohortArrays:
+    """:class:`CohortArrays` from one row per participant, interface and task (``value``; and ``wins``,
+    ``trials`` in ``success``); every participant must have every cell."""
+    people = sorted(cells["participant"].unique())
+    interfaces = sorted(cells["interface"].unique())
+    tasks = sorted(cells["task"].unique())
+    full = pd.MultiIndex.from_product([people, interfaces, tasks])
+    shape = (len(people), len(interfaces), len(tasks))
+
+    def block(frame: pd.DataFrame, column: str) -> np.ndarray:
+        table = frame.set_index(["participant", "interface", "task"])[column]
+        values = table.reindex(full).to_numpy(dtype=float).reshape(shape)
+        if np.isnan(values).any():
+            raise ValueError("every participant needs every interface and task")
+        return values
+
+    if success is None:
+        return CohortArrays(people, interfaces, tasks, block(cells, "value"))
+    return CohortArrays(
+        people, interfaces, tasks, block(cells, "value"), block(success, "wins"), block(success, "trials")
+    )
+
+
+def _significant(p: float, alpha: float) -> bool:
+    return bool(p < alpha) if math.isfinite(p) else False
+
+
+def array_effects(pool: CohortArrays, drawn: np.ndarray, *, primary: str, alpha: float) -> dict[str, bool]:
+    """Which effects the cohort of the pool's participants ``drawn`` (indices, repeats allowed) shows at
+    ``alpha``: the interface main effect by the primary analysis (RM-ANOVA, Greenhouse-Geisser p; or
+    Friedman per task), the interface x task interaction (RM-ANOVA), each pairwise interface contrast per
+    task (Wilcoxon signed-rank, Holm within the task) and, with successes, the success-rate difference per
+    task (the report's binomial GEE, exchangeable within participants, robust Wald test; not significant
+    when not estimable: an interface succeeded in every trial or in none, and there is no difference the
+    test can find)."""
+    out: dict[str, bool] = {}
+    y = pool.times[drawn]
+    if len(pool.tasks) > 1:
+        rows = {row["effect"]: row for row in stats.rm_anova_array(y, ["interface", "task"])}
+        if primary != "friedman":
+            out["interface (RM-ANOVA)"] = _significant(rows["interface"]["p_gg"], alpha)
+        out["interface x task (RM-ANOVA)"] = _significant(rows["interface * task"]["p_gg"], alpha)
+    elif primary != "friedman":
+        (row,) = stats.rm_anova_array(y[:, :, 0], ["interface"])
+        out["interface (RM-ANOVA)"] = _significant(row["p_gg"], alpha)
+    for t, task in enumerate(pool.tasks):
+        values = y[:, :, t]
+        if primary == "friedman" and len(pool.interfaces) >= 3:
+            out[f"interface, task {task} (Friedman)"] = _significant(stats.friedman_array(values)["p"], alpha)
+        pairs = stats.wilcoxon_pairs(values, pool.interfaces)
+        for pair, p_holm in zip(pairs, stats.holm([pair["p"] for pair in pairs])):
+            out[f"{pair['a']} vs {pair['b']}, task {task} (Wilcoxon, Holm)"] = bool(p_holm < alpha)
+    if pool.wins is not None and pool.trials is not None:
+        for t, task in enumerate(pool.tasks):
+            try:
+                p = outcomes.success_gee_tables(pool.wins[drawn, :, t], pool.trials[drawn, :, t], pool.interfaces)["p"]
+            except stats.NOT_ESTIMABLE:
+                p = math.nan
+            out[f"success rate, task {task} (GEE)"] = _significant(p, alpha)
     return out
 
 
 def cohort_effects(
-    cells: pd.DataFrame, *, primary: str, alpha: float, tasks: list, success: pd.DataFrame | None = None
+    cells: pd.DataFrame, *, primary: str, alpha: float, success: pd.DataFrame | None = None
 ) -> dict[str, bool]:
-    """Which effects one cohort shows at ``alpha``: the interface main effect by the primary analysis
-    (RM-ANOVA, Greenhouse-Geisser p; or Friedman per task), the interface x task interaction (RM-ANOVA),
-    each pairwise interface contrast per task (Wilcoxon signed-rank, Holm within the task) and, given
-    ``success``, the success-rate difference per task (:func:`success_effects`).
-
-    ``cells``: one row per participant, interface and task with ``value``, the mean log time of the
-    successful trials."""
-    out: dict[str, bool] = {}
-    within = ["interface", "task"] if len(tasks) > 1 else ["interface"]
-    frame = cells if len(tasks) > 1 else cells.drop(columns=["task"])
-    anova = stats.rm_anova(frame, dv="value", subject="participant", within=within).set_index("effect")
-    if primary != "friedman":
-        p = anova.loc["interface", "p_gg"]
-        out["interface (RM-ANOVA)"] = bool(p < alpha) if math.isfinite(p) else False
-    if len(tasks) > 1:
-        p = anova.loc["interface * task", "p_gg"]
-        out["interface x task (RM-ANOVA)"] = bool(p < alpha) if math.isfinite(p) else False
-    for task in tasks:
-        part = cells[cells["task"] == task]
-        if primary == "friedman" and part["interface"].nunique() >= 3:
-            f = stats.friedman(part, dv="value", subject="participant", within="interface")
-            out[f"interface, task {task} (Friedman)"] = bool(f["p"] < alpha) if math.isfinite(f["p"]) else False
-        for _, w in stats.wilcoxon_pairwise(part, dv="value", subject="participant", within="interface").iterrows():
-            out[f"{w['a']} vs {w['b']}, task {task} (Wilcoxon, Holm)"] = bool(w["p_holm"] < alpha)
-    if success is not None:
-        out.update(success_effects(success, alpha=alpha, tasks=tasks))
-    return out
+    """:func:`array_effects` of one cohort given as tables: ``cells`` one row per participant, interface
+    and task with ``value`` (the mean log time of the successful trials); ``success`` with ``wins`` and
+    ``trials``."""
+    arrays = cohort_arrays(cells, success)
+    return array_effects(arrays, np.arange(len(arrays.people)), primary=primary, alpha=alpha)
 
 
 def tally(hits: dict[int, dict[str, int]], replicates: int) -> pd.DataFrame:
@@ -102,9 +138,9 @@ def power_table(
     by_group: dict[str, list[str]] = {}
     for person, group in sorted(groups.items()):
         by_group.setdefault(group, []).append(person)
-    tasks = sorted(cells["task"].unique())
-    indexed = {p: frame for p, frame in cells.groupby("participant")}
-    indexed_success = {} if success is None else {p: frame for p, frame in success.groupby("participant")}
+    arrays = cohort_arrays(cells[cells["participant"].isin(groups)], success)
+    position = {person: i for i, person in enumerate(arrays.people)}
+    members = {group: np.array([position[p] for p in people]) for group, people in by_group.items()}
     hits: dict[int, dict[str, int]] = {}
     for n in sizes:
         if n % len(by_group):
@@ -112,21 +148,10 @@ def power_table(
         per = n // len(by_group)
         counts = hits.setdefault(n, {})
         for _ in range(replicates):
-            drawn, drawn_success = [], []
-            for group in sorted(by_group):
-                members = by_group[group]
-                for j, i in enumerate(rng.integers(0, len(members), size=per)):
-                    drawn.append(indexed[members[i]].assign(participant=f"{group}#{j}"))
-                    if success is not None:
-                        drawn_success.append(indexed_success[members[i]].assign(participant=f"{group}#{j}"))
-            effects = cohort_effects(
-                pd.concat(drawn),
-                primary=primary,
-                alpha=alpha,
-                tasks=tasks,
-                success=pd.concat(drawn_success) if success is not None else None,
+            drawn = np.concatenate(
+                [members[group][rng.integers(0, len(members[group]), size=per)] for group in sorted(by_group)]
             )
-            for effect, significant in effects.items():
+            for effect, significant in array_effects(arrays, drawn, primary=primary, alpha=alpha).items():
                 counts[effect] = counts.get(effect, 0) + int(significant)
     return tally(hits, replicates)
 

@@ -199,7 +199,13 @@ def rm_anova(df: pd.DataFrame, *, dv: str, subject: str, within: list[str]) -> p
     y = table.reindex(full).to_numpy().reshape(len(subjects), *[len(lv) for lv in levels])
     if np.isnan(y).any():
         raise ValueError("rm_anova needs every cell for every subject")
-    n = len(subjects)
+    return pd.DataFrame(rm_anova_array(y, within))
+
+
+def rm_anova_array(y: np.ndarray, within: list[str]) -> list[dict]:
+    """:func:`rm_anova` on an array: ``y`` (subjects, levels of ``within[0]``[, levels of ``within[1]``]),
+    complete. Returns the rows (dicts) of :func:`rm_anova`'s table."""
+    n = y.shape[0]
     scale = float((y**2).sum())  # what "no variance" is measured against: rounding of values this size
     grand = y.mean()
     subj_means = y.reshape(n, -1).mean(axis=1)
@@ -213,7 +219,7 @@ def rm_anova(df: pd.DataFrame, *, dv: str, subject: str, within: list[str]) -> p
         ss_err = float((resid**2).sum())
         scores = y @ _orthonormal_contrasts(k).T
         rows.append(_effect_row(within[0], ss_a, k - 1, ss_err, (k - 1) * (n - 1), scores, ss_subjects + ss_err, scale))
-        return pd.DataFrame(rows)
+        return rows
     a, b = y.shape[1], y.shape[2]
     m_a = y.mean(axis=(0, 2))
     m_b = y.mean(axis=(0, 1))
@@ -244,7 +250,7 @@ def rm_anova(df: pd.DataFrame, *, dv: str, subject: str, within: list[str]) -> p
             scale,
         )
     )
-    return pd.DataFrame(rows)
+    return rows
 
 
 #: Sums of squares below this fraction of the data's own (sum of squared values) are rounding, not variance.
@@ -313,8 +319,12 @@ def friedman(df: pd.DataFrame, *, dv: str, subject: str, within: str) -> dict:
     Returns ``{"chi2", "df", "p", "p_method", "kendall_w", "n"}``.
     """
     wide = df.pivot(index=subject, columns=within, values=dv).dropna()
-    n, k = wide.shape
-    values = wide.to_numpy()
+    return friedman_array(wide.to_numpy(dtype=float))
+
+
+def friedman_array(values: np.ndarray) -> dict:
+    """:func:`friedman` on a (subjects, conditions) array."""
+    n, k = values.shape
     if np.all(np.ptp(values, axis=1) == 0):  # every participant tied across the conditions: nothing to rank
         return {"chi2": math.nan, "df": k - 1, "p": math.nan, "p_method": "none", "kendall_w": math.nan, "n": n}
     ranks, ties = average_ranks(values)  # within each participant
@@ -399,8 +409,15 @@ def wilcoxon_pairwise(df: pd.DataFrame, *, dv: str, subject: str, within: str) -
     a - b, as R reports it).
     """
     wide = df.pivot(index=subject, columns=within, values=dv).dropna()
-    names = list(wide.columns)
-    values = wide.to_numpy(dtype=float)
+    out = pd.DataFrame(wilcoxon_pairs(wide.to_numpy(dtype=float), list(wide.columns)))
+    if len(out):
+        out["p_holm"] = holm(out["p"].tolist())
+    return out
+
+
+def wilcoxon_pairs(values: np.ndarray, names: list) -> list[dict]:
+    """:func:`wilcoxon_pairwise` on a (subjects, conditions) array whose columns ``names`` name, without
+    the Holm column: one dict per pair, in sorted order of the names."""
     rows = []
     for a, b in combinations(sorted(names), 2):
         d = values[:, names.index(a)] - values[:, names.index(b)]
@@ -419,10 +436,7 @@ def wilcoxon_pairwise(df: pd.DataFrame, *, dv: str, subject: str, within: str) -
                 "median_diff": float(np.median(d)),
             }
         )
-    out = pd.DataFrame(rows)
-    if len(out):
-        out["p_holm"] = holm(out["p"].tolist())
-    return out
+    return rows
 
 
 def average_ranks(values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -465,11 +479,11 @@ def _signed_rank_null(n: int) -> np.ndarray:
 
 def _signed_rank_p(d: np.ndarray, t_plus: float, ties: float) -> float:
     """The two-sided p of the signed-rank test of differences ``d`` as ``scipy.stats.wilcoxon`` gives it
-    (zeros dropped, no continuity correction; tested against it): exact for up to 50 differences without
-    zeros or ties, the normal approximation with the tie correction past 50; scipy itself for the rest (its
-    permutation test of the ties)."""
+    (zeros dropped, no continuity correction; tested against it), by scipy's own choice of method: exact
+    for up to 50 differences without zeros or ties; with zeros or ties, its permutation test (every sign
+    pattern) up to 13 differences; otherwise the normal approximation with the tie correction."""
     count = int(np.count_nonzero(d))
-    if len(d) > 50:
+    if len(d) > 50 or (len(d) > 13 and (count < len(d) or ties > 0)):  # scipy's "auto" switches to it here
         mean = count * (count + 1) / 4
         se = math.sqrt((count * (count + 1) * (2 * count + 1) - ties / 2) / 24)
         return float(min(1.0, 2 * special.ndtr(-abs((t_plus - mean) / se))))
@@ -487,7 +501,7 @@ def _signed_rank_p(d: np.ndarray, t_plus: float, ties: float) -> float:
         tolerance = 1e-14 * max(abs(t_plus), 1.0)
         greater, less = np.mean(null >= t_plus - tolerance), np.mean(null <= t_plus + tolerance)
         return float(min(1.0, 2 * min(greater, less)))
-    return float(sps.wilcoxon(d).pvalue)
+    raise AssertionError("unreachable: every case is handled above")
 
 
 # ------------------------------------------------------------------------------------------------------

@@ -8,6 +8,7 @@ import hashlib
 import json
 import math
 import shutil
+import time
 import zlib
 from pathlib import Path
 
@@ -109,6 +110,7 @@ def pool_cohorts(spec, folder: Path, *, sizes, replicates, alpha, seed, primary,
     cells, success, complete = _complete(cells, success, len(spec.interfaces) * len(spec.tasks))
     orders = pool.orders()
     groups = {p: " > ".join(orders[p]) for p in complete}
+    start = time.perf_counter()
     result = power_table(
         cells,
         groups,
@@ -119,6 +121,9 @@ def pool_cohorts(spec, folder: Path, *, sizes, replicates, alpha, seed, primary,
         alpha=alpha,
         success=success,
     )
+    took = time.perf_counter() - start
+    cohorts = replicates * len(sizes)
+    say(f"analysis: {cohorts} cohorts in {took:.1f} s ({1000 * took / cohorts:.1f} ms per cohort)")
     return result, {
         "mode": "pool",
         "pool_participants": size,
@@ -140,7 +145,6 @@ def fresh_cohorts(spec, folder: Path, *, sizes, replicates, alpha, seed, primary
     from armcli.formats.trials import parse_trials_csv
     from armcli.study.runner import map_jobs, plan_runs, simulate_trials
 
-    tasks = sorted(spec.tasks)
     jobs, replicate_of, expected = [], {}, {}
     for n in sizes:
         for r in range(replicates):
@@ -179,7 +183,7 @@ def fresh_cohorts(spec, folder: Path, *, sizes, replicates, alpha, seed, primary
         if cells["participant"].nunique() < 2:
             effects = {}
         else:
-            effects = cohort_effects(cells, primary=primary, alpha=alpha, tasks=tasks, success=success)
+            effects = cohort_effects(cells, primary=primary, alpha=alpha, success=success)
         for effect, significant in effects.items():
             hits[n][effect] = hits[n].get(effect, 0) + int(significant)
     return tally(hits, replicates), {

@@ -7,7 +7,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from armcli.analysis.power import power_table, smallest_sizes
+from armcli.analysis.power import cohort_effects, power_table, smallest_sizes
 from armcli.cli.app import invoke
 
 
@@ -81,3 +81,144 @@ def test_the_pool_is_reused_and_simulated_again_when_the_population_changes(tmp_
     assert "changed: simulating the pool again" in again and "72 session(s) run now" in again
     assert invoke(["power", str(study), "--participants", "4"]) == 2
     assert "multiples of the 6 counterbalancing orders" in capsys.readouterr().err
+
+
+def success_pool(rates: dict[str, float], people=24, trials=15, seed=0):
+    """Successes and trials per participant, interface and task, each person's rate shifted on the logit."""
+    rng = np.random.default_rng(seed)
+    rows = []
+    for p in range(people):
+        shift = rng.normal(0, 0.5)
+        for interface, rate in rates.items():
+            chance = 1 / (1 + np.exp(-(np.log(rate / (1 - rate)) + shift)))
+            rows.append(
+                {
+                    "participant": f"S{p}",
+                    "interface": interface,
+                    "task": 1,
+                    "wins": float(rng.binomial(trials, chance)),
+                    "trials": float(trials),
+                }
+            )
+    return pd.DataFrame(rows)
+
+
+def success_of(wins: pd.DataFrame, seed=0):
+    """The success-rate effect alone: a cohort whose times carry no difference."""
+    cells = wins.drop(columns=["wins", "trials"]).assign(value=np.random.default_rng(seed).normal(size=len(wins)))
+    effects = cohort_effects(cells, primary="rm_anova", alpha=0.05, success=wins)
+    return effects["success rate, task 1 (GEE)"]
+
+
+def test_success_rate_effects_use_the_reports_gee():
+    from armcli.analysis.outcomes import success_gee
+
+    different = success_pool({"a": 0.95, "b": 0.6})
+    assert success_of(different)
+    # the same test as the report's, on the trials these tables count
+    trials = pd.DataFrame(
+        [
+            {"participant": r.participant, "interface": r.interface, "ok": k < r.wins}
+            for r in different.itertuples()
+            for k in range(int(r.trials))
+        ]
+    )
+    report = success_gee(trials, success="ok", condition="interface", subject="participant", reference="a")
+    assert report["p"] < 0.05
+    every = success_pool({"a": 0.5, "b": 0.5}).assign(wins=lambda f: f["trials"])
+    assert not success_of(every)  # 100% on both: not estimable, so no difference found
+
+
+def test_the_success_rate_test_holds_its_type_one_error():
+    hits = [success_of(success_pool({"a": 0.8, "b": 0.8}, seed=s), seed=s) for s in range(300)]
+    low, high = (0.05 - 0.035, 0.05 + 0.035)  # about three Monte Carlo standard errors at 300 draws
+    assert low <= np.mean(hits) <= high
+
+
+def reference_effects(cells: pd.DataFrame, success: pd.DataFrame, primary: str, alpha=0.05) -> dict[str, bool]:
+    """The effects of one cohort by the report's table functions (rm_anova, friedman, wilcoxon_pairwise,
+    success_gee on trial rows), one by one: what the array path must reproduce."""
+    from armcli.analysis import stats
+    from armcli.analysis.outcomes import success_gee
+
+    out = {}
+    tasks = sorted(cells["task"].unique())
+    anova = stats.rm_anova(cells, dv="value", subject="participant", within=["interface", "task"]).set_index("effect")
+    if primary != "friedman":
+        out["interface (RM-ANOVA)"] = bool(anova.loc["interface", "p_gg"] < alpha)
+    out["interface x task (RM-ANOVA)"] = bool(anova.loc["interface * task", "p_gg"] < alpha)
+    for task in tasks:
+        part = cells[cells["task"] == task]
+        if primary == "friedman":
+            f = stats.friedman(part, dv="value", subject="participant", within="interface")
+            out[f"interface, task {task} (Friedman)"] = bool(f["p"] < alpha)
+        for _, w in stats.wilcoxon_pairwise(part, dv="value", subject="participant", within="interface").iterrows():
+            out[f"{w['a']} vs {w['b']}, task {task} (Wilcoxon, Holm)"] = bool(w["p_holm"] < alpha)
+    for task in tasks:
+        rows = success[success["task"] == task]
+        trials = pd.DataFrame(
+            [
+                {"participant": r.participant, "interface": r.interface, "ok": k < r.wins}
+                for r in rows.itertuples()
+                for k in range(int(r.trials))
+            ]
+        )
+        try:
+            p = success_gee(trials, success="ok", condition="interface", subject="participant", reference="a")["p"]
+        except ValueError:
+            p = 1.0
+        out[f"success rate, task {task} (GEE)"] = bool(p < alpha)
+    return out
+
+
+@pytest.mark.parametrize("primary", ["rm_anova", "friedman"])
+def test_the_array_path_gives_the_reports_answers(primary):
+    from armcli.analysis.power import array_effects, cohort_arrays
+
+    cells, groups = pool(0.12, people=30, seed=3)
+    rng = np.random.default_rng(4)
+    success = cells.drop(columns="value").assign(trials=15.0, wins=lambda f: rng.binomial(15, 0.85, len(f)) * 1.0)
+    arrays = cohort_arrays(cells, success)
+    agree = 0
+    for _ in range(40):
+        drawn = rng.integers(0, 30, size=12)
+        cohort = [(f"c{j}", arrays.people[i]) for j, i in enumerate(drawn)]
+        picked = [
+            pd.concat([frame[frame["participant"] == person].assign(participant=name) for name, person in cohort])
+            for frame in (cells, success)
+        ]
+        expected = reference_effects(*picked, primary)
+        assert array_effects(arrays, drawn, primary=primary, alpha=0.05) == expected
+        agree += sum(expected.values())
+    assert agree > 20  # the cases include significant effects, not only misses
+
+
+@pytest.mark.slow
+def test_fresh_mode_simulates_every_cohort_and_the_engines_agree(tmp_path, capsys):
+    pytest.importorskip("distributed", reason="the dask extra is not installed")
+    from armcli.study.template import init_study
+
+    study = tmp_path / "s"
+    init_study(study, interfaces=["keyboard", "depth"], tasks=[1], trials=2, participants=2, simulated=True)
+    args = ["power", str(study), "--participants", "2,4", "--replicates", "10", "--mode", "fresh"]
+    assert invoke([*args, "--workers", "1"]) == 0
+    assert "fresh: 120 sessions to simulate" in capsys.readouterr().err  # 10 x (2 + 4) x 2 conditions
+    results = study / "power" / "results"
+    local = (results / "power.csv").read_bytes()
+    assert "- sessions simulated: 120" in (results / "power.md").read_text()
+    assert not (study / "power" / "fresh").exists() and not (study / "power" / "pool").exists()
+    assert invoke([*args, "--engine", "dask", "--workers", "2"]) == 0
+    assert (results / "power.csv").read_bytes() == local
+    effects = set(pd.read_csv(results / "power.csv")["effect"])
+    assert effects == {
+        "interface (RM-ANOVA)",
+        "depth vs keyboard, task 1 (Wilcoxon, Holm)",
+        "success rate, task 1 (GEE)",
+    }
+
+
+def test_fresh_replicates_are_new_participants():
+    from armcli.cli.power import fresh_seed
+
+    seeds = {fresh_seed(1, n, r) for n in (6, 12) for r in range(500)}
+    assert len(seeds) == 1000

@@ -265,6 +265,9 @@ def test_average_ranks_and_tie_terms_against_scipy(seed):
         [0.5, 0.5, -0.2, 0.5, 1.1, -0.2, 0.9, 0.9, 1.3, -0.4, 0.7, 0.5],  # a drawn cohort's copies, n = 12
         [2.0, -2.0, 2.0, 0.0, 0.0, -1.0, 3.0, 3.0, -3.0, 1.0, 2.0, 4.0, 1.0],  # n = 13, zeros and ties
         [1.0, 2.0, 3.0, 4.0, 5.0, 6.0],  # the most extreme sum
+        list(np.round(np.random.default_rng(4).normal(0.3, 1, 14), 1)),  # ties at 14: the normal approximation
+        list(np.round(np.random.default_rng(5).normal(0.0, 1, 30), 0)),  # many zeros and ties at 30
+        list(np.repeat(np.random.default_rng(6).normal(0.4, 1, 24), 2)),  # a cohort drawn twice over, n = 48
     ],
 )
 def test_signed_rank_p_against_scipy(d):

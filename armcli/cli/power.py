@@ -100,7 +100,8 @@ def pool_cohorts(spec, folder: Path, *, sizes, replicates, alpha, seed, primary,
         kinds={},
         recordings=(),
     )
-    ran = run_study(pool, workers=workers, engine=engine, scheduler=scheduler)
+    # The pool's sessions keep their trials only: nobody replays them, and the event logs are a tenth of the cost.
+    ran = run_study(pool, workers=workers, engine=engine, scheduler=scheduler, keep_events=False)
     say(f"pool: {size} simulated participants, {len(ran)} session(s) run now, the rest reused")
     stamp.write_text(json.dumps({"key": key, "participants": size}) + "\n", encoding="utf-8")
     data = load_study_trials(pool)

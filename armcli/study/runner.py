@@ -8,6 +8,7 @@ number of workers.
 
 from __future__ import annotations
 
+import dataclasses
 import fcntl
 import functools
 import multiprocessing
@@ -50,6 +51,7 @@ class SessionJob:
     settings_path: str | None = None  # the interface's settings file (None: the shipped one)
     damage: str | None = None  # why the session already there is redone (None: it was missing)
     practice: tuple[int, int] = (0, 0)  # trials before this session: in the study, and with this interface
+    keep_events: bool = True  # False: trials.csv only (a power pool's sessions; a third less to write)
 
 
 def plan_runs(spec: StudySpec, force: bool = False) -> list[SessionJob]:
@@ -161,7 +163,10 @@ def simulate(inputs: SessionInputs) -> dict[str, bytes]:
     result = _run(inputs)
     with tempfile.TemporaryDirectory(prefix="armcli-session-") as scratch:
         folder = Path(scratch)
-        write_session(folder, result, compress=True)
+        if job.keep_events:
+            write_session(folder, result, compress=True)
+        else:
+            (folder / "trials.csv").write_text(trials_csv_text(result.trials), encoding="utf-8")
         meta = {
             "participant": job.participant,
             "interface": job.interface,
@@ -320,13 +325,16 @@ def run_study(
     planned: list[SessionJob] | None = None,
     engine: str = "local",
     scheduler: str | None = None,
+    keep_events: bool = True,
 ) -> list[str]:
     """Run every missing or damaged session (see :func:`plan_runs`; or ``planned``) on ``engine`` (see
-    :func:`map_jobs`), holding the study's lock; each session is written here, atomically, as it arrives.
-    Returns the folders written."""
+    :func:`map_jobs`), holding the study's lock; each session is written here, atomically, as it arrives
+    (without its event log unless ``keep_events``). Returns the folders written."""
     with study_lock(spec):
         clean_staging(spec)
         jobs = plan_runs(spec, force) if planned is None else planned
+        if not keep_events:
+            jobs = [dataclasses.replace(job, keep_events=False) for job in jobs]
         done: list[str] = []
         for job, files in map_jobs(simulate, jobs, engine=engine, workers=workers, scheduler=scheduler):
             done.append(store(job, files))  # type: ignore[arg-type]

@@ -6,6 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 import pytest
+from helpers import ROOT
 
 from armcli.analysis.power import cohort_effects, power_table, smallest_sizes
 from armcli.cli.app import invoke
@@ -76,6 +77,23 @@ def test_the_pool_is_reused_and_simulated_again_when_the_population_changes(tmp_
     text = (study / "study.toml").read_text()
     override = 'prefix = "P"\n\n[participants.population]\nreaction_s = 0.3'
     (study / "study.toml").write_text(text.replace('prefix = "P"', override))
+    assert invoke(args) == 0
+    again = capsys.readouterr().err
+    assert "changed: simulating the pool again" in again and "72 session(s) run now" in again
+    pool_sessions = list((study / "power" / "pool" / "sessions").glob("*/*"))
+    assert len(pool_sessions) == 72 and {p.name for p in pool_sessions[0].iterdir()} == {"trials.csv", "session.json"}
+    # a world file of the study's own: a change to it re-simulates the pool too
+    world = (ROOT / "armcli" / "data" / "worlds" / "default.toml").read_text()
+    (study / "world.toml").write_text(world)
+    (study / "study.toml").write_text(
+        (study / "study.toml").read_text().replace("name = ", 'world = "world.toml"\nname = ', 1)
+    )
+    assert invoke(args) == 0
+    assert "72 session(s) run now" in capsys.readouterr().err  # the study file changed
+    assert invoke(args) == 0
+    assert "0 session(s) run now" in capsys.readouterr().err
+    assert "height_m = 0.2\n" in world
+    (study / "world.toml").write_text(world.replace("height_m = 0.2\n", "height_m = 0.3\n", 1))  # a taller obstacle
     assert invoke(args) == 0
     again = capsys.readouterr().err
     assert "changed: simulating the pool again" in again and "72 session(s) run now" in again

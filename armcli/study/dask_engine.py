@@ -84,23 +84,42 @@ def dask_client(workers: int, scheduler: str | None = None) -> Iterator[object]:
         quiet.setLevel(level)
 
 
+#: Tasks in flight per worker thread: enough to keep every worker busy, few enough that a run of 100,000
+#: sessions neither builds them all at once on this machine nor floods the scheduler.
+IN_FLIGHT_PER_THREAD = 4
+
+
 def stream(client, function: Callable, items: Iterable[tuple[str, object]]) -> Iterator[tuple[str, object]]:
     """Run ``function(item)`` for every ``(key, item)`` as a task on the cluster and yield ``(key,
-    result)`` as each finishes (in no particular order). A task that fails raises its error here; a task
+    result)`` as each finishes (in no particular order), keeping a bounded number of tasks in flight (items
+    are taken from ``items`` only as earlier tasks finish). A task that fails raises its error here; a task
     that kept killing its workers raises a StudyError."""
     from dask.distributed import as_completed
     from distributed import KilledWorker
 
-    futures = {}
-    for key, item in items:
-        futures[client.submit(function, item, key=key, pure=False)] = key
+    threads = sum(client.nthreads().values()) or 1
+    window = max(8, IN_FLIGHT_PER_THREAD * threads)
+    source = iter(items)
+    keys: dict = {}
+    running = as_completed()
+
+    def submit_next() -> None:
+        for key, item in source:
+            future = client.submit(function, item, key=key, pure=False)
+            keys[future] = key
+            running.add(future)
+            return
+
+    for _ in range(window):
+        submit_next()
     try:
-        for future in as_completed(futures):
+        for future in running:
             try:
                 result = future.result()
             except KilledWorker as exc:
-                raise StudyError(f"{futures[future]}: its Dask workers died every time it ran ({exc})") from None
-            yield futures.pop(future), result
+                raise StudyError(f"{keys[future]}: its Dask workers died every time it ran ({exc})") from None
+            yield keys.pop(future), result
             future.release()
+            submit_next()
     finally:
-        client.cancel(list(futures))
+        client.cancel(list(keys))

@@ -109,13 +109,21 @@ class SessionInputs:
     events: list | None
 
 
-def read_inputs(job: SessionJob) -> SessionInputs:
-    """Read what ``job`` needs from its files (see :class:`SessionInputs`)."""
+def read_inputs(job: SessionJob, cache: dict | None = None) -> SessionInputs:
+    """Read what ``job`` needs from its files (see :class:`SessionInputs`); ``cache`` keeps the arm, world
+    and settings files read for earlier jobs of the same run (they are shared, never changed)."""
     from armcli.sim.session import SessionConfig
     from armcli.sim.tasks import TaskRules
 
-    arm, layout = load_arm(job.arm_path), load_world(job.world_path)
-    settings = load_interface_settings(job.interface, job.settings_path)
+    cache = {} if cache is None else cache
+    files = (job.arm_path, job.world_path, job.interface, job.settings_path)
+    if files not in cache:
+        cache[files] = (
+            load_arm(job.arm_path),
+            load_world(job.world_path),
+            load_interface_settings(job.interface, job.settings_path),
+        )
+    arm, layout, settings = cache[files]
     config = SessionConfig(
         job.interface,
         TaskRules(job.task, job.trials, job.time_limit_s),
@@ -295,8 +303,9 @@ def _map_jobs(function, jobs, engine, workers, scheduler) -> Iterator[tuple[Sess
 
         run = uuid.uuid4().hex[:12]  # task keys unique on a shared scheduler
         keys = {f"armcli-{run}-{i}-{job.participant}-{job.interface}-task{job.task}": job for i, job in enumerate(jobs)}
+        cache: dict = {}
         with dask_engine.dask_client(workers, scheduler) as client:
-            items = ((key, read_inputs(job)) for key, job in keys.items())
+            items = ((key, read_inputs(job, cache)) for key, job in keys.items())
             for key, result in dask_engine.stream(client, function, items):
                 yield keys[key], result
         return

@@ -127,3 +127,21 @@ def test_engine_errors_are_one_line(tmp_path, capsys, monkeypatch):
     assert invoke(["study", "run", str(study), "--engine", "dask"]) == 2
     err = capsys.readouterr().err
     assert "pip install 'armcli[dask]'" in err and "Traceback" not in err and len(err.strip().splitlines()) == 1
+
+
+def test_tasks_are_submitted_as_earlier_ones_finish():
+    taken = []
+
+    def items():
+        for i in range(60):
+            taken.append(i)
+            yield f"task-{i}", -i
+
+    with local_cluster(workers=1) as cluster, distributed.Client(cluster) as client:
+        results = {}
+        for key, value in dask_engine.stream(client, abs, items()):
+            if not results:
+                in_flight = len(taken)
+            results[key] = value
+    assert in_flight == 8  # the window (8 for one worker thread), not all 60
+    assert results == {f"task-{i}": i for i in range(60)}

@@ -621,6 +621,33 @@ def cases() -> list[Case]:
     add(Case("study-run-no-toml", ["study", "run", "{d}/s"], 2, "file not found", {"s/notes.txt": "mine"}))
     add(
         Case(
+            "study-run-unknown-engine",
+            ["study", "run", "{d}/s", "--engine", "spark"],
+            2,
+            "--engine 'spark': choose one of local, dask",
+            {"s/study.toml": STUDY},
+        )
+    )
+    add(
+        Case(
+            "study-run-scheduler-without-dask",
+            ["study", "run", "{d}/s", "--scheduler", "tcp://127.0.0.1:8786"],
+            2,
+            "a scheduler is for --engine dask",
+            {"s/study.toml": STUDY},
+        )
+    )
+    add(
+        Case(
+            "power-unknown-mode",
+            ["power", "{d}/s", "--participants", "6", "--mode", "exact"],
+            2,
+            "--mode 'exact': choose one of pool, fresh",
+            {"s/study.toml": STUDY},
+        )
+    )
+    add(
+        Case(
             "study-run-workers-zero",
             ["study", "run", "{d}/s", "--workers", "0"],
             2,

@@ -282,6 +282,12 @@ def map_jobs(
     reading its job's inputs; ``dask``: as tasks on a Dask cluster (``scheduler``, else a LocalCluster of
     ``workers`` processes on 127.0.0.1), the inputs read here and sent with the task. Either way the results
     are the same: a session depends on its inputs and its seed only."""
+    return _map_jobs(function, jobs, engine, workers, check_engine(engine, workers, scheduler))
+
+
+def check_engine(engine: str, workers: int, scheduler: str | None) -> str | None:
+    """Refuse a bad engine, worker count or scheduler (ArmcliError); returns the scheduler to use (for
+    ``dask``: ``scheduler``, else ``$ARMCLI_DASK_SCHEDULER``, else None for a LocalCluster)."""
     if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
         raise ArmcliError(f"workers must be a whole number >= 1, got {workers!r}")
     if engine not in ENGINES:
@@ -291,8 +297,8 @@ def map_jobs(
     if engine == "dask":
         from armcli.study import dask_engine
 
-        scheduler = dask_engine.scheduler_address(scheduler)
-    return _map_jobs(function, jobs, engine, workers, scheduler)
+        return dask_engine.scheduler_address(scheduler)
+    return None
 
 
 def _map_jobs(function, jobs, engine, workers, scheduler) -> Iterator[tuple[SessionJob, object]]:
@@ -339,6 +345,7 @@ def run_study(
     """Run every missing or damaged session (see :func:`plan_runs`; or ``planned``) on ``engine`` (see
     :func:`map_jobs`), holding the study's lock; each session is written here, atomically, as it arrives
     (without its event log unless ``keep_events``). Returns the folders written."""
+    check_engine(engine, workers, scheduler)  # before the lock: a bad option changes nothing in the folder
     with study_lock(spec):
         clean_staging(spec)
         jobs = plan_runs(spec, force) if planned is None else planned

@@ -1,8 +1,9 @@
 """The speech test corpus: grip commands, other words and noise, spoken by synthetic voices.
 
-Every clip is made from a seed, so the corpus is the same on every machine with the same espeak-ng and
-flite. Voices are split in two halves: ``tune`` (used to choose the recogniser's settings) and ``held``
-(never used for tuning). The held-out half also has other words that the tuning half never says.
+Every clip is made from a seed, so the corpus is the same on every machine with the same espeak-ng, flite,
+Kokoro and piper. Voices are split in two halves: ``tune`` (used to choose the recogniser's settings) and
+``held`` (never used for tuning). The held-out half also has other words that the tuning half never says.
+Training (:mod:`armcli.speech.training`) uses none of the corpus's held-out voices, nor its natural voices.
 
 Each clip is 0.4 s of quiet, the speech (its level drawn at random), 0.8 s of quiet, and white noise over all
 of it at the clip's signal-to-noise ratio (60 dB for "clean").
@@ -48,6 +49,16 @@ OTHER_WORDS = (
 HELD_OUT_WORDS = ("sick", "click", "stock", "prop", "pickle", "hello", "open it", "lock")
 ESPEAK_VOICES = ("en-us", "en-us+m3", "en-us+f2", "en-us+m7", "en-us+f4", "en-gb-x-rp", "en-us+klatt", "en-us-nyc+m2")
 FLITE_VOICES = ("kal16", "awb", "rms", "slt")
+#: Natural voices, (engine, voice, half): each its own speaker, none of them heard by training. Held out:
+#: two of Kokoro's style vectors that training never blends, and piper's joe; tuning: a third Kokoro style
+#: (so that the tuning half, too, measures a voice training never heard).
+NATURAL_VOICES = (
+    ("kokoro", "jf_gongitsune", "tune"),
+    ("kokoro", "jf_tebukuro", "held"),
+    ("kokoro", "jm_kumo", "held"),
+    ("piper", "joe", "held"),
+)
+NATURAL_ENGINES = ("kokoro", "piper")
 NOISES = ("white", "pink", "brown", "hum", "bursts")
 NOISE_LEVELS = (100.0, 1000.0, 3000.0, 10000.0)  # rms, int16 units (speech peaks at 4000-20000)
 SNRS_DB = (None, 30.0, 20.0, 12.0)
@@ -72,21 +83,32 @@ class Clip:
     noise_rms: float = 0.0  # a noise clip's level (int16 units)
 
 
+def corpus_voices(engines) -> list[tuple[str, str, str, np.random.Generator]]:
+    """(engine, voice, half, its clips' random stream) of every corpus voice whose engine is in ``engines``."""
+    voices = []
+    for engine, names in (("espeak", ESPEAK_VOICES), ("flite", FLITE_VOICES)):
+        if engine in engines:
+            for index, voice in enumerate(names):
+                half = "tune" if index % 2 == 0 else "held"
+                voices.append((engine, voice, half, np.random.default_rng([index, len(engine)])))
+    for index, (engine, voice, half) in enumerate(NATURAL_VOICES):
+        if engine in engines:
+            voices.append((engine, voice, half, np.random.default_rng([index, len(engine), 2026])))
+    return voices
+
+
 def corpus_clips(engines=("espeak", "flite")) -> list[Clip]:
     """The corpus's clips, in a fixed order (without their audio)."""
     clips = []
-    voices = [
-        (e, v) for e, names in (("espeak", ESPEAK_VOICES), ("flite", FLITE_VOICES)) if e in engines for v in names
-    ]
-    for engine, voice in voices:
-        index = (ESPEAK_VOICES if engine == "espeak" else FLITE_VOICES).index(voice)
-        half = "tune" if index % 2 == 0 else "held"
-        rng = np.random.default_rng([index, len(engine)])
+    for engine, voice, half, rng in corpus_voices(engines):
         words = OTHER_WORDS + (HELD_OUT_WORDS if half == "held" else ())
         takes = 4 if engine == "flite" else 3  # each voice says everything several times, differently
+        natural = engine in NATURAL_ENGINES
         for take in range(takes):
             for text in list(COMMAND_PHRASES) + list(words):
-                rate, pitch = float(rng.uniform(0.75, 1.25)), int(rng.integers(20, 80))
+                # natural voices keep their own pitch and speak within 20% of their own pace
+                rate = float(rng.uniform(0.8, 1.2) if natural else rng.uniform(0.75, 1.25))
+                pitch = int(rng.integers(20, 80))
                 warp, snr = float(rng.uniform(0.9, 1.1)), SNRS_DB[int(rng.integers(len(SNRS_DB)))]
                 kind = "command" if text in COMMAND_PHRASES else "other"
                 clips.append(
@@ -128,8 +150,8 @@ def corpus_clips(engines=("espeak", "flite")) -> list[Clip]:
 
 
 def engines_available() -> tuple:
-    """The synthesisers installed here."""
-    return tuple(e for e in ("espeak", "flite") if available(e))
+    """The synthesisers installed here (espeak-ng, flite, and the natural voices' Kokoro and piper)."""
+    return tuple(e for e in ("espeak", "flite", *NATURAL_ENGINES) if available(e))
 
 
 def clip_audio(clip: Clip) -> np.ndarray:

@@ -21,20 +21,32 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import hashlib
 import multiprocessing
 import random
 import subprocess
 import sys
 import time
 from dataclasses import dataclass
+from pathlib import Path
 from typing import NamedTuple
 
 import numpy as np
 
 from armcli.errors import SpeechError, SynthError, TrainingError
-from armcli.speech.corpus import ESPEAK_VOICES, FLITE_VOICES, HELD_OUT_WORDS, NOISE_LEVELS, NOISES, OTHER_WORDS, noise
+from armcli.formats.atomic import atomic_write
+from armcli.speech.corpus import (
+    ESPEAK_VOICES,
+    FLITE_VOICES,
+    HELD_OUT_WORDS,
+    NATURAL_VOICES,
+    NOISE_LEVELS,
+    NOISES,
+    OTHER_WORDS,
+    noise,
+)
 from armcli.speech.recognizer import COMMAND_PHRASES, competitor_words, cut_utterances, dictionary_path
-from armcli.speech.synth import Voice, place_speech, synthesize
+from armcli.speech.synth import Voice, available, place_speech, synthesize
 from armcli.speech.verifier import (
     CLASSES,
     EMBEDDING_SHAPE,
@@ -90,6 +102,27 @@ def espeak_variants() -> list[str]:
         raise TrainingError(f"cannot list espeak-ng's voices ({exc}); Debian: apt install espeak-ng") from None
     names = [line.split()[4].split("/")[-1] for line in listing.splitlines()[1:] if len(line.split()) >= 5]
     return sorted(n for n in names if "whisper" not in n)
+
+
+def kokoro_training_styles() -> tuple[str, ...]:
+    """The Kokoro styles training may speak with and blend: those the corpus keeps for neither tuning nor
+    its held-out half."""
+    from armcli.speech.kokoro import STYLES
+
+    kept = {voice for engine, voice, _ in NATURAL_VOICES if engine == "kokoro"}
+    return tuple(style for style in STYLES if style not in kept)
+
+
+def natural_training_voices() -> tuple[tuple[str, str], ...]:
+    """(engine, voice) of the natural speakers training draws from, where installed: Kokoro (``"*"``: a
+    blend of two training styles drawn per clip) and festival's ``ked``; never piper's ``joe`` or a corpus
+    voice."""
+    voices = []
+    if available("kokoro"):
+        voices.append(("kokoro", "*"))
+    if available("festival"):
+        voices.append(("festival", "ked"))
+    return tuple(voices)
 
 
 def training_voices(variants: list[str]) -> tuple[list[str], list[str], list[str]]:
@@ -149,16 +182,26 @@ def training_clips(
     flite_share: float = 0.4,
     coloured: bool = False,
     phrase_share: float = 0.0,
+    natural_share: float = 0.0,
+    natural: tuple = (),
 ) -> list[TrainingClip]:
     """``count`` clip recipes: 30% commands, 65% other words (two in five of them near misses; with
     ``phrase_share``, that share of them strings of 2-3 other words), 5% noise. ``coloured`` colours the
-    speech at random (see :func:`colour`)."""
+    speech at random (see :func:`colour`). ``natural_share`` of the clips speak with one of ``natural``
+    (see :func:`natural_training_voices`), the rest with espeak-ng or flite."""
     languages, variants, flite = voices
     phrases = list(COMMAND_PHRASES)
+    styles = kokoro_training_styles()
     clips = []
     for i in range(count):
         rng = np.random.default_rng([seed, i])
-        if flite and rng.random() < flite_share:
+        if natural and natural_share and rng.random() < natural_share:
+            engine, voice = natural[int(rng.integers(len(natural)))]
+            if voice == "*":  # a new speaker: two training styles mixed
+                first, second = (styles[int(k)] for k in rng.integers(len(styles), size=2))
+                voice = first if first == second else f"{first}+{second}@{rng.uniform(0.1, 0.9):.2f}"
+            warps = (0.8, 1.25)  # down to a lower, longer vocal tract than the (mostly female) styles have
+        elif flite and rng.random() < flite_share:
             engine, voice, warps = "flite", flite[int(rng.integers(len(flite)))], (0.8, 1.3)
         else:
             voice = f"{languages[int(rng.integers(len(languages)))]}+{variants[int(rng.integers(len(variants)))]}"
@@ -181,7 +224,7 @@ def training_clips(
                 label=CLASSES.index(COMMAND_PHRASES.get(text, "")),
                 engine=engine,
                 voice=voice,
-                rate=float(rng.uniform(0.7, 1.3)),
+                rate=float(rng.uniform(0.8, 1.25) if engine in ("kokoro", "festival") else rng.uniform(0.7, 1.3)),
                 pitch=int(rng.integers(10, 90)),
                 warp=float(rng.uniform(*warps)),
                 snr_db=SNRS_DB[int(rng.integers(len(SNRS_DB)))],
@@ -314,12 +357,21 @@ class Batch:
     flite_share: float = 0.4
     coloured: bool = False
     phrase_share: float = 0.0
+    natural_share: float = 0.0  # that share of the clips in natural voices (Kokoro blends, festival's ked)
 
 
 #: The shipped verifier's training clips. More flite (the second batch) and coloured speech with strings of
 #: words (the third) each left the tuning half's figures about where they were, but the third stopped
-#: unseen word strings ("hello robot") from passing as commands.
-RECIPE = (Batch(36000, 1, 0.4), Batch(36000, 2, 0.6), Batch(30000, 3, 0.6, coloured=True, phrase_share=0.3))
+#: unseen word strings ("hello robot") from passing as commands. The fourth speaks with natural voices
+#: (blends of Kokoro's two training styles, festival's ked): the synthetic voices alone left natural speech
+#: weak (a bare "pick" from every natural voice was rejected). Kokoro costs about 0.5 s of a core per clip,
+#: which is what keeps that batch small.
+RECIPE = (
+    Batch(36000, 1, 0.4),
+    Batch(36000, 2, 0.6),
+    Batch(30000, 3, 0.6, coloured=True, phrase_share=0.3),
+    Batch(4000, 4, 0.0, coloured=True, phrase_share=0.3, natural_share=1.0),
+)
 
 
 class Vocabulary(NamedTuple):
@@ -328,6 +380,7 @@ class Vocabulary(NamedTuple):
     voices: tuple
     words: list
     near_misses: list
+    natural: tuple = ()  # (engine, voice) of the natural training speakers
 
 
 def vocabulary() -> Vocabulary:
@@ -336,7 +389,7 @@ def vocabulary() -> Vocabulary:
     words = [line.split()[0] for line in dictionary.read_text(encoding="utf-8").splitlines()]
     words = sorted({w for w in words if w.isalpha() and 2 <= len(w) <= 9})
     near_misses = [w for w in competitor_words(dictionary) if not _is_held_out_word(w)]
-    return Vocabulary(training_voices(espeak_variants()), words, near_misses)
+    return Vocabulary(training_voices(espeak_variants()), words, near_misses, natural_training_voices())
 
 
 def batch_examples(batch: Batch, vocab: Vocabulary, workers: int = 2) -> tuple[np.ndarray, np.ndarray]:
@@ -351,7 +404,14 @@ def batch_examples(batch: Batch, vocab: Vocabulary, workers: int = 2) -> tuple[n
         batch.flite_share,
         batch.coloured,
         batch.phrase_share,
+        batch.natural_share,
+        vocab.natural,
     )
+    if batch.natural_share and not vocab.natural:
+        raise TrainingError(
+            "this batch speaks with natural voices, and none is installed: pip install 'armcli[voices]' "
+            "and apt install festival festvox-kdlpc16k"
+        )
     if workers > 1:
         with multiprocessing.get_context("spawn").Pool(workers) as pool:
             per_clip = pool.map(clip_examples, clips, chunksize=50)
@@ -363,13 +423,45 @@ def batch_examples(batch: Batch, vocab: Vocabulary, workers: int = 2) -> tuple[n
     return np.stack([e for e, _ in pairs]), np.array([label for _, label in pairs])
 
 
-def train(recipe: tuple = RECIPE, seed: int = 1, workers: int = 2, log=print) -> VerifierWeights:
-    """Make the recipe's clips, embed their utterances and fit the verifier (``seed``: the perceptron's)."""
+def batch_key(batch: Batch, vocab: Vocabulary) -> str:
+    """What a batch's embeddings depend on besides armcli's code: its recipe, the voices and words it draws
+    from and the embedding networks (their SHA-256)."""
+    from armcli.speech.verifier import MODEL_SHA256
+
+    drawn_from = (batch, vocab.voices, vocab.words, vocab.near_misses, MODEL_SHA256)
+    digest = hashlib.sha256(repr(drawn_from + ((vocab.natural,) if batch.natural_share else ())).encode())
+    return digest.hexdigest()[:20]
+
+
+def cached_batch_examples(
+    batch: Batch, vocab: Vocabulary, workers: int, cache: Path | None
+) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`batch_examples`, kept in ``cache`` (a folder; None: no cache) by :func:`batch_key`, so that a
+    second training with a changed recipe makes only the batches that changed. The key does not cover
+    armcli's code: clear the folder after changing how clips are made."""
+    if cache is None:
+        return batch_examples(batch, vocab, workers)
+    path = cache / f"batch-{batch.seed}-{batch_key(batch, vocab)}.npz"
+    if path.exists():
+        with np.load(path) as saved:
+            return saved["examples"], saved["labels"]
+    examples, labels = batch_examples(batch, vocab, workers)
+    cache.mkdir(parents=True, exist_ok=True)
+    with atomic_write(path, "wb") as handle:
+        np.savez(handle, examples=examples, labels=labels)
+    return examples, labels
+
+
+def train(
+    recipe: tuple = RECIPE, seed: int = 1, workers: int = 2, log=print, cache: Path | None = None
+) -> VerifierWeights:
+    """Make the recipe's clips, embed their utterances and fit the verifier (``seed``: the perceptron's);
+    ``cache``: see :func:`cached_batch_examples`."""
     parts = []
     vocab = vocabulary()
     for batch in recipe:
         start = time.perf_counter()
-        examples, labels = batch_examples(batch, vocab, workers)
+        examples, labels = cached_batch_examples(batch, vocab, workers, cache)
         counts = np.bincount(labels, minlength=len(CLASSES))
         log(
             f"{batch.clips} clips (seed {batch.seed}) -> {len(labels)} utterances (other {counts[0]}, "
@@ -384,6 +476,7 @@ def train(recipe: tuple = RECIPE, seed: int = 1, workers: int = 2, log=print) ->
     log(f"perceptron: {weights.hidden_w.shape[1]} hidden units, accuracy {accuracy:.1%} on held-back training slices")
     batches = "; ".join(
         f"{b.clips} clips seed {b.seed} flite {b.flite_share:g}"
+        + (f" natural {b.natural_share:g}" if b.natural_share else "")
         + (" coloured" if b.coloured else "")
         + (f" phrases {b.phrase_share:g}" if b.phrase_share else "")
         for b in recipe
@@ -402,13 +495,14 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--clips", type=int, help="make this many clips (one batch) instead of the shipped recipe")
     parser.add_argument("--seed", type=int, default=1, help="the perceptron's seed (and the batch's, with --clips)")
     parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--cache", help="keep each batch's embeddings in this folder and reuse them")
     args = parser.parse_args(argv)
     if (args.clips is not None and args.clips < 1) or args.workers < 1:
         print("Error: --clips and --workers must be >= 1", file=sys.stderr)
         return 2
     recipe = RECIPE if args.clips is None else (Batch(args.clips, args.seed),)
     try:
-        weights = train(recipe, args.seed, args.workers)
+        weights = train(recipe, args.seed, args.workers, cache=None if args.cache is None else Path(args.cache))
         write_weights(args.out, weights)
     except SpeechError as exc:
         print(f"Error: {exc}", file=sys.stderr)

@@ -24,9 +24,7 @@ from armcli.speech.audio import SAMPLE_RATE_HZ, read_wav, to_16k, write_wav
 from armcli.speech.recognizer import SpeechSettings, likelier_command
 from armcli.speech.synth import Voice, place_speech, synthesize
 
-SPEECH_INSTALLED = all(
-    __import__("importlib").util.find_spec(m) for m in ("pocketsphinx", "onnxruntime", "openwakeword")
-)
+SPEECH_INSTALLED = all(__import__("importlib").util.find_spec(m) for m in ("pocketsphinx", "onnxruntime", "livekit"))
 needs_speech = pytest.mark.skipif(not SPEECH_INSTALLED, reason="the speech extra is not installed")
 needs_flite = pytest.mark.skipif(shutil.which("flite") is None, reason="flite is not installed")
 needs_espeak = pytest.mark.skipif(shutil.which("espeak-ng") is None, reason="espeak-ng is not installed")
@@ -34,7 +32,7 @@ needs_espeak = pytest.mark.skipif(shutil.which("espeak-ng") is None, reason="esp
 
 def require_speech():
     if not SPEECH_INSTALLED:
-        pytest.skip("the speech extra (pocketsphinx, onnxruntime, openwakeword) is not installed")
+        pytest.skip("the speech extra (pocketsphinx, onnxruntime, livekit-wakeword) is not installed")
 
 
 def test_the_likelier_command_and_its_probability():

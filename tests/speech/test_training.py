@@ -13,7 +13,7 @@ from armcli.speech import training as speech_training
 from armcli.speech.verifier import CLASSES, read_weights
 
 TRAINING_INSTALLED = (
-    all(importlib.util.find_spec(m) for m in ("pocketsphinx", "onnxruntime", "openwakeword", "sklearn"))
+    all(importlib.util.find_spec(m) for m in ("pocketsphinx", "onnxruntime", "livekit", "sklearn"))
     and shutil.which("espeak-ng")
     and shutil.which("flite")
 )

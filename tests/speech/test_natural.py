@@ -1,0 +1,126 @@
+"""Natural voices in the speech corpus: Kokoro speakers (styles and blends), festival's ked, piper's joe;
+none of the corpus's natural voices reaches training, and each batch's embeddings can be cached."""
+
+from __future__ import annotations
+
+import dataclasses
+import importlib.util
+import shutil
+
+import numpy as np
+import pytest
+
+from armcli.errors import SynthError
+from armcli.speech import corpus as speech_corpus
+from armcli.speech import kokoro
+from armcli.speech import training as speech_training
+from armcli.speech.synth import Voice, available, synthesize
+
+NATURAL = (("kokoro", "*"), ("festival", "ked"))
+
+
+def test_kokoro_voices_are_styles_or_blends_of_two():
+    assert kokoro.parse_voice("jm_kumo") == kokoro.KokoroVoice("jm_kumo")
+    blend = kokoro.parse_voice("jf_alpha+jf_nezumi@0.35")
+    assert blend == kokoro.KokoroVoice("jf_alpha", "jf_nezumi", 0.35) and blend.styles == {"jf_alpha", "jf_nezumi"}
+    for bad in ("af_heart", "jf_alpha+", "jf_alpha+jm_kumo", "jf_alpha+jm_kumo@1.5", "jf_alpha+af_bella@0.5"):
+        with pytest.raises(SynthError, match="unknown Kokoro voice"):
+            kokoro.parse_voice(bad)
+
+
+def test_no_natural_corpus_voice_reaches_training():
+    corpus_styles = {voice for engine, voice, _ in speech_corpus.NATURAL_VOICES if engine == "kokoro"}
+    assert {"jf_tebukuro", "jm_kumo"} <= corpus_styles  # the held-out speakers
+    assert set(speech_training.kokoro_training_styles()) == set(kokoro.STYLES) - corpus_styles
+    halves = {(engine, voice): half for engine, voice, half in speech_corpus.NATURAL_VOICES}
+    assert sorted(v for (e, v), half in halves.items() if half == "held") == ["jf_tebukuro", "jm_kumo", "joe"]
+    assert [v for (e, v), half in halves.items() if half == "tune"] == ["jf_gongitsune"]  # unseen by training too
+    clips = speech_training.training_clips(
+        3000, 4, (["en-us"], ["m1"], ["kal"]), ["word"], ["kick"], 0.0, natural_share=1.0, natural=NATURAL
+    )
+    used = {(c.engine, c.voice) for c in clips}
+    assert {e for e, _ in used} == {"kokoro", "festival"}  # every clip natural, no piper
+    styles = set().union(*(kokoro.parse_voice(v).styles for e, v in used if e == "kokoro"))
+    assert styles == set(speech_training.kokoro_training_styles())
+    assert sum("+" in v for e, v in used) > 100  # blends: many new speakers, not two
+    corpus_voices = {(c.engine, c.voice) for c in speech_corpus.corpus_clips(("espeak", "flite", "kokoro", "piper"))}
+    assert not used & corpus_voices
+
+
+def test_a_batch_without_natural_voices_draws_as_before():
+    """The natural branch draws nothing when its share is 0, so the shipped batches' clips are unchanged."""
+    voices = (["en-us"], ["m1", "f2"], ["kal"])
+    before = speech_training.training_clips(200, 1, voices, ["word", "other"], ["kick"], 0.4)
+    after = speech_training.training_clips(200, 1, voices, ["word", "other"], ["kick"], 0.4, natural=NATURAL)
+    assert before == after
+
+
+def test_the_corpus_has_the_natural_voices_when_their_engines_are_there():
+    plain = speech_corpus.corpus_clips(("espeak", "flite"))
+    both = speech_corpus.corpus_clips(("espeak", "flite", "kokoro", "piper"))
+    assert both[: len(plain)] == plain  # the synthetic voices' clips are the same clips
+    natural = both[len(plain) :]
+    assert {(c.engine, c.voice, c.half) for c in natural} == set(speech_corpus.NATURAL_VOICES)
+    assert all(0.8 <= c.rate <= 1.2 for c in natural if c.kind != "noise")
+
+
+needs_kokoro = pytest.mark.skipif(not kokoro.available(), reason="the voices extra (Kokoro) is not installed")
+
+
+@pytest.mark.slow
+@needs_kokoro
+def test_kokoro_speaks_english_the_same_every_time():
+    first = kokoro.speak("pick it up", "jf_alpha")
+    assert first.dtype == np.int16 and 0.5 < len(first) / 16000 < 2.5 and np.abs(first).max() > 3000
+    assert np.array_equal(first, kokoro.speak("pick it up", "jf_alpha"))
+    blend = kokoro.speak("pick it up", "jf_alpha+jf_nezumi@0.5")
+    assert not np.array_equal(blend, first)
+    assert len(kokoro.speak("pick it up", "jf_alpha", rate=0.8)) > len(first)  # slower is longer
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(shutil.which("text2wave") is None, reason="festival is not installed")
+def test_festival_ked_speaks_at_its_rate():
+    normal = synthesize("drop it", Voice("festival", "ked", 1.0))
+    slow = synthesize("drop it", Voice("festival", "ked", 0.8))
+    assert np.abs(normal).max() > 1000 and len(slow) > len(normal)
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not available("piper"), reason="piper's environment (make speech-voices) is not here")
+def test_piper_joe_is_the_same_every_time():
+    first = synthesize("drop it", Voice("piper", "joe", 1.0))
+    assert np.abs(first).max() > 1000 and np.array_equal(first, synthesize("drop it", Voice("piper", "joe", 1.0)))
+
+
+def test_a_missing_piper_is_named(monkeypatch):
+    monkeypatch.setenv("ARMCLI_PIPER_PYTHON", "/nonexistent/python")
+    with pytest.raises(SynthError, match="make speech-voices"):
+        synthesize("pick", Voice("piper", "joe"))
+
+
+TRAINING_INSTALLED = (
+    all(importlib.util.find_spec(m) for m in ("pocketsphinx", "onnxruntime", "livekit", "sklearn"))
+    and shutil.which("espeak-ng")
+    and shutil.which("flite")
+)
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not TRAINING_INSTALLED, reason="the speech extra or espeak-ng/flite is not installed")
+def test_a_batch_is_cached_and_reused(tmp_path, monkeypatch):
+    vocab = speech_training.Vocabulary((["en-us"], ["m1"], ["kal"]), ["word", "table", "robot"], ["kick"])
+    batch = speech_training.Batch(8, 5)
+    first = speech_training.cached_batch_examples(batch, vocab, 1, tmp_path)
+    (saved,) = tmp_path.iterdir()
+    monkeypatch.setattr(speech_training, "batch_examples", lambda *a: pytest.fail("made again, not reused"))
+    again = speech_training.cached_batch_examples(batch, vocab, 1, tmp_path)
+    assert np.array_equal(first[0], again[0]) and np.array_equal(first[1], again[1])
+    other = dataclasses.replace(batch, seed=6)
+    assert speech_training.batch_key(other, vocab) != speech_training.batch_key(batch, vocab)
+    assert speech_training.batch_key(batch, vocab._replace(natural=NATURAL)) == speech_training.batch_key(batch, vocab)
+    natural = dataclasses.replace(batch, natural_share=1.0)
+    assert speech_training.batch_key(natural, vocab._replace(natural=NATURAL)) != speech_training.batch_key(
+        natural, vocab
+    )
+    assert saved.name.startswith("batch-5-")

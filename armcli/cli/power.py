@@ -1,5 +1,6 @@
-"""What ``armcli power`` does: simulate (or reuse) a pool of participants for the study's design, draw
-cohorts from it, and write the power table, its figure and a summary into ``DIR/power/``."""
+"""What ``armcli power`` does: simulate (or reuse) a pool of participants for the study's design and draw
+cohorts from it (pool mode), or simulate every cohort afresh (fresh mode), on the local or the Dask engine;
+then write the power table, its figure and a summary into ``DIR/power/results/``."""
 
 from __future__ import annotations
 

@@ -1,8 +1,10 @@
-"""Running a study: every missing (or damaged) session, in parallel on local processes, resumable.
+"""Running a study: every missing (or damaged) session, in parallel, resumable, on local processes or on
+a Dask cluster (:mod:`.dask_engine`).
 
-A session folder is written under a temporary name and renamed into place when complete, so a run that is
-killed leaves no partial session, and the next run does only what is missing. Every session's seed derives
-from the study seed, the participant and the condition, so the results are byte-identical whatever the
+A session is simulated into its files' bytes (:func:`simulate`) wherever it runs, and written here by
+:func:`store` under a temporary name, renamed into place when complete, so a run that is killed leaves no
+partial session, and the next run does only what is missing. Every session's seed derives from the study
+seed, the participant and the condition, so the results are byte-identical whatever the engine or the
 number of workers.
 """
 
@@ -22,6 +24,7 @@ from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from armcli.errors import ArmcliError, StudyError
 from armcli.formats.atomic import atomic_folder
@@ -31,6 +34,9 @@ from armcli.formats.trials import SESSION_META, session_damage, trials_csv_text,
 from armcli.sim.participants import ParticipantParams
 from armcli.speech.replay import read_replay
 from armcli.study.spec import LOCK_FILE, SESSION_DIR, StudySpec, participant_params, session_folder, session_seed
+
+if TYPE_CHECKING:
+    from armcli.sim.session import SessionConfig
 
 
 @dataclass(frozen=True)
@@ -51,7 +57,7 @@ class SessionJob:
     settings_path: str | None = None  # the interface's settings file (None: the shipped one)
     damage: str | None = None  # why the session already there is redone (None: it was missing)
     practice: tuple[int, int] = (0, 0)  # trials before this session: in the study, and with this interface
-    keep_events: bool = True  # False: trials.csv only (a power pool's sessions; a third less to write)
+    keep_events: bool = True  # False: trials.csv only (a power pool's: nobody replays them, and the log costs ~10%)
 
 
 def plan_runs(spec: StudySpec, force: bool = False) -> list[SessionJob]:
@@ -105,7 +111,7 @@ class SessionInputs:
     arm: object
     layout: object
     settings: object
-    config: object  # armcli.sim.session.SessionConfig
+    config: SessionConfig
     events: list | None
 
 
@@ -181,7 +187,7 @@ def simulate(inputs: SessionInputs) -> dict[str, bytes]:
             "task": job.task,
             "order": job.order,
             "practice_trials_before": {"study": job.practice[0], "interface": job.practice[1]},
-            "seed": inputs.config.seed,  # type: ignore[attr-defined]
+            "seed": inputs.config.seed,
             "source": "recording" if inputs.events is not None else "scripted",
             "simulated_s": result.simulated_s,
         }

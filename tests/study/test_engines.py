@@ -17,6 +17,7 @@ from armcli.study.runner import run_study
 from armcli.study.spec import load_study
 
 distributed = pytest.importorskip("distributed", reason="the dask extra is not installed")
+dask_distributed = pytest.importorskip("dask.distributed")
 
 STUDY = """
 format_version = 1
@@ -92,7 +93,7 @@ def test_the_local_cluster_binds_loopback_only_and_has_no_dashboard(monkeypatch)
         return real(**options)
 
     monkeypatch.setattr(distributed, "LocalCluster", spy)
-    monkeypatch.setattr(sys.modules["dask.distributed"], "LocalCluster", spy)
+    monkeypatch.setattr(dask_distributed, "LocalCluster", spy)
     with dask_engine.dask_client(1) as client:
         addresses = [client.scheduler.address, *client.scheduler_info()["workers"]]
     assert seen["host"] == "127.0.0.1" and seen["dashboard_address"] is None

@@ -452,16 +452,29 @@ def cached_batch_examples(
     return examples, labels
 
 
+#: How many times the natural-voice batches' utterances enter the fit: they are few (a Kokoro clip costs
+#: about 0.5 s of a core) next to the synthetic voices' 100,000.
+NATURAL_REPEAT = 1
+
+
 def train(
-    recipe: tuple = RECIPE, seed: int = 1, workers: int = 2, log=print, cache: Path | None = None
+    recipe: tuple = RECIPE,
+    seed: int = 1,
+    workers: int = 2,
+    log=print,
+    cache: Path | None = None,
+    natural_repeat: int = NATURAL_REPEAT,
 ) -> VerifierWeights:
     """Make the recipe's clips, embed their utterances and fit the verifier (``seed``: the perceptron's);
-    ``cache``: see :func:`cached_batch_examples`."""
+    ``cache``: see :func:`cached_batch_examples`; the natural batches' utterances enter the fit
+    ``natural_repeat`` times."""
     parts = []
     vocab = vocabulary()
     for batch in recipe:
         start = time.perf_counter()
         examples, labels = cached_batch_examples(batch, vocab, workers, cache)
+        if batch.natural_share and natural_repeat > 1:
+            examples, labels = np.concatenate([examples] * natural_repeat), np.concatenate([labels] * natural_repeat)
         counts = np.bincount(labels, minlength=len(CLASSES))
         log(
             f"{batch.clips} clips (seed {batch.seed}) -> {len(labels)} utterances (other {counts[0]}, "
@@ -481,6 +494,8 @@ def train(
         + (f" phrases {b.phrase_share:g}" if b.phrase_share else "")
         for b in recipe
     )
+    if natural_repeat > 1:
+        batches += f"; natural batches x{natural_repeat}"
     description = (
         f"armcli.speech.training: {batches}; {len(labels)} utterances; perceptron seed {seed}, "
         f"{SLICES_PER_UTTERANCE} slices each moved up to {MAX_SLICE_MOVE * 80} ms; "
@@ -496,13 +511,17 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seed", type=int, default=1, help="the perceptron's seed (and the batch's, with --clips)")
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--cache", help="keep each batch's embeddings in this folder and reuse them")
+    parser.add_argument(
+        "--natural-repeat", type=int, default=NATURAL_REPEAT, help="times the natural batches enter the fit"
+    )
     args = parser.parse_args(argv)
-    if (args.clips is not None and args.clips < 1) or args.workers < 1:
-        print("Error: --clips and --workers must be >= 1", file=sys.stderr)
+    if (args.clips is not None and args.clips < 1) or args.workers < 1 or args.natural_repeat < 1:
+        print("Error: --clips, --workers and --natural-repeat must be >= 1", file=sys.stderr)
         return 2
     recipe = RECIPE if args.clips is None else (Batch(args.clips, args.seed),)
     try:
-        weights = train(recipe, args.seed, args.workers, cache=None if args.cache is None else Path(args.cache))
+        cache = None if args.cache is None else Path(args.cache)
+        weights = train(recipe, args.seed, args.workers, cache=cache, natural_repeat=args.natural_repeat)
         write_weights(args.out, weights)
     except SpeechError as exc:
         print(f"Error: {exc}", file=sys.stderr)

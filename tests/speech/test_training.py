@@ -123,7 +123,9 @@ def test_training_slices_are_moved_at_most_three_embeddings_and_keep_their_label
 
 def test_bad_arguments_are_one_line(capsys):
     assert speech_training.main(["/tmp/never-written.npz", "--clips", "0"]) == 2
-    assert capsys.readouterr().err.strip() == "Error: --clips and --workers must be >= 1"
+    assert capsys.readouterr().err.strip() == "Error: --clips, --workers and --natural-repeat must be >= 1"
+    assert speech_training.main(["/tmp/never-written.npz", "--natural-repeat", "0"]) == 2
+    assert "--natural-repeat must be >= 1" in capsys.readouterr().err
 
 
 @pytest.mark.slow

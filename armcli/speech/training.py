@@ -1,20 +1,24 @@
 """Training the grip-command verifier (:mod:`armcli.speech.verifier`) on synthetic voices.
 
 Every training clip is drawn from a seed: an espeak-ng voice (an English accent with one of espeak-ng's
-voice variants) or a flite voice, a rate, a pitch, a vocal-tract warp and a signal-to-noise ratio, saying a
-command phrase, another word (near misses of "pick" and "drop" and a sample of the dictionary), a string
-of such words, or nothing (noise); some are coloured by a random spectral tilt and resonances, as another
-voice or microphone would. ``RECIPE`` lists the batches of clips the shipped weights learned from. Clips
-are cut into utterances by the recogniser's own endpointer and embedded exactly as the
-recogniser does; a perceptron (scikit-learn's ``MLPClassifier``) learns "other", "pick" and "drop" from
-three slices of each utterance's window, each moved from the centre at random by up to 240 ms (the
-recogniser averages its verdict over slices moved by up to 160 ms).
+voice variants), a flite voice, or a natural voice (a blend of two of Kokoro's training styles, or
+festival's ked), a rate, a pitch, a vocal-tract warp and a signal-to-noise ratio, saying a command phrase,
+another word (near misses of "pick" and "drop" and a sample of the dictionary), a string of such words, or
+nothing (noise); some are coloured by a random spectral tilt and resonances, as another voice or microphone
+would. ``RECIPE`` lists the batches of clips the shipped weights learned from. Clips are cut into
+utterances by the recogniser's own endpointer and embedded exactly as the recogniser does; a perceptron
+(scikit-learn's ``MLPClassifier``) learns "other", "pick" and "drop" from three slices of each utterance's
+window, each moved from the centre at random by up to 240 ms (the recogniser averages its verdict over
+slices moved by up to 160 ms).
 
 Nothing of the speech corpus's held-out half is used: none of its voices (their espeak-ng variants, the
-accents only it uses, its flite voices) and none of its held-out words.
+accents only it uses, its flite voices), none of its held-out words, and none of the corpus's natural voices
+(its Kokoro styles, held out or tuning, and piper's joe).
 
-Run with ``make speech-model`` (about 35 minutes on 2 cores), which rewrites
-``armcli/data/models/grip_verifier.npz``; needs espeak-ng, flite and the ``speech`` extra.
+Run with ``make speech-model`` (about 67 minutes on 2 cores: the three synthetic batches 45, the natural
+batch 18, the fit 4), which rewrites ``armcli/data/models/grip_verifier.npz``; needs espeak-ng, flite,
+festival, the ``speech`` and ``voices`` extras. ``--cache`` keeps each batch's embeddings, so that a
+changed recipe makes only its new batches.
 """
 
 from __future__ import annotations

@@ -187,6 +187,8 @@ def synthesize(text: str, voice: Voice) -> np.ndarray:
         raise SynthError(f"{program} failed for voice {voice.name!r}: {message[-1] if message else exc}") from None
     except subprocess.TimeoutExpired:
         raise SynthError(f"{program} did not finish within 60 s") from None
+    except OSError as exc:  # a program that is there but cannot run (a broken piper environment, say)
+        raise SynthError(f"{program} could not run: {exc}") from None
     try:
         return decode_wav(io.BytesIO(data))
     except (wave.Error, EOFError, ValueError) as exc:

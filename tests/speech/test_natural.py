@@ -93,9 +93,14 @@ def test_piper_joe_is_the_same_every_time():
     assert np.abs(first).max() > 1000 and np.array_equal(first, synthesize("drop it", Voice("piper", "joe", 1.0)))
 
 
-def test_a_missing_piper_is_named(monkeypatch):
+def test_a_missing_piper_is_named(monkeypatch, tmp_path):
     monkeypatch.setenv("ARMCLI_PIPER_PYTHON", "/nonexistent/python")
     with pytest.raises(SynthError, match="make speech-voices"):
+        synthesize("pick", Voice("piper", "joe"))
+    broken = tmp_path / "python"
+    broken.write_text("not a program")  # there, but cannot run
+    monkeypatch.setenv("ARMCLI_PIPER_PYTHON", str(broken))
+    with pytest.raises(SynthError, match="could not run"):
         synthesize("pick", Voice("piper", "joe"))
 
 

@@ -491,17 +491,16 @@ def _signed_rank_p(d: np.ndarray, t_plus: float, ties: float) -> float:
         null = _signed_rank_null(count)
         k = int(round(t_plus))
         return float(min(1.0, 2 * min(null[k:].sum(), null[: k + 1].sum())))
-    if len(d) <= 13:  # ties or zeros: scipy's exact permutation test (every sign pattern), vectorised
-        ranks = np.zeros(len(d))
-        nonzero = d != 0
-        ranks[nonzero] = average_ranks(np.abs(d[nonzero]))[0]
-        signs = (np.arange(2 ** len(d))[:, None] >> np.arange(len(d))) & 1  # (2^n, n): which keep their sign
-        positive = np.where(signs == 1, d > 0, d < 0)
-        null = (positive * ranks).sum(axis=1)
-        tolerance = 1e-14 * max(abs(t_plus), 1.0)
-        greater, less = np.mean(null >= t_plus - tolerance), np.mean(null <= t_plus + tolerance)
-        return float(min(1.0, 2 * min(greater, less)))
-    raise AssertionError("unreachable: every case is handled above")
+    # ties or zeros in at most 13 differences: scipy's exact permutation test (every sign pattern), vectorised
+    ranks = np.zeros(len(d))
+    nonzero = d != 0
+    ranks[nonzero] = average_ranks(np.abs(d[nonzero]))[0]
+    signs = (np.arange(2 ** len(d))[:, None] >> np.arange(len(d))) & 1  # (2^n, n): which keep their sign
+    positive = np.where(signs == 1, d > 0, d < 0)
+    null = (positive * ranks).sum(axis=1)
+    tolerance = 1e-14 * max(abs(t_plus), 1.0)
+    greater, less = np.mean(null >= t_plus - tolerance), np.mean(null <= t_plus + tolerance)
+    return float(min(1.0, 2 * min(greater, less)))
 
 
 # ------------------------------------------------------------------------------------------------------

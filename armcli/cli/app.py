@@ -33,6 +33,7 @@ from armcli.cli.options import (
     WorldOption,
     fail,
     user_errors,
+    whole_numbers,
 )
 from armcli.errors import ArmcliError, Interrupted
 
@@ -304,14 +305,10 @@ def study_init(
     from armcli.study.template import init_study
 
     with user_errors():
-        try:
-            task_list = [int(t) for t in tasks.split(",") if t.strip()]
-        except ValueError:
-            raise fail(f"--tasks must be whole numbers separated by commas, got {tasks!r}") from None
         written = init_study(
             folder,
             interfaces=[i.strip() for i in interfaces.split(",") if i.strip()],
-            tasks=task_list,
+            tasks=whole_numbers(tasks, "--tasks"),
             trials=trials,
             participants=participants,
             simulated=simulated,
@@ -574,13 +571,9 @@ def power(
     from armcli.cli.render import make_console, print_power
 
     with user_errors():
-        try:
-            sizes = [int(n) for n in participants.split(",") if n.strip()]
-        except ValueError:
-            raise fail(f"--participants must be whole numbers separated by commas, got {participants!r}") from None
         table, smallest, target = run_power(
             folder,
-            sizes=sizes,
+            sizes=whole_numbers(participants, "--participants"),
             replicates=replicates,
             alpha=alpha,
             seed=seed,

@@ -51,6 +51,15 @@ SchedulerOption = Annotated[
 StudyDir = Annotated[Path, typer.Argument(help="The study folder (holds study.toml).", show_default=False)]
 
 
+def whole_numbers(text: str, option: str) -> list[int]:
+    """A comma-separated list of whole numbers given to ``option`` (e.g. ``--tasks 1,2``); raises the
+    one-line error (see :func:`fail`) for anything else."""
+    try:
+        return [int(part) for part in text.split(",") if part.strip()]
+    except ValueError:
+        raise fail(f"{option} must be whole numbers separated by commas, got {text!r}") from None
+
+
 def fail(message: str, code: int = 2) -> typer.Exit:
     """Print ``Error: message`` on stderr and return the Exit to raise."""
     typer.echo(f"Error: {message}", err=True)

@@ -351,14 +351,14 @@ def run_study(
     """Run every missing or damaged session (see :func:`plan_runs`; or ``planned``) on ``engine`` (see
     :func:`map_jobs`), holding the study's lock; each session is written here, atomically, as it arrives
     (without its event log unless ``keep_events``). Returns the folders written."""
-    check_engine(engine, workers, scheduler)  # before the lock: a bad option changes nothing in the folder
+    scheduler = check_engine(engine, workers, scheduler)  # before the lock: a bad option changes nothing
     with study_lock(spec):
         clean_staging(spec)
         jobs = plan_runs(spec, force) if planned is None else planned
         if not keep_events:
             jobs = [dataclasses.replace(job, keep_events=False) for job in jobs]
         done: list[str] = []
-        for job, files in map_jobs(simulate, jobs, engine=engine, workers=workers, scheduler=scheduler):
+        for job, files in _map_jobs(simulate, jobs, engine, workers, scheduler):
             done.append(store(job, files))  # type: ignore[arg-type]
             if progress:
                 progress(len(done), len(jobs))

@@ -19,6 +19,15 @@ from armcli.study.progress import next_condition
 from armcli.study.template import init_study
 
 
+def lab(tmp_path, trials: int) -> Path:
+    """A new study for people: the three interfaces, task 1, ``trials`` trials, six participants."""
+    folder = tmp_path / "lab"
+    init_study(
+        folder, interfaces=["keyboard", "joystick", "depth"], tasks=[1], trials=trials, participants=6, simulated=False
+    )
+    return folder
+
+
 def rehearsal(tmp_path, interface, task, trials, seed):
     """What a person's session looks like without one: a scripted participant's recording."""
     config = SessionConfig(interface, TaskRules(task, trials, 60.0), "P01", seed)
@@ -29,10 +38,7 @@ def rehearsal(tmp_path, interface, task, trials, seed):
 
 
 def test_record_files_the_next_condition_and_moves_on(tmp_path, capsys):
-    folder = tmp_path / "lab"
-    init_study(
-        folder, interfaces=["keyboard", "joystick", "depth"], tasks=[1], trials=3, participants=6, simulated=False
-    )
+    folder = lab(tmp_path, trials=3)
     spec = load_study(folder)
     first = next_condition(spec, "P01")
     path = rehearsal(tmp_path, first.interface, 1, 3, first.seed)
@@ -49,10 +55,7 @@ def test_record_files_the_next_condition_and_moves_on(tmp_path, capsys):
 
 
 def test_an_override_is_warned_and_recorded_and_a_partial_session_needs_redo(tmp_path, capsys):
-    folder = tmp_path / "lab"
-    init_study(
-        folder, interfaces=["keyboard", "joystick", "depth"], tasks=[1], trials=2, participants=6, simulated=False
-    )
+    folder = lab(tmp_path, trials=2)
     spec = load_study(folder)
     last = spec.orders()["P02"][-1]
     path = rehearsal(tmp_path, last, 1, 2, 5)
@@ -77,10 +80,7 @@ def test_an_override_is_warned_and_recorded_and_a_partial_session_needs_redo(tmp
 
 
 def test_a_recording_of_another_condition_is_refused(tmp_path, capsys):
-    folder = tmp_path / "lab"
-    init_study(
-        folder, interfaces=["keyboard", "joystick", "depth"], tasks=[1], trials=3, participants=6, simulated=False
-    )
+    folder = lab(tmp_path, trials=3)
     first = next_condition(load_study(folder), "P01")
     path = rehearsal(tmp_path, first.interface, 1, 2, first.seed)  # 2 trials, not the study's 3
     assert invoke(["study", "record", str(folder), "--participant", "P01", "--input", str(path)]) == 2
@@ -97,10 +97,7 @@ def test_a_live_session_stopped_with_ctrl_c_is_filed_partial(tmp_path):
     sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "cli"))
     from test_live import drive
 
-    folder = tmp_path / "lab"
-    init_study(
-        folder, interfaces=["keyboard", "joystick", "depth"], tasks=[1], trials=5, participants=6, simulated=False
-    )
+    folder = lab(tmp_path, trials=5)
     text = (folder / "study.toml").read_text().replace("time_limit_s = 60.0", "time_limit_s = 1.0")
     (folder / "study.toml").write_text(text)
     spec = load_study(folder)
@@ -116,10 +113,7 @@ def test_a_live_session_stopped_with_ctrl_c_is_filed_partial(tmp_path):
 def test_the_report_says_which_sessions_are_partial(tmp_path):
     from armcli.study.table import load_study_trials
 
-    folder = tmp_path / "lab"
-    init_study(
-        folder, interfaces=["keyboard", "joystick", "depth"], tasks=[1], trials=3, participants=6, simulated=False
-    )
+    folder = lab(tmp_path, trials=3)
     first = next_condition(load_study(folder), "P01")
     path = rehearsal(tmp_path, first.interface, 1, 3, first.seed)
     assert invoke(["study", "record", str(folder), "--participant", "P01", "--input", str(path)]) == 0
@@ -133,10 +127,7 @@ def test_the_report_says_which_sessions_are_partial(tmp_path):
 def test_people_and_scripted_controls_are_reported_apart(tmp_path, capsys):
     """[[participant]] entries mix people with scripted controls: study run simulates only the controls,
     and the report puts the people in report/ and the controls in report-simulated/, never pooled."""
-    folder = tmp_path / "lab"
-    init_study(
-        folder, interfaces=["keyboard", "joystick", "depth"], tasks=[1], trials=3, participants=6, simulated=False
-    )
+    folder = lab(tmp_path, trials=3)
     controls = "".join(f'\n[[participant]]\nid = "P0{n}"\nkind = "scripted"\n' for n in (4, 5, 6))
     (folder / "study.toml").write_text((folder / "study.toml").read_text() + controls)
     spec = load_study(folder)
@@ -166,10 +157,7 @@ def test_a_partial_session_continues_with_the_objects_it_would_have_had(tmp_path
     from armcli.formats.recording import read_recording
     from armcli.formats.trials import read_trials_csv, write_session_meta
 
-    folder = tmp_path / "lab"
-    init_study(
-        folder, interfaces=["keyboard", "joystick", "depth"], tasks=[1], trials=3, participants=6, simulated=False
-    )
+    folder = lab(tmp_path, trials=3)
     first = next_condition(load_study(folder), "P01")
     whole = rehearsal(tmp_path, first.interface, 1, 3, first.seed)
     assert invoke(["study", "record", str(folder), "--participant", "P01", "--input", str(whole)]) == 0
@@ -200,10 +188,7 @@ def test_a_partial_session_continues_with_the_objects_it_would_have_had(tmp_path
 
 
 def test_a_scripted_participant_can_stand_in_for_the_person(tmp_path, capsys):
-    folder = tmp_path / "lab"
-    init_study(
-        folder, interfaces=["keyboard", "joystick", "depth"], tasks=[1], trials=2, participants=6, simulated=False
-    )
+    folder = lab(tmp_path, trials=2)
     assert invoke(["study", "record", str(folder), "--participant", "P03", "--input", "scripted"]) == 0
     first = load_study(folder).orders()["P03"][0]
     meta = json.loads((folder / "sessions" / "P03" / f"{first}-task1" / "session.json").read_text())

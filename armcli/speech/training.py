@@ -188,11 +188,13 @@ def training_clips(
     phrase_share: float = 0.0,
     natural_share: float = 0.0,
     natural: tuple = (),
+    spread: bool = False,
 ) -> list[TrainingClip]:
     """``count`` clip recipes: 30% commands, 65% other words (two in five of them near misses; with
     ``phrase_share``, that share of them strings of 2-3 other words), 5% noise. ``coloured`` colours the
     speech at random (see :func:`colour`). ``natural_share`` of the clips speak with one of ``natural``
-    (see :func:`natural_training_voices`), the rest with espeak-ng or flite."""
+    (see :func:`natural_training_voices`), the rest with espeak-ng or flite; with ``spread`` each Kokoro
+    speaker is a :func:`spread_speaker`, else a plain blend of two training styles."""
     languages, variants, flite = voices
     phrases = list(COMMAND_PHRASES)
     styles = kokoro_training_styles()
@@ -201,7 +203,9 @@ def training_clips(
         rng = np.random.default_rng([seed, i])
         if natural and natural_share and rng.random() < natural_share:
             engine, voice = natural[int(rng.integers(len(natural)))]
-            if voice == "*":  # a new speaker: two training styles mixed
+            if voice == "*" and spread:
+                voice = spread_speaker(styles, rng)
+            elif voice == "*":  # a new speaker: two training styles mixed
                 first, second = (styles[int(k)] for k in rng.integers(len(styles), size=2))
                 voice = first if first == second else f"{first}+{second}@{rng.uniform(0.1, 0.9):.2f}"
             warps = (0.8, 1.25)  # down to a lower, longer vocal tract than the (mostly female) styles have
@@ -239,6 +243,19 @@ def training_clips(
             )
         )
     return clips
+
+
+#: A spread speaker's timbre and prosody weights (0 and 1: the two styles; beyond: past them).
+SPREAD_WEIGHTS = (-0.5, 1.5)
+
+
+def spread_speaker(styles: tuple[str, ...], rng: np.random.Generator) -> str:
+    """A Kokoro speaker unlike any one training style: two distinct styles, with the timbre half and the
+    prosody half of their style vectors blended by separate weights drawn from ``SPREAD_WEIGHTS``, which
+    reach past either style (see :func:`armcli.speech.kokoro.parse_voice`)."""
+    first, second = (styles[int(k)] for k in rng.permutation(len(styles))[:2])
+    timbre, prosody = rng.uniform(*SPREAD_WEIGHTS, size=2)
+    return f"{first}+{second}@{timbre:.2f}/{prosody:.2f}"
 
 
 def _colouring(rng: np.random.Generator) -> dict:
@@ -362,6 +379,7 @@ class Batch:
     coloured: bool = False
     phrase_share: float = 0.0
     natural_share: float = 0.0  # that share of the clips in natural voices (Kokoro blends, festival's ked)
+    spread: bool = False  # Kokoro speakers spread past the training styles (see spread_speaker)
 
 
 #: The shipped verifier's training clips. More flite (the second batch) and coloured speech with strings of
@@ -410,6 +428,7 @@ def batch_examples(batch: Batch, vocab: Vocabulary, workers: int = 2) -> tuple[n
         batch.phrase_share,
         batch.natural_share,
         vocab.natural,
+        batch.spread,
     )
     if batch.natural_share and not vocab.natural:
         raise TrainingError(
@@ -432,8 +451,12 @@ def batch_key(batch: Batch, vocab: Vocabulary) -> str:
     from and the embedding networks (their SHA-256)."""
     from armcli.speech.verifier import MODEL_SHA256
 
-    drawn_from = (batch, vocab.voices, vocab.words, vocab.near_misses, MODEL_SHA256)
-    digest = hashlib.sha256(repr(drawn_from + ((vocab.natural,) if batch.natural_share else ())).encode())
+    recipe = repr(batch)
+    if not batch.spread:  # (so that the keys of batches made before ``spread`` existed still hold)
+        recipe = recipe.replace(", spread=False", "")
+    drawn_from = (vocab.voices, vocab.words, vocab.near_misses, MODEL_SHA256)
+    drawn_from += (vocab.natural,) if batch.natural_share else ()
+    digest = hashlib.sha256(f"({recipe}, {repr(drawn_from)[1:]}".encode())
     return digest.hexdigest()[:20]
 
 

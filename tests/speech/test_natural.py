@@ -23,9 +23,46 @@ def test_kokoro_voices_are_styles_or_blends_of_two():
     assert kokoro.parse_voice("jm_kumo") == kokoro.KokoroVoice("jm_kumo")
     blend = kokoro.parse_voice("jf_alpha+jf_nezumi@0.35")
     assert blend == kokoro.KokoroVoice("jf_alpha", "jf_nezumi", 0.35) and blend.styles == {"jf_alpha", "jf_nezumi"}
-    for bad in ("af_heart", "jf_alpha+", "jf_alpha+jm_kumo", "jf_alpha+jm_kumo@1.5", "jf_alpha+af_bella@0.5"):
+    split = kokoro.parse_voice("jf_alpha+jf_nezumi@-0.4/1.3")
+    assert split == kokoro.KokoroVoice("jf_alpha", "jf_nezumi", -0.4, 1.3)
+    for bad in (
+        "af_heart",
+        "jf_alpha+",
+        "jf_alpha+jm_kumo",
+        "jf_alpha+jm_kumo@2.5",
+        "jf_alpha+jm_kumo@-1.5",
+        "jf_alpha+jm_kumo@0.5/3",
+        "jf_alpha+jm_kumo@0.5/",
+        "jf_alpha+af_bella@0.5",
+    ):
         with pytest.raises(SynthError, match="unknown Kokoro voice"):
             kokoro.parse_voice(bad)
+
+
+def test_a_blend_weights_the_timbre_and_prosody_halves_of_the_style_vectors_apart():
+    rng = np.random.default_rng(3)
+    styles = {name: rng.standard_normal((510, 1, 256)).astype(np.float32) for name in ("jf_alpha", "jf_nezumi")}
+    a, b = styles["jf_alpha"], styles["jf_nezumi"]
+    assert kokoro.style_vectors(kokoro.parse_voice("jf_alpha"), styles) is a
+    same = kokoro.style_vectors(kokoro.parse_voice("jf_alpha+jf_nezumi@0.3"), styles)
+    assert np.array_equal(same, 0.7 * a + 0.3 * b)  # the one-weight blend, bit for bit as before
+    split = kokoro.style_vectors(kokoro.parse_voice("jf_alpha+jf_nezumi@-0.5/1.5"), styles)
+    assert split.dtype == np.float32
+    assert np.allclose(split[..., :128], 1.5 * a[..., :128] - 0.5 * b[..., :128], atol=1e-6)  # past alpha
+    assert np.allclose(split[..., 128:], -0.5 * a[..., 128:] + 1.5 * b[..., 128:], atol=1e-6)  # past nezumi
+
+
+def test_spread_speakers_reach_past_the_training_styles_and_no_further_than_parse_voice_allows():
+    rng = np.random.default_rng(0)
+    styles = speech_training.kokoro_training_styles()
+    speakers = [kokoro.parse_voice(speech_training.spread_speaker(styles, rng)) for _ in range(400)]
+    assert all(s.first != s.second and s.styles <= set(styles) for s in speakers)
+    timbre = np.array([s.weight for s in speakers])
+    prosody = np.array([s.prosody_weight for s in speakers])
+    low, high = speech_training.SPREAD_WEIGHTS
+    assert low <= timbre.min() < -0.3 and 1.3 < timbre.max() <= high
+    assert low <= prosody.min() < -0.3 and 1.3 < prosody.max() <= high
+    assert abs(np.corrcoef(timbre, prosody)[0, 1]) < 0.15  # drawn apart: new pairings of timbre and prosody
 
 
 def test_no_natural_corpus_voice_reaches_training():

@@ -21,15 +21,29 @@ from __future__ import annotations
 
 import dataclasses
 import multiprocessing
+import os
 import sys
 import time
 
-import numpy as np
-from checks import print_checks
+from armcli.cli.app import PROCESS_ENVIRONMENT
 
-from armcli.speech.corpus import NATURAL_ENGINES, clip_audio, corpus_clips, engines_available
-from armcli.speech.recognizer import Recognizer, SpeechSettings, command_word, cut_utterances, likelier_command
-from armcli.speech.verifier import CommandVerifier
+# As in every armcli process (``armcli speech`` included): numpy's BLAS on one thread. With a thread per core
+# the perceptron's small products wait on spinning threads, and the recogniser would not run on one core.
+for _name, _value in PROCESS_ENVIRONMENT.items():
+    os.environ.setdefault(_name, _value)
+
+import numpy as np  # noqa: E402  (imports after the environment above)
+from checks import print_checks  # noqa: E402
+
+from armcli.speech.corpus import NATURAL_ENGINES, clip_audio, corpus_clips, engines_available  # noqa: E402
+from armcli.speech.recognizer import (  # noqa: E402
+    Recognizer,
+    SpeechSettings,
+    command_word,
+    cut_utterances,
+    likelier_command,
+)
+from armcli.speech.verifier import CommandVerifier  # noqa: E402
 
 MIN_CONFIDENCES = (0.5, 0.8, 0.9, 0.95, 0.97, 0.98, 0.985, 0.99, 0.995)
 #: How far the verifier's window is moved from the speech's centre to measure how much its verdicts depend

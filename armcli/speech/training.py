@@ -387,7 +387,10 @@ class Batch:
 #: unseen word strings ("hello robot") from passing as commands. The fourth speaks with natural voices
 #: (blends of Kokoro's two training styles, festival's ked): the synthetic voices alone left natural speech
 #: weak (a bare "pick" from every natural voice was rejected). Kokoro costs about 0.5 s of a core per clip,
-#: which is what keeps that batch small.
+#: which is what keeps that batch small. A fifth batch tried on 2026-12-23, 10,000 clips whose Kokoro speakers
+#: were spread past the two styles (``Batch(10000, 5, 0.0, coloured=True, phrase_share=0.3, natural_share=1.0,
+#: spread=True)`` in place of the fourth; an hour of 2 cores), did no better on the tuning half's unseen Kokoro
+#: voice (37 of 52 commands, 36 with its clips three times in the fit, against 38) and was not shipped.
 RECIPE = (
     Batch(36000, 1, 0.4),
     Batch(36000, 2, 0.6),
@@ -517,6 +520,7 @@ def train(
     batches = "; ".join(
         f"{b.clips} clips seed {b.seed} flite {b.flite_share:g}"
         + (f" natural {b.natural_share:g}" if b.natural_share else "")
+        + (" spread" if b.spread else "")
         + (" coloured" if b.coloured else "")
         + (f" phrases {b.phrase_share:g}" if b.phrase_share else "")
         for b in recipe

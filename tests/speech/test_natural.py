@@ -72,9 +72,21 @@ def test_no_natural_corpus_voice_reaches_training():
     halves = {(engine, voice): half for engine, voice, half in speech_corpus.NATURAL_VOICES}
     assert sorted(v for (e, v), half in halves.items() if half == "held") == ["jf_tebukuro", "jm_kumo", "joe"]
     assert [v for (e, v), half in halves.items() if half == "tune"] == ["jf_gongitsune"]  # unseen by training too
-    clips = speech_training.training_clips(
-        3000, 4, (["en-us"], ["m1"], ["kal"]), ["word"], ["kick"], 0.0, natural_share=1.0, natural=NATURAL
-    )
+    clips = [
+        clip
+        for spread in (False, True)
+        for clip in speech_training.training_clips(
+            3000,
+            4,
+            (["en-us"], ["m1"], ["kal"]),
+            ["word"],
+            ["kick"],
+            0.0,
+            natural_share=1.0,
+            natural=NATURAL,
+            spread=spread,
+        )
+    ]
     used = {(c.engine, c.voice) for c in clips}
     assert {e for e, _ in used} == {"kokoro", "festival"}  # every clip natural, no piper
     styles = set().union(*(kokoro.parse_voice(v).styles for e, v in used if e == "kokoro"))

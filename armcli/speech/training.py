@@ -459,7 +459,7 @@ def batch_key(batch: Batch, vocab: Vocabulary) -> str:
         recipe = recipe.replace(", spread=False", "")
     drawn_from = (vocab.voices, vocab.words, vocab.near_misses, MODEL_SHA256)
     drawn_from += (vocab.natural,) if batch.natural_share else ()
-    digest = hashlib.sha256(f"({recipe}, {repr(drawn_from)[1:]}".encode())
+    digest = hashlib.sha256(("(" + ", ".join([recipe, *map(repr, drawn_from)]) + ")").encode())
     return digest.hexdigest()[:20]
 
 

@@ -813,6 +813,14 @@ def speech(
             show_default=False,
         ),
     ] = None,
+    transcript: Annotated[
+        bool,
+        typer.Option(
+            "--transcript",
+            help="Also show the words pocketsphinx's grammar heard (the verdict does not use them; "
+            "recognition is slower).",
+        ),
+    ] = False,
     as_json: JsonOption = False,
 ) -> None:
     """Recognise the spoken grip commands ("pick", "pick it up", "drop", "drop it") in WAV files or live."""
@@ -824,12 +832,12 @@ def speech(
         if bool(files) == mic:
             raise ArmcliError("give WAV files or --mic (one of the two)")
         if mic:
-            heard = listen_live(min_confidence, chunk_ms / 1000.0)
+            heard = listen_live(min_confidence, chunk_ms / 1000.0, transcript)
             typer.echo("listening; Ctrl-C to stop", err=True)
             for h in heard:
                 typer.echo(json.dumps(heard_json(h)) if as_json else heard_line("mic", h))
             return
-        results = recognize_files(files or [], min_confidence, chunk_ms / 1000.0)
+        results = recognize_files(files or [], min_confidence, chunk_ms / 1000.0, transcript)
     if as_json:
         typer.echo(
             json.dumps([{"file": str(path), "utterances": [heard_json(h) for h in heard]} for path, heard in results])

@@ -2,20 +2,20 @@
 
 The recogniser listens the way a live microphone would deliver sound: 16 kHz mono 16-bit samples in
 chunks of any size. pocketsphinx's endpointer cuts the stream into utterances; when one ends, the whole
-utterance, with 0.4 s of the quiet before it, is judged twice:
+utterance, with 0.4 s of the quiet before it, goes to the command verifier (:mod:`armcli.speech.verifier`:
+speech embeddings and a perceptron trained on synthetic voices), which gives the probabilities of "pick",
+"drop" and anything else; a command is accepted when its probability reaches ``min_confidence`` (0.8) and
+beats "anything else". Its figures are in the README.
 
-* the command verifier (:mod:`armcli.speech.verifier`: speech embeddings and a perceptron trained on synthetic
-  voices) gives the probabilities of "pick", "drop" and anything else; a command is accepted when its
-  probability reaches ``min_confidence`` (0.8) and beats "anything else";
-* pocketsphinx decodes it with a grammar of the command phrases (``pick``, ``pick it up``, ``drop``,
-  ``drop it``) and of their competitors (every dictionary word one phone away from ``pick`` or ``drop``:
-  ``kick``, ``tick``, ``pink``, ``crop``, ...), which says what it heard; that is reported beside the
-  verdict, for whoever reads the transcript. The verdict is the verifier's alone; its figures are in the
-  README.
+On request (``transcribe=True``, ``armcli speech --transcript``) pocketsphinx also decodes each utterance
+with a grammar of the command phrases (``pick``, ``pick it up``, ``drop``, ``drop it``) and of their
+competitors (every dictionary word one phone away from ``pick`` or ``drop``: ``kick``, ``tick``, ``pink``,
+``crop``, ...), which says what it heard, for whoever reads the transcript. The verdict never reads it, and
+the decode takes about 40% of the time, so it is off by default.
 
 The command is known when the endpointer closes the utterance, so its latency (end of speech to command)
-is the endpointer's trailing window, measured in stream time; the whole recogniser runs about 30 times
-faster than real time on one core.
+is the endpointer's trailing window, measured in stream time; the recogniser runs more than 30 times faster
+than real time on one core (about 25 times with the transcript).
 
 Install with the ``speech`` extra (``pip install 'armcli[speech]'``); the core install does not need it.
 """
@@ -101,11 +101,11 @@ class Heard:
         0-1: the verifier's probability of ``candidate``.
     other_prob : float
         0-1: the verifier's probability that the utterance is no command.
-    grammar_text : str
+    grammar_text : str or None
         What pocketsphinx's grammar heard: a command phrase (or the start of one), a competitor word, or
-        nothing.
-    grammar_score : float
-        0-1: the grammar search's normalised path score.
+        nothing (``""``); ``None`` when the recogniser does not transcribe.
+    grammar_score : float or None
+        0-1: the grammar search's normalised path score; ``None`` when the recogniser does not transcribe.
     start_s, end_s : float
         Speech start and end as the endpointer placed them.
     known_s : float
@@ -116,8 +116,8 @@ class Heard:
     candidate: str
     confidence: float
     other_prob: float
-    grammar_text: str
-    grammar_score: float
+    grammar_text: str | None
+    grammar_score: float | None
     start_s: float
     end_s: float
     known_s: float
@@ -128,9 +128,9 @@ class Heard:
         return self.known_s - self.end_s
 
 
-def command_word(grammar_text: str) -> str:
+def command_word(grammar_text: str | None) -> str:
     """The command the grammar's text names (its first word, which may start a phrase cut short: "pick
-    it"), or ``""`` when a competitor won or nothing was heard."""
+    it"), or ``""`` when a competitor won, nothing was heard or nothing was transcribed."""
     first = grammar_text.split()[0] if grammar_text else ""
     return first if first in COMMAND_WORDS else ""
 
@@ -321,16 +321,19 @@ def likelier_command(probabilities) -> tuple[str, float, float]:
 
 
 class Recognizer:
-    """The verifier and the grammar search, built once and reused for every stream.
+    """The verifier (and the grammar search, when transcribing), built once and reused for every stream.
 
     Parameters
     ----------
     settings : SpeechSettings, optional
     verifier : armcli.speech.verifier.CommandVerifier, optional
         Default: the shipped one.
+    transcribe : bool
+        Also decode every utterance with the grammar and report what it heard (``Heard.grammar_text``);
+        the verdicts are the same either way.
     """
 
-    def __init__(self, settings: SpeechSettings | None = None, verifier=None):
+    def __init__(self, settings: SpeechSettings | None = None, verifier=None, transcribe: bool = False):
         from armcli.errors import VerifierError
         from armcli.speech.verifier import CommandVerifier
 
@@ -340,12 +343,14 @@ class Recognizer:
             self._verifier = verifier or CommandVerifier()
         except VerifierError as exc:
             raise SpeechError(str(exc)) from None
-        self._grammar = ps.Decoder(lm=None, jsgf=None, loglevel="FATAL", silprob=self.settings.silence_prob)
-        self._grammar.add_jsgf_string("grip", grip_grammar(competitor_words(dictionary_path())))
-        self._grammar.activate_search("grip")
-        # The front end keeps state between utterances (a decoder's first utterance comes out differently);
-        # every stream starts from the same state, so the same audio always gives the same result.
-        self._initial_cmn = self._grammar.get_cmn(False)
+        self._grammar = None
+        if transcribe:
+            self._grammar = ps.Decoder(lm=None, jsgf=None, loglevel="FATAL", silprob=self.settings.silence_prob)
+            self._grammar.add_jsgf_string("grip", grip_grammar(competitor_words(dictionary_path())))
+            self._grammar.activate_search("grip")
+            # The front end keeps state between utterances (a decoder's first utterance comes out
+            # differently); every stream starts from the same state, so the same audio gives the same text.
+            self._initial_cmn = self._grammar.get_cmn(False)
 
     def stream(self) -> SpeechStream:
         """A new stream that takes chunks of 16 kHz int16 samples."""
@@ -364,20 +369,13 @@ class Recognizer:
         return [self.judge(u) for u in cut_utterances(samples, self.settings, chunk_s)]
 
     def _reset(self) -> None:
-        self._grammar.reinit_feat()
-        self._grammar.set_cmn(self._initial_cmn)
+        if self._grammar is not None:
+            self._grammar.reinit_feat()
+            self._grammar.set_cmn(self._initial_cmn)
 
     def judge(self, utterance: Utterance) -> Heard:
         """The verdict on one utterance."""
-        # The grammar decodes the whole utterance at once so that cepstral mean normalisation is estimated
-        # on it (batch CMN): with live CMN the first words of a stream are judged against the model's
-        # initial mean, and half of the commands are lost.
-        grammar = self._grammar
-        grammar.start_utt()
-        grammar.process_raw(utterance.samples.tobytes(), full_utt=True)
-        grammar.end_utt()
-        best = grammar.hyp()
-        text, score = (best.hypstr, float(best.score)) if best is not None else ("", 0.0)
+        text, score = self._transcript(utterance) if self._grammar is not None else (None, None)
         candidate, confidence, other = likelier_command(self._verifier(utterance.samples))
         accepted = self.settings.accepts(confidence, other)
         return Heard(
@@ -391,6 +389,18 @@ class Recognizer:
             end_s=utterance.end_s,
             known_s=utterance.known_s,
         )
+
+    def _transcript(self, utterance: Utterance) -> tuple[str, float]:
+        """What the grammar heard in the utterance, and its score."""
+        # The grammar decodes the whole utterance at once so that cepstral mean normalisation is estimated
+        # on it (batch CMN): with live CMN the first words of a stream are judged against the model's
+        # initial mean, and half of the commands are lost.
+        grammar = self._grammar
+        grammar.start_utt()
+        grammar.process_raw(utterance.samples.tobytes(), full_utt=True)
+        grammar.end_utt()
+        best = grammar.hyp()
+        return (best.hypstr, float(best.score)) if best is not None else ("", 0.0)
 
 
 class SpeechStream:

@@ -48,6 +48,14 @@ def recognizer():
     return Recognizer()
 
 
+@pytest.fixture(scope="module")
+def transcriber():
+    require_speech()
+    from armcli.speech.recognizer import Recognizer
+
+    return Recognizer(transcribe=True)
+
+
 def spoken(text: str, engine: str = "flite", voice: str = "kal16") -> np.ndarray:
     return place_speech(synthesize(text, Voice(engine, voice)), 1.0, None, np.random.default_rng(0))
 
@@ -212,18 +220,32 @@ def test_silence_gives_nothing(recognizer):
 
 @pytest.mark.slow
 @needs_flite
-def test_streaming_in_any_chunk_size_gives_the_same_verdict(recognizer):
+def test_streaming_in_any_chunk_size_gives_the_same_verdict(transcriber):
     audio = np.concatenate([spoken("drop it"), spoken("hello robot"), spoken("pick", voice="rms")])
-    frame_s = recognizer.stream().frame_s
-    whole = recognizer.recognize(audio, chunk_s=frame_s)
+    frame_s = transcriber.stream().frame_s
+    whole = transcriber.recognize(audio, chunk_s=frame_s)
     assert [h.command for h in whole] == ["drop", "", "pick"]
     for chunk_s in (0.01, 0.02, 0.037, 0.5, len(audio) / SAMPLE_RATE_HZ):
-        again = recognizer.recognize(audio, chunk_s=chunk_s)
+        again = transcriber.recognize(audio, chunk_s=chunk_s)
         assert [(h.command, h.grammar_text, h.start_s, h.end_s) for h in again] == [
             (h.command, h.grammar_text, h.start_s, h.end_s) for h in whole
         ]
         # The verdict comes at the end of the chunk in which the endpointer closed the utterance.
         assert all(0 <= a.known_s - b.known_s < chunk_s + 1e-9 for a, b in zip(again, whole))
+
+
+@pytest.mark.slow
+@needs_flite
+def test_the_transcript_changes_no_verdict(recognizer, transcriber):
+    audio = np.concatenate([spoken("drop it"), spoken("hello robot"), spoken("pick", voice="rms"), spoken("kick")])
+    plain, transcribed = recognizer.recognize(audio), transcriber.recognize(audio)
+    assert [h.grammar_text for h in plain] == [None] * 4 and [h.grammar_score for h in plain] == [None] * 4
+    # The grammar hears flite's "kick" as "pick it"; the verifier rejects it all the same.
+    assert [h.grammar_text for h in transcribed] == ["drop it", "poke", "pick it", "pick it"]
+    assert [h.command for h in plain] == ["drop", "", "pick", ""]
+    assert all(0 < h.grammar_score < 1 for h in transcribed)
+    strip = [dataclasses.replace(h, grammar_text=None, grammar_score=None) for h in transcribed]
+    assert strip == plain
 
 
 @needs_flite
@@ -446,11 +468,17 @@ def test_speech_command_prints_what_it_heard(tmp_path):
     )
     assert result.exit_code == 0, result.output
     lines = result.output.splitlines()
-    assert "grammar heard " in lines[0] and " drop 1.00 -> drop, known at" in lines[0] and "s after speech)" in lines[0]
+    assert " s  drop 1.00 -> drop, known at" in lines[0] and "s after speech)" in lines[0]
+    assert "grammar" not in result.output
     assert "rejected" in lines[1] and lines[2].endswith("quiet.wav: no speech")
     data = json.loads(runner.invoke(app, ["speech", "--json", str(tmp_path / "drop.wav")]).output)
     [utterance] = data[0]["utterances"]
-    assert utterance["command"] == "drop" and utterance["latency_s"] <= 0.5
+    assert utterance["command"] == "drop" and utterance["latency_s"] <= 0.5 and utterance["heard"] is None
+    result = runner.invoke(app, ["speech", "--transcript", str(tmp_path / "drop.wav")])
+    assert "grammar heard 'drop it'  drop 1.00 -> drop" in result.output
+    data = json.loads(runner.invoke(app, ["speech", "--json", "--transcript", str(tmp_path / "drop.wav")]).output)
+    [utterance] = data[0]["utterances"]
+    assert utterance["heard"] == "drop it" and 0 < utterance["grammar_score"] < 1
 
 
 def test_speech_command_bad_input_is_one_line(tmp_path):

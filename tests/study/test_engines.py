@@ -6,6 +6,7 @@ from __future__ import annotations
 import os
 import signal
 import sys
+import threading
 from pathlib import Path
 
 import pytest
@@ -60,26 +61,36 @@ def test_a_dask_local_cluster_writes_the_same_bytes_as_the_local_pool(tmp_path):
     assert run_study(load_study(dask), engine="dask") == []  # resumable: nothing is missing
 
 
+def kill_the_first_busy_worker(watcher, killed: list, stop: threading.Event) -> None:
+    """Poll the scheduler until a worker holds a session, then SIGKILL that worker's process."""
+    while not stop.is_set():
+        processing = watcher.processing()
+        busy = [address for address, keys in processing.items() if keys]
+        if busy:
+            held = len(processing[busy[0]])  # counted before the kill: the scheduler then forgets the worker
+            pid = watcher.run(os.getpid, workers=[busy[0]])[busy[0]]
+            os.kill(pid, signal.SIGKILL)
+            killed.append((pid, held))
+            return
+        stop.wait(0.005)
+
+
 @pytest.mark.slow
 def test_a_worker_killed_mid_run_is_replaced_and_the_bytes_stay_the_same(tmp_path):
     local, dask = make_study(tmp_path / "local", count=6), make_study(tmp_path / "dask", count=6)
     run_study(load_study(local), workers=2)
-    killed = []
+    killed: list = []
     with local_cluster() as cluster, distributed.Client(cluster) as watcher:
-
-        def kill_a_busy_worker(done, total):
-            if killed:
-                return
-            processing = watcher.processing()
-            busy = [address for address, keys in processing.items() if keys]
-            if busy:
-                held = len(processing[busy[0]])  # counted before the kill: the scheduler then forgets the worker
-                pid = watcher.run(os.getpid, workers=[busy[0]])[busy[0]]
-                os.kill(pid, signal.SIGKILL)
-                killed.append((pid, held))
-
-        spec = load_study(dask)
-        done = run_study(spec, engine="dask", scheduler=cluster.scheduler_address, progress=kill_a_busy_worker)
+        # A thread watches the scheduler, not the progress callback: that only runs when a session is
+        # written, and a quick run could write every session before the first callback found a busy worker.
+        stop = threading.Event()
+        killer = threading.Thread(target=kill_the_first_busy_worker, args=(watcher, killed, stop), daemon=True)
+        killer.start()
+        try:
+            done = run_study(load_study(dask), engine="dask", scheduler=cluster.scheduler_address)
+        finally:
+            stop.set()
+            killer.join()
     assert killed and killed[0][1] >= 1  # a worker died while it held a session
     assert len(done) == 12
     assert session_bytes(dask) == session_bytes(local)

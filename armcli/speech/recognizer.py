@@ -15,7 +15,7 @@ the decode takes about 40% of the time, so it is off by default.
 
 The command is known when the endpointer closes the utterance, so its latency (end of speech to command)
 is the endpointer's trailing window, measured in stream time; the recogniser runs more than 30 times faster
-than real time on one core (about 25 times with the transcript).
+than real time on one core (about 28 times with the transcript).
 
 Install with the ``speech`` extra (``pip install 'armcli[speech]'``); the core install does not need it.
 """

@@ -50,13 +50,21 @@ HELD_OUT_WORDS = ("sick", "click", "stock", "prop", "pickle", "hello", "open it"
 ESPEAK_VOICES = ("en-us", "en-us+m3", "en-us+f2", "en-us+m7", "en-us+f4", "en-gb-x-rp", "en-us+klatt", "en-us-nyc+m2")
 FLITE_VOICES = ("kal16", "awb", "rms", "slt")
 #: Natural voices, (engine, voice, half): each its own speaker, none of them heard by training. Held out:
-#: two of Kokoro's style vectors that training never blends, and piper's joe; tuning: a third Kokoro style
-#: (so that the tuning half, too, measures a voice training never heard).
+#: two of Kokoro's Japanese-package styles, piper's joe, and the first (alphabetically) of Kokoro's American
+#: and British, female and male English speakers; tuning: a third Japanese-package style and the second
+#: American female and male (so that the tuning half, too, measures voices training never heard). Training
+#: blends none of them. (New voices go at the end: each voice's clips come from its place in this list.)
 NATURAL_VOICES = (
     ("kokoro", "jf_gongitsune", "tune"),
     ("kokoro", "jf_tebukuro", "held"),
     ("kokoro", "jm_kumo", "held"),
     ("piper", "joe", "held"),
+    ("kokoro", "af_aoede", "tune"),
+    ("kokoro", "am_echo", "tune"),
+    ("kokoro", "af_alloy", "held"),
+    ("kokoro", "am_adam", "held"),
+    ("kokoro", "bf_alice", "held"),
+    ("kokoro", "bm_daniel", "held"),
 )
 NATURAL_ENGINES = ("kokoro", "piper")
 NOISES = ("white", "pink", "brown", "hum", "bursts")

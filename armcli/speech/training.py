@@ -205,9 +205,10 @@ def training_clips(
             engine, voice = natural[int(rng.integers(len(natural)))]
             if voice == "*" and spread:
                 voice = spread_speaker(styles, rng)
-            elif voice == "*":  # a new speaker: two training styles mixed
+            elif voice == "*":  # one of Kokoro's speakers, or a new one: two training styles mixed
                 first, second = (styles[int(k)] for k in rng.integers(len(styles), size=2))
-                voice = first if first == second else f"{first}+{second}@{rng.uniform(0.1, 0.9):.2f}"
+                plain = first == second or rng.random() < PLAIN_SPEAKER_SHARE
+                voice = first if plain else f"{first}+{second}@{rng.uniform(0.1, 0.9):.2f}"
             warps = (0.8, 1.25)  # down to a lower, longer vocal tract than the (mostly female) styles have
         elif flite and rng.random() < flite_share:
             engine, voice, warps = "flite", flite[int(rng.integers(len(flite)))], (0.8, 1.3)
@@ -244,6 +245,10 @@ def training_clips(
         )
     return clips
 
+
+#: The share of natural Kokoro clips spoken by one training style as it is (a whole speaker, as people are);
+#: the rest are blends of two, speakers between them.
+PLAIN_SPEAKER_SHARE = 0.5
 
 #: A spread speaker's timbre and prosody weights (0 and 1: the two styles; beyond: past them).
 SPREAD_WEIGHTS = (-0.5, 1.5)
@@ -458,7 +463,7 @@ def batch_key(batch: Batch, vocab: Vocabulary) -> str:
     if not batch.spread:  # (so that the keys of batches made before ``spread`` existed still hold)
         recipe = recipe.replace(", spread=False", "")
     drawn_from = (vocab.voices, vocab.words, vocab.near_misses, MODEL_SHA256)
-    drawn_from += (vocab.natural,) if batch.natural_share else ()
+    drawn_from += (vocab.natural, kokoro_training_styles()) if batch.natural_share else ()
     digest = hashlib.sha256(("(" + ", ".join([recipe, *map(repr, drawn_from)]) + ")").encode())
     return digest.hexdigest()[:20]
 

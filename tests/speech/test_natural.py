@@ -25,18 +25,40 @@ def test_kokoro_voices_are_styles_or_blends_of_two():
     assert blend == kokoro.KokoroVoice("jf_alpha", "jf_nezumi", 0.35) and blend.styles == {"jf_alpha", "jf_nezumi"}
     split = kokoro.parse_voice("jf_alpha+jf_nezumi@-0.4/1.3")
     assert split == kokoro.KokoroVoice("jf_alpha", "jf_nezumi", -0.4, 1.3)
+    assert kokoro.parse_voice("bm_george+af_heart@0.5").styles == {"bm_george", "af_heart"}  # English speakers
     for bad in (
-        "af_heart",
+        "af_nobody",
         "jf_alpha+",
         "jf_alpha+jm_kumo",
         "jf_alpha+jm_kumo@2.5",
         "jf_alpha+jm_kumo@-1.5",
         "jf_alpha+jm_kumo@0.5/3",
         "jf_alpha+jm_kumo@0.5/",
-        "jf_alpha+af_bella@0.5",
+        "jf_alpha+xf_bella@0.5",
     ):
         with pytest.raises(SynthError, match="unknown Kokoro voice"):
             kokoro.parse_voice(bad)
+
+
+def test_british_speakers_get_british_phonemes():
+    assert kokoro.accent(kokoro.parse_voice("bm_daniel")) == "en-gb"
+    assert kokoro.accent(kokoro.parse_voice("bf_alice+af_heart@0.3")) == "en-gb"  # the first style's accent
+    assert {kokoro.accent(kokoro.parse_voice(v)) for v in ("af_heart", "am_adam", "jf_alpha")} == {"en-us"}
+    assert len(kokoro.ENGLISH_STYLES) == len(set(kokoro.ENGLISH_STYLES)) == 28
+
+
+def test_english_styles_are_checked_when_they_load(tmp_path):
+    rng = np.random.default_rng(1)
+    for name in kokoro.ENGLISH_STYLES:
+        rng.standard_normal((510, 1, 256)).astype("<f4").tofile(tmp_path / f"{name}.bin")
+    with pytest.raises(SynthError, match="not kokoro-js 1.2.1's English styles"):
+        kokoro.english_styles(tmp_path)
+    (tmp_path / "am_adam.bin").write_bytes(b"short")
+    with pytest.raises(SynthError, match=r"am_adam\.bin: 5 bytes, not a Kokoro style vector"):
+        kokoro.english_styles(tmp_path)
+    (tmp_path / "am_adam.bin").unlink()
+    with pytest.raises(SynthError, match=r"am_adam\.bin: cannot read"):
+        kokoro.english_styles(tmp_path)
 
 
 def test_a_blend_weights_the_timbre_and_prosody_halves_of_the_style_vectors_apart():
@@ -69,9 +91,19 @@ def test_no_natural_corpus_voice_reaches_training():
     corpus_styles = {voice for engine, voice, _ in speech_corpus.NATURAL_VOICES if engine == "kokoro"}
     assert {"jf_tebukuro", "jm_kumo"} <= corpus_styles  # the held-out speakers
     assert set(speech_training.kokoro_training_styles()) == set(kokoro.STYLES) - corpus_styles
+    assert len(speech_training.kokoro_training_styles()) == 24  # 22 English speakers, 2 of the Japanese package
     halves = {(engine, voice): half for engine, voice, half in speech_corpus.NATURAL_VOICES}
-    assert sorted(v for (e, v), half in halves.items() if half == "held") == ["jf_tebukuro", "jm_kumo", "joe"]
-    assert [v for (e, v), half in halves.items() if half == "tune"] == ["jf_gongitsune"]  # unseen by training too
+    assert sorted(v for (e, v), half in halves.items() if half == "held") == [
+        "af_alloy",
+        "am_adam",
+        "bf_alice",
+        "bm_daniel",
+        "jf_tebukuro",
+        "jm_kumo",
+        "joe",
+    ]
+    tuning = ["jf_gongitsune", "af_aoede", "am_echo"]
+    assert [v for (e, v), half in halves.items() if half == "tune"] == tuning  # unseen by training too
     clips = [
         clip
         for spread in (False, True)
@@ -92,6 +124,8 @@ def test_no_natural_corpus_voice_reaches_training():
     styles = set().union(*(kokoro.parse_voice(v).styles for e, v in used if e == "kokoro"))
     assert styles == set(speech_training.kokoro_training_styles())
     assert sum("+" in v for e, v in used) > 100  # blends: many new speakers, not two
+    whole = ["+" not in c.voice for c in clips[:3000] if c.engine == "kokoro"]  # (the blends, not spread)
+    assert 0.45 < np.mean(whole) < 0.6  # PLAIN_SPEAKER_SHARE: half are one of Kokoro's speakers as it is
     corpus_voices = {(c.engine, c.voice) for c in speech_corpus.corpus_clips(("espeak", "flite", "kokoro", "piper"))}
     assert not used & corpus_voices
 

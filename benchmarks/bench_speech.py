@@ -125,7 +125,7 @@ def print_table(table, groups, title):
     """One half's table: per voice group, commands recognised and false commands on other words and noise."""
     print(f"\n{title}")
     print(f"{'voices':9} {'commands':>14} {'phrases':>8} {'false on others':>16} {'false on noise':>15}")
-    for name in groups + ("all",):
+    for name in [g for g in groups if any(key[0] == g for key in table)] + ["all"]:
         hit, false, noise, command, other, noises = rates(table, name)
         phrases = table.get((name, "phrase"), [0, 0])
         print(
@@ -134,20 +134,44 @@ def print_table(table, groups, title):
         )
 
 
+def threshold_sweep(tune, heard, default):
+    """Print the tuning half's trade-off of the verifier's threshold; returns (commands, -false, settings) of
+    the thresholds with <= 2% false commands on other words and none on noise."""
+    print("\ntuning half: min confidence -> commands recognised, false commands on other words, on noise")
+    allowed = []
+    for confidence in MIN_CONFIDENCES:
+        settings = dataclasses.replace(default, min_confidence=confidence)
+        hit, false, noise, *_ = rates(score(tune, verdicts(heard, settings)))
+        mark = "  (default)" if settings == default else ""
+        print(f"  {confidence:.3f}  {hit:6.1%} {false:6.1%} {noise:3}{mark}")
+        if false <= 0.02 and noise == 0:
+            allowed.append((hit, -false, settings))
+    return allowed
+
+
 def compare(paths, clips, audio, groups) -> int:
-    """The tuning-half and held-out tables of each weights file at the default settings."""
+    """Each weights file's tables: the tuning half at the default settings and its threshold trade-off, and
+    the held-out half at the default settings and at the best threshold the tuning half allows."""
     default = SpeechSettings()
+    tune = [c for c in clips if c.half == "tune"]
+    held = [c for c in clips if c.half == "held"]
     for path in paths:
         try:
             weights = read_weights(path)
         except VerifierError as exc:
             print(f"error: {exc}")
             return 2
-        recognizer = Recognizer(default, CommandVerifier(weights))
-        said = {clip.name: [h.command for h in recognizer.recognize(audio[clip.name]) if h.command] for clip in clips}
+        recognizer = Recognizer(dataclasses.replace(default, min_confidence=0.0), CommandVerifier(weights))
+        heard = {clip.name: recognizer.recognize(audio[clip.name]) for clip in clips}
         print(f"\n== {path}: {weights.description}")
-        for half in ("tune", "held"):
-            print_table(score([c for c in clips if c.half == half], said), groups, f"{half} half, default settings")
+        print_table(score(tune, verdicts(heard, default)), groups, "tuning half, default settings")
+        allowed = threshold_sweep(tune, heard, default)
+        print_table(score(held, verdicts(heard, default)), groups, "held-out half, default settings")
+        if allowed:
+            best = max(allowed, key=lambda a: a[:2])[2]
+            title = f"the best threshold with <= 2% false on the tuning half ({best.min_confidence:g})"
+            print_table(score(tune, verdicts(heard, best)), groups, f"tuning half, {title}")
+            print_table(score(held, verdicts(heard, best)), groups, f"held-out half, {title}")
     return 0
 
 
@@ -190,15 +214,7 @@ def main(argv: list[str]) -> int:
     transcribed_wall = time.perf_counter() - start
     held_seconds = sum(len(audio[c.name]) for c in held) / 16000
 
-    print("\ntuning half: min confidence -> commands recognised, false commands on other words, on noise")
-    allowed = []
-    for confidence in MIN_CONFIDENCES:
-        settings = dataclasses.replace(default, min_confidence=confidence)
-        hit, false, noise, *_ = rates(score(tune, verdicts(heard, settings)))
-        mark = "  (default)" if settings == default else ""
-        print(f"  {confidence:.3f}  {hit:6.1%} {false:6.1%} {noise:3}{mark}")
-        if false <= 0.02 and noise == 0:
-            allowed.append((hit, -false, settings))
+    allowed = threshold_sweep(tune, heard, default)
 
     def held_out(settings, title, said=None):
         table = score(held, said or verdicts(heard, settings))

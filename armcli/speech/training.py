@@ -1,7 +1,7 @@
 """Training the grip-command verifier (:mod:`armcli.speech.verifier`) on synthetic voices.
 
 Every training clip is drawn from a seed: an espeak-ng voice (an English accent with one of espeak-ng's
-voice variants), a flite voice, or a natural voice (a blend of two of Kokoro's training styles, or
+voice variants), a flite voice, or a natural voice (one of Kokoro's training speakers, a blend of two, or
 festival's ked), a rate, a pitch, a vocal-tract warp and a signal-to-noise ratio, saying a command phrase,
 another word (near misses of "pick" and "drop" and a sample of the dictionary), a string of such words, or
 nothing (noise); some are coloured by a random spectral tilt and resonances, as another voice or microphone
@@ -15,8 +15,8 @@ Nothing of the speech corpus's held-out half is used: none of its voices (their 
 accents only it uses, its flite voices), none of its held-out words, and none of the corpus's natural voices
 (its Kokoro styles, held out or tuning, and piper's joe).
 
-Run with ``make speech-model`` (about 67 minutes on 2 cores: the three synthetic batches 45, the natural
-batch 18, the fit 4), which rewrites ``armcli/data/models/grip_verifier.npz``; needs espeak-ng, flite,
+Run with ``make speech-model`` (about 105 minutes on 2 cores: the three synthetic batches 45, the natural
+batch 54, the fit 5), which rewrites ``armcli/data/models/grip_verifier.npz``; needs espeak-ng, flite,
 festival, the ``speech`` and ``voices`` extras. ``--cache`` keeps each batch's embeddings, so that a
 changed recipe makes only its new batches.
 """
@@ -391,16 +391,16 @@ class Batch:
 #: words (the third) each left the tuning half's figures about where they were, but the third stopped
 #: unseen word strings ("hello robot") from passing as commands. The fourth speaks with natural voices
 #: (blends of Kokoro's two training styles, festival's ked): the synthetic voices alone left natural speech
-#: weak (a bare "pick" from every natural voice was rejected). Kokoro costs about 0.5 s of a core per clip,
-#: which is what keeps that batch small. A fifth batch tried on 2026-12-23, 10,000 clips whose Kokoro speakers
-#: were spread past the two styles (``Batch(10000, 5, 0.0, coloured=True, phrase_share=0.3, natural_share=1.0,
-#: spread=True)`` in place of the fourth; an hour of 2 cores), did no better on the tuning half's unseen Kokoro
-#: voice (37 of 52 commands, 36 with its clips three times in the fit, against 38) and was not shipped.
+#: weak (a bare "pick" from every natural voice was rejected). The first natural batch (``Batch(4000, 4, ...)``)
+#: had only the Japanese package's two training styles; a batch whose Kokoro speakers were spread past those two
+#: (``Batch(10000, 5, ..., spread=True)``, 2026-12-23) did no better. The natural batch now (``seed 6``) speaks
+#: with Kokoro's 22 English training speakers and the two Japanese-package styles, whole or blended, and
+#: festival's ked: 10,000 clips, 54 minutes of 2 cores (a Kokoro clip costs about 0.5 s of a core).
 RECIPE = (
     Batch(36000, 1, 0.4),
     Batch(36000, 2, 0.6),
     Batch(30000, 3, 0.6, coloured=True, phrase_share=0.3),
-    Batch(4000, 4, 0.0, coloured=True, phrase_share=0.3, natural_share=1.0),
+    Batch(10000, 6, 0.0, coloured=True, phrase_share=0.3, natural_share=1.0),
 )
 
 
@@ -488,8 +488,9 @@ def cached_batch_examples(
 
 
 #: How many times the natural-voice batches' utterances enter the fit: they are few (a Kokoro clip costs
-#: about 0.5 s of a core) next to the synthetic voices' 100,000.
-NATURAL_REPEAT = 1
+#: about 0.5 s of a core) next to the synthetic voices' 100,000. Twice found more commands on the tuning half
+#: than once (at the best threshold of both, 0.9: 94 of 116 with 7 of 696 false, against 89 with 6).
+NATURAL_REPEAT = 2
 
 
 def train(

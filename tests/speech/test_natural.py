@@ -162,6 +162,16 @@ def test_kokoro_speaks_english_the_same_every_time():
 
 
 @pytest.mark.slow
+@needs_kokoro
+def test_the_english_speakers_speak_with_their_own_accents():
+    american, british = kokoro.speak("drop it", "am_adam"), kokoro.speak("drop it", "bm_daniel")
+    for audio in (american, british):
+        assert audio.dtype == np.int16 and 0.3 < len(audio) / 16000 < 2.5 and np.abs(audio).max() > 3000
+    assert np.array_equal(british, kokoro.speak("drop it", "bm_daniel"))
+    assert kokoro.phonemes("drop it", "en-gb") != kokoro.phonemes("drop it", "en-us")  # the British vowel
+
+
+@pytest.mark.slow
 @pytest.mark.skipif(shutil.which("text2wave") is None, reason="festival is not installed")
 def test_festival_ked_speaks_at_its_rate():
     normal = synthesize("drop it", Voice("festival", "ked", 1.0))

@@ -389,13 +389,13 @@ class Batch:
 
 #: The shipped verifier's training clips. More flite (the second batch) and coloured speech with strings of
 #: words (the third) each left the tuning half's figures about where they were, but the third stopped
-#: unseen word strings ("hello robot") from passing as commands. The fourth speaks with natural voices
-#: (blends of Kokoro's two training styles, festival's ked): the synthetic voices alone left natural speech
-#: weak (a bare "pick" from every natural voice was rejected). The first natural batch (``Batch(4000, 4, ...)``)
-#: had only the Japanese package's two training styles; a batch whose Kokoro speakers were spread past those two
-#: (``Batch(10000, 5, ..., spread=True)``, 2026-12-23) did no better. The natural batch now (``seed 6``) speaks
-#: with Kokoro's 22 English training speakers and the two Japanese-package styles, whole or blended, and
-#: festival's ked: 10,000 clips, 54 minutes of 2 cores (a Kokoro clip costs about 0.5 s of a core).
+#: unseen word strings ("hello robot") from passing as commands. The fourth speaks with natural voices: the
+#: synthetic voices alone left natural speech weak (a bare "pick" from every natural voice was rejected).
+#: The first natural batch (``Batch(4000, 4, ...)``) had only the Japanese package's two training styles; a
+#: batch whose Kokoro speakers were spread past those two (``Batch(10000, 5, ..., spread=True)``, 2026-12-23)
+#: did no better. The natural batch now (seed 6) speaks with Kokoro's 22 English training speakers and the
+#: two Japanese-package styles, whole or blended, and festival's ked: 10,000 clips, 54 minutes of 2 cores (a
+#: Kokoro clip costs about 0.5 s of a core).
 RECIPE = (
     Batch(36000, 1, 0.4),
     Batch(36000, 2, 0.6),

@@ -25,7 +25,6 @@ import hashlib
 import importlib.resources
 import importlib.util
 import json
-import os
 import re
 import shutil
 import subprocess
@@ -37,6 +36,7 @@ import numpy as np
 
 from armcli.errors import SynthError
 from armcli.speech.audio import to_16k
+from armcli.speech.local import made_beside
 
 #: The package's speaker style vectors: (510 token counts, 1, 256) each.
 JAPANESE_STYLES = ("jf_alpha", "jf_gongitsune", "jf_nezumi", "jf_tebukuro", "jm_kumo")
@@ -128,13 +128,7 @@ def style_vectors(voice: KokoroVoice, styles: dict) -> np.ndarray:
 def english_voices_folder() -> Path | None:
     """The folder of the English style vectors: ``$ARMCLI_KOKORO_VOICES``, else ``.kokoro-voices`` in the
     working folder or beside armcli's checkout; None when there is none."""
-    named = os.environ.get(VOICES_FOLDER_VARIABLE)
-    if named:
-        return Path(named)
-    for root in (Path.cwd(), Path(__file__).resolve().parents[2]):
-        if (root / ".kokoro-voices").is_dir():
-            return root / ".kokoro-voices"
-    return None
+    return made_beside(".kokoro-voices", VOICES_FOLDER_VARIABLE)
 
 
 def available() -> bool:

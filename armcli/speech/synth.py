@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import dataclasses
 import io
-import os
 import shutil
 import subprocess
 import tempfile
@@ -25,6 +24,7 @@ import numpy as np
 from armcli.errors import SynthError
 from armcli.sim.participants import STREAM_VOICE, participant_rng
 from armcli.speech.audio import SAMPLE_RATE_HZ, decode_wav, to_16k
+from armcli.speech.local import made_beside
 from armcli.speech.recognizer import Recognizer
 
 PROGRAMS = {"espeak": "espeak-ng", "flite": "flite", "festival": "text2wave", "piper": "piper", "kokoro": "kokoro"}
@@ -62,14 +62,7 @@ class Voice:
 def piper_python() -> Path | None:
     """The Python of piper's environment: ``$ARMCLI_PIPER_PYTHON``, else ``.venv-piper`` in the working
     folder or beside armcli's checkout; None when there is none."""
-    named = os.environ.get(PIPER_PYTHON_VARIABLE)
-    if named:
-        return Path(named)
-    for root in (Path.cwd(), Path(__file__).resolve().parents[2]):
-        candidate = root / ".venv-piper" / "bin" / "python"
-        if candidate.exists():
-            return candidate
-    return None
+    return made_beside(".venv-piper/bin/python", PIPER_PYTHON_VARIABLE)
 
 
 def available(engine: str) -> bool:

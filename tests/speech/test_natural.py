@@ -6,6 +6,7 @@ from __future__ import annotations
 import dataclasses
 import importlib.util
 import shutil
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -222,3 +223,15 @@ def test_a_batch_is_cached_and_reused(tmp_path, monkeypatch):
         natural, vocab
     )
     assert saved.name.startswith("batch-5-")
+
+
+def test_what_make_speech_voices_made_is_found_by_its_variable_or_beside_the_checkout(tmp_path, monkeypatch):
+    from armcli.speech.local import made_beside
+
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.delenv("ARMCLI_TEST_FOLDER", raising=False)
+    assert made_beside(".no-such-folder-anywhere", "ARMCLI_TEST_FOLDER") is None
+    (tmp_path / ".made").mkdir()
+    assert made_beside(".made", "ARMCLI_TEST_FOLDER") == tmp_path / ".made"  # the working folder
+    monkeypatch.setenv("ARMCLI_TEST_FOLDER", "/elsewhere/voices")
+    assert made_beside(".made", "ARMCLI_TEST_FOLDER") == Path("/elsewhere/voices")  # the variable wins

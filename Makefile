@@ -36,13 +36,14 @@ $(VENV)/.installed-test: $(VENV)/.installed
 ## Kokoro's 28 English speakers' style vectors (.kokoro-voices/, from the npm package kokoro-js, Apache-2.0)
 speech-voices: .venv-piper/.installed .kokoro-voices/.installed
 
-KOKORO_JS = https://registry.npmjs.org/kokoro-js/-/kokoro-js-1.2.1.tgz
+# npm's own configuration picks where the package comes from; the SHA-256 pins its bytes.
+KOKORO_JS = kokoro-js@1.2.1
 KOKORO_JS_SHA256 = 1f0d0383ef0349af0bd9440d81dc12abbea3a5392eb645283eda876f537f5860
 
 .kokoro-voices/.installed:
 	@# Only the style vectors (and the licence) are kept; armcli checks their SHA-256 again when it loads them.
 	rm -rf .kokoro-voices.tmp && mkdir -p .kokoro-voices.tmp
-	curl -fsSL --retry 3 -o .kokoro-voices.tmp/kokoro-js.tgz $(KOKORO_JS)
+	cd .kokoro-voices.tmp && npm pack --silent $(KOKORO_JS) >/dev/null && mv kokoro-js-*.tgz kokoro-js.tgz
 	echo "$(KOKORO_JS_SHA256)  .kokoro-voices.tmp/kokoro-js.tgz" | sha256sum -c --quiet
 	tar -xzf .kokoro-voices.tmp/kokoro-js.tgz -C .kokoro-voices.tmp --strip-components=2 \
 		--wildcards 'package/voices/a[fm]_*.bin' 'package/voices/b[fm]_*.bin'

@@ -17,8 +17,7 @@ from checks import print_checks
 
 from armcli.formats.population import load_population
 from armcli.formats.toml_files import load_arm, load_world
-from armcli.sim.session import SessionConfig, run_session
-from armcli.sim.tasks import TaskRules
+from armcli.study.build import build_session, run_plan
 
 PARTICIPANTS = [f"P{i:02d}" for i in range(1, 7)]
 SEED = 20261214
@@ -36,8 +35,10 @@ def simulated_seconds(job: tuple[str, int, str]) -> float:
     """One scripted session (interface, task, participant) in a worker process; its simulated time, s."""
     interface, task, participant = job
     arm, layout, population = _inputs()
-    config = SessionConfig(interface, TaskRules(task, 15, 60.0), participant, SEED)
-    return run_session(arm, layout, config, population=population).simulated_s
+    plan = build_session(
+        interface, arm=arm, world=layout, task=task, participant=participant, seed=SEED, population=population
+    )
+    return run_plan(plan).simulated_s
 
 
 def on_two_cores() -> dict[tuple[str, int], float]:
@@ -65,9 +66,11 @@ def main() -> int:
         wall = simulated = 0.0
         times, successes, trials = [], 0, 0
         for participant in PARTICIPANTS:
-            config = SessionConfig(interface, TaskRules(task, 15, 60.0), participant, SEED)
+            plan = build_session(
+                interface, arm=arm, world=layout, task=task, participant=participant, seed=SEED, population=population
+            )
             start = time.perf_counter()
-            result = run_session(arm, layout, config, population=population)
+            result = run_plan(plan)
             wall += time.perf_counter() - start
             simulated += result.simulated_s
             successes += sum(r.success for r in result.trials)

@@ -339,7 +339,41 @@ def cases() -> list[Case]:
         "array": ("[1, 2]\n", "expected a JSON object"),
         "deep-json": ("[" * 100000 + "]" * 100000 + "\n", "JSON nested too deep"),
         "format": (recording(head=header(format="other")), "not an armcli recording"),
-        "version": (recording(head=header(version=2)), "schema version"),
+        "version": (recording(head=header(version=3)), "schema version"),
+        "settings-broken": (recording(head=header(settings={"step_m": -1})), "header 'settings'"),
+        "settings-missing": (recording(head={k: v for k, v in header().items() if k != "settings"}), "'settings'"),
+        "segments-empty": (recording(head=header(segments=[])), "lists no segment"),
+        "segment-source": (
+            recording(head=header(segments=[{"source": "alien", "device": "x", "first_trial": 1}])),
+            "segment.source",
+        ),
+        "segments-gap": (
+            recording(
+                head=header(
+                    segments=[
+                        {"source": "human", "device": "x", "first_trial": 1, "trials": 0},
+                        {"source": "scripted", "device": "y", "first_trial": 3},
+                    ]
+                )
+            ),
+            "does not follow",
+        ),
+        "segment-line-wrong": (
+            recording({"t": 0.0, "type": "segment", "segment": 5}),
+            "expected segment 2's line",
+        ),
+        "segments-fewer-than-header": (
+            recording(
+                head=header(
+                    segments=[
+                        {"source": "human", "device": "x", "first_trial": 1, "trials": 0},
+                        {"source": "scripted", "device": "y", "first_trial": 1},
+                    ]
+                )
+            ),
+            "holds 1 segment(s) of events; its header lists 2",
+        ),
+        "practice-bad": (recording(head=header(practice=[1])), "header field 'practice'"),
         "no-interface": (recording(head={k: v for k, v in header().items() if k != "interface"}), "interface"),
         "interface-unknown": (recording(head={**header(), "interface": "mouse"}), "unknown interface"),
         "dt-tiny": (recording(head=header(dt_s=1e-300)), "time step must be in [0.0001, 0.1] s"),

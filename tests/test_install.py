@@ -64,3 +64,29 @@ def test_the_wheel_runs_from_outside_the_checkout(installed, tmp_path):
         )
         assert session.returncode == 0, session.stderr
         assert len(json.loads(session.stdout)) == 1
+
+
+#: Package registries' hosts, spelled in pieces so that this file holds none of them whole: the project
+#: fetches through the tools' own configuration (pip, npm pack, apt-get), never by a registry's address.
+REGISTRY_HOSTS = ["registry." + "npmjs.org", "pypi." + "org", "files." + "pythonhosted.org", "deb." + "debian.org"]
+
+
+def registry_addresses(paths, root: Path = ROOT) -> list[str]:
+    """``file: host`` for each file (named from ``root``) that names a registry's host."""
+    found = []
+    for path in paths:
+        try:
+            text = path.read_text(encoding="utf-8")
+        except (UnicodeDecodeError, OSError):
+            continue
+        found += [f"{path.relative_to(root)}: {host}" for host in REGISTRY_HOSTS if host in text]
+    return found
+
+
+def test_no_registry_address_in_the_project(tmp_path):
+    tracked = subprocess.run(["git", "ls-files"], cwd=ROOT, capture_output=True, text=True, check=True).stdout.split()
+    assert registry_addresses([ROOT / name for name in tracked if (ROOT / name).is_file()]) == []
+    # the check can fail: a Makefile that downloads by a registry's URL
+    bad = tmp_path / "Makefile"
+    bad.write_text("curl -o x.tgz https://" + REGISTRY_HOSTS[0] + "/kokoro-js/-/kokoro-js-1.2.1.tgz\n")
+    assert registry_addresses([bad], tmp_path) == [f"Makefile: {REGISTRY_HOSTS[0]}"]

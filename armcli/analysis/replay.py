@@ -1,8 +1,8 @@
-"""A session's replay as frames for a viewer: the session is run again from its recording (the code path of
-``armcli session --recording``, so what is shown is what was measured), sampled at a fixed rate.
+"""A session's replay as frames for a viewer: the session is run again from its recording's plan (the
+session builder's, as ``armcli session --recording`` runs it, so what is shown is what was measured),
+sampled at a fixed rate. A continued session's segments play one after the other on one timeline.
 
-Pure: a recording's events in, plain lists out (positions in mm and angles in mrad, as integers, so that
-the page stays small).
+A plan in, plain lists out (positions in mm and angles in mrad, as integers, so that the page stays small).
 """
 
 from __future__ import annotations
@@ -11,13 +11,13 @@ import math
 
 from armcli.events import Gesture, HandSample, JoyAxis, JoyButton, KeyDown, KeyUp, Speech
 from armcli.interfaces.depth import DepthSettings, cell_of
-from armcli.kinematics import ArmSpec, joint_positions
-from armcli.sim.layout import WorldLayout
-from armcli.sim.session import SessionConfig, run_session
+from armcli.kinematics import joint_positions
+from armcli.study.build import SessionPlan, run_plan
 
 
-def replay_frames(arm: ArmSpec, layout: WorldLayout, config: SessionConfig, events: list, fps: float = 30.0) -> dict:
-    """Run the session from ``events`` and sample it ``fps`` times a second.
+def replay_frames(plan: SessionPlan, fps: float = 30.0) -> dict:
+    """Run the session of a replay ``plan`` (:func:`armcli.study.build.plan_replay`) and sample it ``fps``
+    times a second; each later segment's times follow on from the end of the one before.
 
     Returns a mapping for the page: ``frames`` (t s, trial, the elbow, wrist and end effector and the ball in
     mm, the object's centre in mm or None, carrying, the joint angles in mrad, and the index of the input shown
@@ -26,11 +26,19 @@ def replay_frames(arm: ArmSpec, layout: WorldLayout, config: SessionConfig, even
     """
     if not 1.0 <= fps <= 120.0:
         raise ValueError(f"fps must be from 1 to 120, got {fps!r}")
+    if plan.replayed is None:
+        raise ValueError("replay_frames replays a recording's plan (plan_replay)")
+    arm, layout, config = plan.arm, plan.layout, plan.config
     period = 1.0 / fps
     samples: list[dict] = []
     next_t = [0.0]
+    clock = {"last": 0.0, "offset": 0.0}  # a segment's time starts from 0: it follows on from the last tick
 
     def observe(t, trial, controller, world):
+        if t < clock["last"]:
+            clock["offset"] += clock["last"]
+        clock["last"] = t
+        t += clock["offset"]
         if t + 1e-9 < next_t[0]:
             return False
         next_t[0] += period
@@ -52,24 +60,32 @@ def replay_frames(arm: ArmSpec, layout: WorldLayout, config: SessionConfig, even
         )
         return False
 
-    result = run_session(arm, layout, config, recording=events, observer=observe)
-    captions = input_captions(events, [s["t"] for s in samples], config.interface)
+    run = run_plan(plan, observer=observe)
+    offsets: list[float] = []
+    events: list = []
+    moments: list = []
+    for part in run.parts:  # each segment's events and moments on the one timeline
+        start = float(sum(p.simulated_s for p in run.parts[: len(offsets)]))
+        offsets.append(start)
+        events += [e._replace(t=e.t + start) for e in part.events]
+        moments += [(t + start, trial, what) for t, trial, what in part.moments]
+    records = [(record, start) for part, start in zip(run.parts, offsets) for record in part.trials]
+    captions = input_captions(events, [s["t"] for s in samples], config.interface, plan.settings)
     table: dict[str, int] = {}  # each distinct caption once; a frame holds its index
     for sample, caption in zip(samples, captions):
         sample["input"] = table.setdefault(caption, len(table))
     marks: list[dict] = []
-    for record in result.trials:
-        marks.append({"trial": record.trial, "kind": "start", "t": round(record.spawn_time_s, 3)})
+    for record, start in records:
+        marks.append({"trial": record.trial, "kind": "start", "t": round(start + record.spawn_time_s, 3)})
         if math.isfinite(record.drop_time_s):
-            marks.append({"trial": record.trial, "kind": "drop", "t": round(record.drop_time_s, 3)})
+            marks.append({"trial": record.trial, "kind": "drop", "t": round(start + record.drop_time_s, 3)})
         if record.timeout:
-            marks.append(
-                {"trial": record.trial, "kind": "timeout", "t": round(record.spawn_time_s + record.task_time_s, 3)}
-            )
+            end = start + record.spawn_time_s + record.task_time_s
+            marks.append({"trial": record.trial, "kind": "timeout", "t": round(end, 3)})
     kinds = {"grab": "grab", "failed grab": "failed", "collision": "collision"}
     marks += [
         {"trial": trial, "kind": kinds.get(what, "landed"), "t": round(t, 3), "what": what}
-        for t, trial, what in result.moments
+        for t, trial, what in moments
     ]
     marks.sort(key=lambda m: float(m["t"]))
     b = layout.bin
@@ -89,7 +105,7 @@ def replay_frames(arm: ArmSpec, layout: WorldLayout, config: SessionConfig, even
                 "collisions": r.collisions,
                 "pick_commands": r.pick_commands,
             }
-            for r in result.trials
+            for r in run.trials
         ],
         "scene": {
             "bin": [round(1000 * v) for v in (b.x_m, b.z_m, b.inner_half_x_m, b.inner_half_z_m, b.wall_height_m)],
@@ -101,10 +117,10 @@ def replay_frames(arm: ArmSpec, layout: WorldLayout, config: SessionConfig, even
     }
 
 
-def input_captions(events: list, times: list[float], interface: str) -> list[str]:
+def input_captions(events: list, times: list[float], interface: str, settings=None) -> list[str]:
     """What the operator was doing at each time: keys held; the stick's deflection and the selected joint;
-    the hand's cell in the camera's 3x3x3 grid (the default box); the last spoken word or gesture (for two
-    seconds)."""
+    the hand's cell in the camera's 3x3x3 grid (of ``settings``' box, default the paper's); the last spoken
+    word or gesture (for two seconds)."""
     held: set[str] = set()
     stick, joint, hand, said, said_t = [0.0, 0.0], 1, None, "", -math.inf
     out, i = [], 0
@@ -135,7 +151,7 @@ def input_captions(events: list, times: list[float], interface: str) -> list[str
         elif interface == "joystick":
             parts.append(f"stick x {stick[0]:+.2f} y {stick[1]:+.2f}, joint {joint}")
         elif hand is not None:
-            st = DepthSettings()
+            st = settings if isinstance(settings, DepthSettings) else DepthSettings()
             cell = [cell_of(v, r) for v, r in zip(hand, (st.x_range_m, st.y_range_m, st.z_range_m))]
             where = "centre (stop)" if cell == [0, 0, 0] else "cell " + " ".join(f"{c:+d}" for c in cell)
             parts.append(f"hand in {where}")

@@ -46,6 +46,8 @@ APP_SETTINGS = dict(
     add_completion=False,
     pretty_exceptions_enable=False,
     context_settings={"help_option_names": ["-h", "--help"]},
+    # Help is plain text: with rich markup, "[dask]" in "pip install 'armcli[dask]'" and "[settings]" vanish.
+    rich_markup_mode=None,
 )
 app = typer.Typer(**APP_SETTINGS)
 
@@ -182,9 +184,8 @@ def session(
     ] = False,
 ) -> None:
     """Run one session (scripted participant, replayed recording, or live) and print its trials."""
-    from armcli.cli.render import TrialProgress, make_console, print_session
-    from armcli.cli.session import finish_session, prepare_session, render_session_json, scripted_listener
-    from armcli.sim.session import run_session
+    from armcli.cli.render import make_console, print_session
+    from armcli.cli.session import finish_session, prepare_session, render_session_json, run_prepared
 
     with user_errors():
         if live and recording is not None:
@@ -201,52 +202,34 @@ def session(
             world=world,
             settings=settings,
             audio_anywhere=audio_anywhere,
+            live=live,
+            speech_audio=speech_audio,
         )
-        listener = scripted_listener(plan, speech_audio, live)
-        outcome = None
-        if live:
-            from armcli.cli.live import run_live
-
-            outcome = run_live(plan)
-            result = outcome.result
-        else:
-            from armcli.formats.population import load_population
-
-            with TrialProgress(
-                f"{plan.config.interface} task {plan.config.rules.task}", plan.config.rules.trials
-            ) as bar:
-                result = run_session(
-                    plan.arm,
-                    plan.layout,
-                    plan.config,
-                    recording=plan.events,
-                    settings=plan.settings,
-                    progress=bar.update,
-                    listener=listener,
-                    population=load_population(),
-                )
-        finish_session(result, out, save_recording)
+        run, outcome = run_prepared(plan, live)
+        finish_session(run, out, save_recording)
     if outcome is not None and (outcome.lost_at is not None or outcome.interrupted):
         saved = [str(p) for p in (out, save_recording) if p is not None]
         kept = (
-            f"; the {len(result.trials)} trial(s) done so far are in {' and '.join(saved)}"
+            f"; the {len(run.trials)} trial(s) done so far are in {' and '.join(saved)}"
             if saved
-            else (f"; {len(result.trials)} trial(s) done (give --out to keep them)")
+            else (f"; {len(run.trials)} trial(s) done (give --out to keep them)")
         )
         if outcome.interrupted:
-            raise fail(f"interrupted at {result.simulated_s:.2f} s{kept}", 130)
+            raise fail(f"interrupted at {run.simulated_s:.2f} s{kept}", 130)
         raise fail(f"the {plan.config.interface} device went away at {outcome.lost_at:.2f} s{kept}")
     if as_json:
-        typer.echo(render_session_json(result))
+        typer.echo(render_session_json(run))
     else:
         title = (
             f"{plan.config.participant}, {plan.config.interface}, task {plan.config.rules.task}"
-            f"{' (replayed)' if plan.events is not None else ''}"
+            f"{' (replayed)' if plan.replayed is not None else ''}"
         )
-        print_session(make_console(), result.trials, title)
+        print_session(make_console(), run.trials, title)
 
 
-study_app = typer.Typer(help="Run and export within-subject studies (study.toml + sessions/).", no_args_is_help=True)
+study_app = typer.Typer(
+    help="Run and export within-subject studies (study.toml + sessions/).", no_args_is_help=True, rich_markup_mode=None
+)
 app.add_typer(study_app, name="study")
 
 
@@ -500,12 +483,16 @@ def study_export(
     for problem in data.problems:
         typer.echo(f"Warning: {problem}", err=True)
     if data.missing:
-        typer.echo(f"Warning: {len(data.missing)} session(s) missing; run `armcli study run {folder}`", err=True)
+        from armcli.study.progress import next_step
+
+        typer.echo(f"Warning: {len(data.missing)} session(s) missing; {next_step(spec, data.missing)}", err=True)
     typer.echo(f"wrote {len(data.trials)} trials to {target} (codebook: {codebook})")
 
 
 population_app = typer.Typer(
-    help="The simulated operators' population: check it against what people do.", no_args_is_help=True
+    help="The simulated operators' population: check it against what people do.",
+    no_args_is_help=True,
+    rich_markup_mode=None,
 )
 app.add_typer(population_app, name="population")
 
@@ -609,6 +596,15 @@ def replay(
     interface: Annotated[str | None, typer.Option("--interface", help="In a study: the session's interface.")] = None,
     task: Annotated[int | None, typer.Option("--task", help="In a study: the session's task.")] = None,
     fps: Annotated[float, typer.Option("--fps", help="Frames per second of the replay.")] = 30.0,
+    settings: Annotated[
+        Path | None,
+        typer.Option(
+            "--settings",
+            help="Interface settings (TOML) to check against the recording's own (an error names a field that "
+            "differs); a version-1 recording, which kept none, replays with them.",
+            show_default=False,
+        ),
+    ] = None,
 ) -> None:
     """Watch a session: replay it (the same code path as session --recording) into one self-contained HTML
     page with a 3D view of the arm, top and side views, a timeline with play/pause, speed and a mark per
@@ -618,7 +614,7 @@ def replay(
 
     with user_errors():
         if terminal:
-            typer.echo(play_in_terminal(recording_of(source, participant, interface, task), speed))
+            typer.echo(play_in_terminal(recording_of(source, participant, interface, task), speed, settings))
             return
         if gif is not None and mp4 is not None:
             raise fail("name one animation: --gif or --mp4")
@@ -630,6 +626,7 @@ def replay(
             at_s=at,
             animation=gif or mp4,
             trial=trial,
+            settings=settings,
         )
     for line in lines:
         typer.echo(line)
@@ -674,6 +671,7 @@ def record(
             arm=arm,
             world=world,
             settings=None,
+            live=True,
         )
         outcome = record_live(plan, out, mic)
     result = outcome.result

@@ -8,6 +8,7 @@ typed is the session's recording, replayable like any other.
 
 from __future__ import annotations
 
+import dataclasses
 import signal
 import time
 from dataclasses import dataclass
@@ -18,8 +19,8 @@ import numpy as np
 from armcli.devices.base import LiveDevice
 from armcli.devices.terminal import TerminalKeys, cbreak, stdin_fd
 from armcli.errors import ArmcliError
-from armcli.formats.recording import session_header, write_recording
 from armcli.sim.session import SessionResult
+from armcli.study.build import SessionRun
 
 
 class Pacer:
@@ -48,13 +49,17 @@ class Pacer:
 
 @dataclass
 class LiveOutcome:
-    """How a live session ended: its result (the trials done so far), when its device went away (None if
-    it did not), the microphone's audio (None without one) and whether Ctrl-C or SIGTERM ended it."""
+    """How a live session ended: its run (the trials done so far), when its device went away (None if it
+    did not), the microphone's audio (None without one) and whether Ctrl-C or SIGTERM ended it."""
 
-    result: SessionResult
+    run: SessionRun
     lost_at: float | None
     audio: np.ndarray | None
     interrupted: bool
+
+    @property
+    def result(self) -> SessionResult:
+        return self.run.result
 
 
 def run_live(plan, microphone: bool = False) -> LiveOutcome:
@@ -63,7 +68,7 @@ def run_live(plan, microphone: bool = False) -> LiveOutcome:
     commands go through the recogniser too. Ctrl-C (or SIGTERM) ends the session the same way, keeping the
     trials done so far, and says so in the outcome."""
     from armcli.cli.render import LiveScreen
-    from armcli.sim.session import run_session
+    from armcli.study.build import run_plan
 
     fd = stdin_fd()
     with cbreak(fd):
@@ -95,14 +100,12 @@ def run_live(plan, microphone: bool = False) -> LiveOutcome:
         try:
             with LiveScreen(plan.arm, plan.layout, plan.config.rules.trials) as screen:
                 pacer = Pacer(screen.draw, stop=lambda: keys.quit or device.lost_at is not None)
-                result = run_session(
-                    plan.arm, plan.layout, plan.config, settings=plan.settings, source=source, observer=pacer
-                )
+                run = run_plan(plan, live=source, observer=pacer)
         finally:
             for sig, handler in previous.items():
                 signal.signal(sig, handler)
             device.close()
-    return LiveOutcome(result, device.lost_at, device.audio(), keys.interrupted)
+    return LiveOutcome(run, device.lost_at, device.audio(), keys.interrupted)
 
 
 class WithQuitKeys(LiveDevice):
@@ -120,8 +123,7 @@ def record_live(plan, out: Path, microphone: bool) -> LiveOutcome:
     """``armcli record``: a live session written as a recording (the microphone's audio, with
     ``microphone``, beside it as ``OUT.wav``), however it ended."""
     outcome = run_live(plan, microphone=microphone)
-    result, audio = outcome.result, outcome.audio
-    header = session_header(result)
+    run, audio = outcome.run, outcome.audio
     if audio is not None:
         from armcli.speech.audio import write_wav
 
@@ -129,6 +131,18 @@ def record_live(plan, out: Path, microphone: bool) -> LiveOutcome:
         wav = out.with_name(stem + ".wav")
         write_wav(wav, audio)
         # For listening again or re-analysis; replay uses the recognised speech events themselves.
-        header = {**header, "microphone_audio": wav.name}
-    write_recording(out, header, result.events, result.camera)
+        run.segments[-1] = dataclasses.replace(run.segments[-1], microphone_audio=wav.name)
+    run.write_recording(out)
     return outcome
+
+
+def live_runner(microphone: bool = False):
+    """The live runner ``study record`` takes (:data:`armcli.study.record.LiveRunner`): this terminal's
+    view and the interface's device; the practice block without the microphone."""
+    from armcli.study.record import LiveRun
+
+    def run(plan, practice: bool) -> LiveRun:
+        outcome = run_live(plan, microphone=microphone and not practice)
+        return LiveRun(outcome.run, outcome.lost_at is not None, outcome.interrupted)
+
+    return run

@@ -42,6 +42,7 @@ def write_replay_outputs(
     at_s: float = 0.0,
     animation: Path | None = None,
     trial: int | None = None,
+    settings: Path | None = None,
 ) -> list[str]:
     """Replay ``recording`` once and write what was asked (each file atomically); returns a line per file."""
     from armcli.analysis import figures
@@ -49,7 +50,7 @@ def write_replay_outputs(
 
     if html is None and png is None and animation is None:
         raise ArmcliError("name what to write: --html, --png, --gif or --mp4")
-    data, title = _replayed(recording, fps)
+    data, title = _replayed(recording, fps, settings)
     if trial is not None and trial not in {t["trial"] for t in data["trials"]}:
         raise ArmcliError(
             f"{recording}: no trial {trial} (trials {data['trials'][0]['trial']}-{data['trials'][-1]['trial']})"
@@ -89,45 +90,40 @@ def write_replay_outputs(
     return lines
 
 
-def replay_setup(recording: Path):
-    """What a recording replays: its arm, world, session config (from its header), events and header."""
-    from armcli.formats.recording import config_from_header
-    from armcli.formats.toml_files import arm_from_mapping
-    from armcli.sim.layout import layout_from_mapping
-    from armcli.speech.replay import read_replay
+def replay_plan(recording: Path, settings: Path | None = None):
+    """The plan a recording replays (arm, world, settings and segments from its header; ``settings``, when
+    given, must equal the header's, and are used for a version-1 recording, which kept none)."""
+    from armcli.study.build import plan_replay
 
-    header, events = read_replay(recording, None)
-    arm = arm_from_mapping(header["arm"], f"{recording}:1: header 'arm'")
-    layout = layout_from_mapping(header["world"], f"{recording}:1: header 'world'")
-    config = config_from_header(header)
-    return arm, layout, config, events, header
+    return plan_replay(recording, settings=settings)
 
 
-def _replayed(recording: Path, fps: float) -> tuple[dict, str]:
+def _replayed(recording: Path, fps: float, settings=None) -> tuple[dict, str]:
     from armcli.analysis.replay import replay_frames
 
-    arm, layout, config, events, header = replay_setup(recording)
+    plan = replay_plan(recording, settings)
     try:
-        data = replay_frames(arm, layout, config, events, fps)
+        data = replay_frames(plan, fps)
     except ValueError as exc:
         raise ArmcliError(str(exc)) from None
-    return data, f"{header['participant']}: {header['interface']}, task {header['task']} ({recording.name})"
+    config = plan.config
+    return data, f"{config.participant}: {config.interface}, task {config.rules.task} ({recording.name})"
 
 
-def play_in_terminal(recording: Path, speed: float) -> str:
+def play_in_terminal(recording: Path, speed: float, settings: Path | None = None) -> str:
     """Play ``recording`` in this terminal, in the live view ``armcli session --live`` shows, at ``speed``
     times real time; returns a summary line."""
     import time
 
     from armcli.cli.live import Pacer
     from armcli.cli.render import LiveScreen
-    from armcli.sim.session import run_session
+    from armcli.study.build import run_plan
 
     if not 0.1 <= speed <= 100.0:
         raise ArmcliError(f"--speed must be from 0.1 to 100, got {speed!r}")
-    arm, layout, config, events, _ = replay_setup(recording)
-    with LiveScreen(arm, layout, config.rules.trials) as screen:
+    plan = replay_plan(recording, settings)
+    with LiveScreen(plan.arm, plan.layout, plan.config.rules.trials) as screen:
         pacer = Pacer(screen.draw, clock=lambda: time.monotonic() * speed, sleep=lambda s: time.sleep(s / speed))
-        result = run_session(arm, layout, config, recording=events, observer=pacer)
-    done = sum(r.success for r in result.trials)
-    return f"{recording}: {len(result.trials)} trial(s) replayed, {done} succeeded, at {speed:g}x"
+        run = run_plan(plan, observer=pacer)
+    done = sum(r.success for r in run.trials)
+    return f"{recording}: {len(run.trials)} trial(s) replayed, {done} succeeded, at {speed:g}x"

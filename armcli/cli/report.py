@@ -77,6 +77,7 @@ def _analyse_and_write(
     from armcli.analysis.report_folder import check_report_folder
 
     if source.is_dir():
+        from armcli.study.progress import next_step
         from armcli.study.spec import load_study
         from armcli.study.table import load_study_trials
 
@@ -88,7 +89,7 @@ def _analyse_and_write(
                 f"{len(data.missing)} session(s) missing: "
                 + ", ".join(f"{p}/{i}-task{t}" for p, i, t in data.missing[:12])
                 + (" ..." if len(data.missing) > 12 else "")
-                + f" (run `armcli study run {source}`)"
+                + f" ({next_step(spec, data.missing)})"
             )
         if not spec.balanced():
             left_out.append(
@@ -412,6 +413,7 @@ def session_replays(spec, participants: set[str]) -> tuple[dict[str, str], tuple
     from armcli.analysis.figures import trajectory_figure
     from armcli.analysis.replay_page import replay_html
     from armcli.cli.replay import _replayed
+    from armcli.formats.toml_files import DEFAULT_SETTINGS_DIR
     from armcli.study.spec import session_folder
 
     pages, paths = {}, {}
@@ -422,7 +424,9 @@ def session_replays(spec, participants: set[str]) -> tuple[dict[str, str], tuple
         recording = folder / "events.jsonl.gz"
         if not recording.exists():
             continue
-        data, title = _replayed(recording, 30.0)
+        # The study's settings: checked against each recording's own (and used for an older one, which kept none).
+        settings = spec.settings_paths.get(interface, DEFAULT_SETTINGS_DIR / f"{interface}.toml")
+        data, title = _replayed(recording, 30.0, settings)
         pages[f"replays/{participant}-{interface}-task{task}.html"] = replay_html(data, title)
         if task == spec.tasks[0]:
             paths.setdefault(interface, []).append(data)

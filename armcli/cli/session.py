@@ -1,91 +1,109 @@
-"""What ``armcli session`` and ``armcli import`` do around :func:`armcli.sim.session.run_session`: resolve
-files and options into a plan (failing early, before anything runs or is written), then write the outputs."""
+"""What ``armcli session`` and ``armcli import`` do around the session builder
+(:mod:`armcli.study.build`): resolve files and options into a plan (failing early, before anything runs or
+is written), then write the outputs."""
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
-from dataclasses import dataclass
 from pathlib import Path
 
 from armcli.errors import ArmcliError
 from armcli.formats.names import check_name
-from armcli.formats.recording import recording_header, session_header, write_recording
-from armcli.formats.toml_files import arm_from_mapping, arm_to_mapping, load_arm, load_interface_settings, load_world
+from armcli.formats.recording import recording_header, write_recording
+from armcli.formats.toml_files import load_arm, load_world
 from armcli.formats.trials import write_session
 from armcli.interfaces import INTERFACES
-from armcli.kinematics import ArmSpec
-from armcli.sim.layout import WorldLayout, layout_from_mapping, layout_to_mapping
-from armcli.sim.session import DEFAULT_DT_S, SessionConfig, SessionResult
+from armcli.sim.session import SessionConfig
 from armcli.sim.tasks import TaskRules
-from armcli.speech.replay import read_replay
-
-
-@dataclass
-class SessionPlan:
-    """A session checked and ready to run: what it runs, and the events it replays (None: scripted)."""
-
-    arm: ArmSpec
-    layout: WorldLayout
-    config: SessionConfig
-    settings: object
-    events: list | None
+from armcli.study.build import SessionPlan, SessionRun, build_session, plan_replay
 
 
 def prepare_session(
-    *, interface, task, trials, participant, seed, time_limit, recording, arm, world, settings, audio_anywhere=False
+    *,
+    interface,
+    task,
+    trials,
+    participant,
+    seed,
+    time_limit,
+    recording,
+    arm,
+    world,
+    settings,
+    audio_anywhere=False,
+    live=False,
+    speech_audio=False,
 ) -> SessionPlan:
     """Check every option and file; a recording's header supplies what was not given, and must agree with
-    what was."""
+    what was (its arm, world and settings included: a difference is an error naming the field)."""
     if interface not in INTERFACES:
         raise ArmcliError(f"unknown interface {interface!r}; choose one of: {', '.join(INTERFACES)}")
     check_name(participant, "participant", "--participant: ")
-    events = None
+    if speech_audio and (interface != "depth" or live or recording is not None):
+        raise ArmcliError("--speech-audio is for a scripted participant on the depth interface")
+    options = dict(task=task, trials=trials, seed=seed, time_limit_s=time_limit)
     if recording is not None and Path(recording).suffix.lower() in (".bag", ".db3"):
-        # A RealSense recording: the tracked hand drives the depth interface; the rest comes from options.
-        if interface != "depth":
-            raise ArmcliError(f"{recording}: a RealSense recording drives the depth interface, not {interface}")
-        from armcli.devices.realsense import hand_samples
-
-        events = hand_samples(recording)
-        recording = None
+        return _realsense_plan(Path(recording), interface, participant, arm, world, settings, options)
     if recording is not None:
-        header, events = read_replay(recording, interface, audio_anywhere)
-        recorded_arm = arm_from_mapping(header["arm"], f"{recording}:1: header 'arm'")
-        recorded_world = layout_from_mapping(header["world"], f"{recording}:1: header 'world'")
-        for name, given, recorded in (
-            ("--task", task, header["task"]),
-            ("--trials", trials, header["trials"]),
-            ("--seed", seed, header["seed"]),
-            ("--time-limit", time_limit, header["time_limit_s"]),
-        ):
-            if given is not None and given != recorded:
-                raise ArmcliError(f"{recording}: recorded with {name} {recorded}, not {given}")
-        if arm is not None and arm_to_mapping(load_arm(arm)) != arm_to_mapping(recorded_arm):
-            raise ArmcliError(f"{recording}: recorded with another arm than {arm}")
-        if world is not None and layout_to_mapping(load_world(world)) != layout_to_mapping(recorded_world):
-            raise ArmcliError(f"{recording}: recorded in another world than {world}")
-        spec, layout = recorded_arm, recorded_world
-        task, trials, seed, time_limit = header["task"], header["trials"], header["seed"], header["time_limit_s"]
-        participant = check_name(header["participant"], "participant", f"{recording}:1: header: ")
-        dt, first_trial = header["dt_s"], header.get("first_trial", 1)
-    else:
-        spec, layout = load_arm(arm), load_world(world)
-        dt, first_trial = DEFAULT_DT_S, 1
-    rules = TaskRules(
-        task=1 if task is None else task,
-        trials=15 if trials is None else trials,
-        time_limit_s=60.0 if time_limit is None else float(time_limit),
-    )
-    config = SessionConfig(
-        interface=interface,
-        rules=rules,
+        plan = plan_replay(
+            recording,
+            interface=interface,
+            arm=arm,
+            world=world,
+            settings=settings,
+            expect={"task": task, "trials": trials, "seed": seed, "time_limit": time_limit},
+            option_prefix="--",
+            audio_anywhere=audio_anywhere,
+        )
+        check_name(plan.config.participant, "participant", f"{recording}:1: header: ")
+        return plan
+    given = {k: v for k, v in options.items() if v is not None}
+    source = "human" if live else "scripted"
+    from armcli.formats.population import load_population
+
+    population = load_population() if source == "scripted" else None
+    seed_value = given.get("seed", 0)
+    return build_session(
+        interface,
+        arm=arm,
+        world=world,
+        settings=settings,
         participant=participant,
-        seed=0 if seed is None else seed,
-        dt_s=dt,
-        first_trial=first_trial,
+        source=source,
+        population=population,
+        voice_seed=seed_value if speech_audio else None,
+        **{k: float(v) if k == "time_limit_s" else v for k, v in given.items()},
     )
-    return SessionPlan(spec, layout, config, load_interface_settings(interface, settings), events)
+
+
+def _realsense_plan(recording: Path, interface, participant, arm, world, settings, options) -> SessionPlan:
+    """A RealSense recording: its tracked hand drives the depth interface; the rest comes from options (a
+    person's hand, replayed from a file made elsewhere: source ``recorded``)."""
+    if interface != "depth":
+        raise ArmcliError(f"{recording}: a RealSense recording drives the depth interface, not {interface}")
+    from armcli.devices.realsense import hand_samples
+    from armcli.formats.session_meta import Segment
+
+    events = hand_samples(recording)
+    given = {k: v for k, v in options.items() if v is not None}
+    if "time_limit_s" in given:
+        given["time_limit_s"] = float(given["time_limit_s"])
+    device = f"RealSense file {recording.name}"
+    plan = build_session(
+        "depth",
+        arm=arm,
+        world=world,
+        settings=settings,
+        participant=participant,
+        source="recorded",
+        device=device,
+        **given,
+    )
+    segment = Segment("recorded", device, 1)
+    header = recording_header(plan.arm, plan.layout, plan.config, plan.settings, [segment])
+    return dataclasses.replace(plan, replayed=((segment, events),), recording=header)
 
 
 def _finite_or_none(value):
@@ -100,18 +118,7 @@ def render_session_json(result) -> str:
     return json.dumps(rows, indent=2)
 
 
-def scripted_listener(plan: SessionPlan, speech_audio: bool, live: bool):
-    """With ``--speech-audio``, the scripted depth participant's voice heard through the recogniser."""
-    if not speech_audio:
-        return None
-    if plan.config.interface != "depth" or live or plan.events is not None:
-        raise ArmcliError("--speech-audio is for a scripted participant on the depth interface")
-    from armcli.speech.synth import SyntheticListener
-
-    return SyntheticListener(plan.config.participant, plan.config.seed)
-
-
-def finish_session(result: SessionResult, out: Path | None, save_recording: Path | None) -> None:
+def finish_session(run: SessionRun, out: Path | None, save_recording: Path | None) -> None:
     """Write what was asked for, each file atomically: the recording first (it is the data: the trials can
     be made again from it), then the ``--out`` folder. A failure to write is a named error that says what
     was kept; a path that cannot work is refused before anything is written."""
@@ -121,12 +128,12 @@ def finish_session(result: SessionResult, out: Path | None, save_recording: Path
         raise ArmcliError(f"{save_recording}: is a folder; --save-recording needs a file name")
     if save_recording is not None:
         try:
-            write_recording(save_recording, session_header(result), result.events, result.camera)
+            run.write_recording(save_recording)
         except OSError as exc:
             raise ArmcliError(f"{save_recording}: cannot write the recording: {exc.strerror or exc}") from None
     if out is not None:
         try:
-            write_session(out, result)
+            write_session(out, run)
         except OSError as exc:
             kept = f" (the recording is in {save_recording})" if save_recording is not None else ""
             raise ArmcliError(f"{out}: cannot write the session: {exc.strerror or exc}{kept}") from None
@@ -160,6 +167,24 @@ def import_hand_recording(
         raise ArmcliError(
             f"{source}: armcli imports hand positions from CSV (.csv) or RealSense recordings (.bag, .db3)"
         )
+    from armcli.formats.session_meta import Segment
+
     config = SessionConfig("depth", TaskRules(task, trials, time_limit), participant, seed)
-    write_recording(out, recording_header(load_arm(arm), load_world(world), config), events)
+    segment = Segment("recorded", f"hand positions {source.name}", 1)  # a person's hand, recorded elsewhere
+    write_recording(out, recording_header(load_arm(arm), load_world(world), config, None, [segment]), events)
     return len(events)
+
+
+def run_prepared(plan: SessionPlan, live: bool):
+    """Run a prepared plan: live in this terminal (returns the run and the live outcome), or with a progress
+    bar (the run and None)."""
+    if live:
+        from armcli.cli.live import run_live
+
+        outcome = run_live(plan)
+        return outcome.run, outcome
+    from armcli.cli.render import TrialProgress
+    from armcli.study.build import run_plan
+
+    with TrialProgress(f"{plan.config.interface} task {plan.config.rules.task}", plan.config.rules.trials) as bar:
+        return run_plan(plan, progress=bar.update), None

@@ -17,7 +17,8 @@ from typing import Any
 from armcli.errors import ArmcliError, RecordingError
 from armcli.events import EVENT_TYPES
 from armcli.formats.atomic import atomic_write
-from armcli.formats.toml_files import arm_to_mapping, check_type
+from armcli.formats.session_meta import Segment
+from armcli.formats.toml_files import arm_to_mapping, check_type, settings_from_mapping, settings_to_mapping
 from armcli.kinematics import ArmSpec
 from armcli.sim.layout import WorldLayout, layout_to_mapping
 from armcli.sim.session import SessionConfig, SessionResult
@@ -25,7 +26,10 @@ from armcli.sim.tasks import TaskRules
 from armcli.vision.gestures import GESTURES
 
 RECORDING_FORMAT = "armcli.recording"
-RECORDING_VERSION = 1
+#: Version 2 keeps the interface settings, the practice counts, armcli's version and the segments (who made
+#: which trials) in the header; a continued session's later segments follow a ``segment`` line.
+RECORDING_VERSION = 2
+READABLE_VERSIONS = (1, 2)
 #: Event fields and their types, by event type. ``camera`` lines are logged state, skipped on replay.
 _EVENT_FIELDS: dict[str, dict[str, type]] = {
     "key_down": {"key": str},
@@ -54,6 +58,8 @@ _HEADER_FIELDS: dict[str, type] = {
     "arm": dict,
     "world": dict,
 }
+#: Version 2's further header fields.
+_HEADER_FIELDS_V2: dict[str, type] = {"armcli_version": str, "practice": list, "settings": dict, "segments": list}
 
 
 def _reject_constant(name: str):
@@ -75,13 +81,26 @@ def _landmarks(value, path, number) -> tuple:
 
 
 def recording_header(
-    arm: ArmSpec, layout: WorldLayout, config: SessionConfig, params=None, listener: dict | None = None
+    arm: ArmSpec,
+    layout: WorldLayout,
+    config: SessionConfig,
+    settings=None,
+    segments: list[Segment] | tuple[Segment, ...] | None = None,
 ) -> dict:
-    """A recording's header line: what the session ran (interface, task, seed, arm, world ...), the scripted
-    participant's parameters if there was one, and the voice it spoke through (``speech_listener``)."""
-    header = {
+    """A recording's header line: everything the session ran, by value (interface, task rules, seed,
+    participant, time step, practice counts, arm, world, interface settings), armcli's version, and its
+    segments (who made which trials; default: one scripted segment from ``config.first_trial``)."""
+    from armcli import __version__
+    from armcli.interfaces import SETTINGS
+
+    if settings is None:
+        settings = SETTINGS[config.interface]()
+    if segments is None:
+        segments = [Segment("scripted", "scripted participant", config.first_trial)]
+    return {
         "format": RECORDING_FORMAT,
         "version": RECORDING_VERSION,
+        "armcli_version": __version__,
         "interface": config.interface,
         "task": config.rules.task,
         "trials": config.rules.trials,
@@ -89,35 +108,54 @@ def recording_header(
         "seed": config.seed,
         "participant": config.participant,
         "dt_s": config.dt_s,
+        "practice": list(config.practice),
         "arm": arm_to_mapping(arm),
         "world": layout_to_mapping(layout),
+        "settings": settings_to_mapping(config.interface, settings),
+        "segments": [s.to_mapping() for s in segments],
     }
-    if config.first_trial != 1:
-        header["first_trial"] = config.first_trial  # a continued session: its trials start here
-    if params is not None:
-        header["participant_params"] = params.as_dict()
-    if listener is not None:
-        header["speech_listener"] = listener  # which voice spoke through the recogniser
-    return header
 
 
-def config_from_header(header: dict, **changes) -> SessionConfig:
+def header_segments(header: dict) -> list[Segment]:
+    """The segments a (checked) header lists."""
+    return [Segment.from_mapping(s, "header") for s in header["segments"]]
+
+
+def config_from_header(header: dict, segment: int = 0, **changes) -> SessionConfig:
     """The session a recording's header describes (interface, task rules, participant, seed, time step,
-    first trial); ``changes`` replace fields (a study's practice counts, say)."""
+    practice), for its ``segment`` (0-based: its first and last trial); ``changes`` replace fields."""
+    part = header_segments(header)[segment]
+    last = None if part.trials is None else part.first_trial + part.trials - 1
     config = SessionConfig(
         header["interface"],
         TaskRules(header["task"], header["trials"], header["time_limit_s"]),
         header["participant"],
         header["seed"],
         header["dt_s"],
-        first_trial=header.get("first_trial", 1),
+        practice=(header["practice"][0], header["practice"][1]),
+        first_trial=part.first_trial,
+        last_trial=last,
     )
     return dataclasses.replace(config, **changes) if changes else config
 
 
-def session_header(result: SessionResult) -> dict:
-    """The recording header of a session that ran (see :func:`recording_header`)."""
-    return recording_header(result.arm, result.layout, result.config, result.params, result.listener)
+def session_header(result: SessionResult, segment: Segment | None = None) -> dict:
+    """The recording header of a session that ran, as one segment (default: scripted if it had a scripted
+    participant, else a recording's replay)."""
+    if segment is None:
+        config = result.config
+        if result.params is not None:
+            segment = Segment(
+                "scripted",
+                "scripted participant",
+                config.first_trial,
+                len(result.trials),
+                participant_params=result.params.as_dict(),
+                speech_listener=result.listener,
+            )
+        else:
+            segment = Segment("recorded", "recording", config.first_trial, len(result.trials))
+    return recording_header(result.arm, result.layout, result.config, result.settings, [segment])
 
 
 def event_to_json(event) -> str:
@@ -129,17 +167,24 @@ def event_to_json(event) -> str:
     return json.dumps(data, allow_nan=False, separators=(",", ":"))
 
 
-def write_recording(path: str | os.PathLike, header: dict, events: list, camera: list | tuple = ()) -> None:
+def write_recording(
+    path: str | os.PathLike, header: dict, events: list, camera: list | tuple = (), earlier: list | tuple = ()
+) -> None:
     """Write a recording atomically: the header line, then the events (and camera poses) in time order.
 
-    A path ending in ``.gz`` is written gzip-compressed (with no time stamp, so equal recordings give equal
-    bytes).
+    ``earlier`` holds the events and camera poses of a continued session's earlier segments, as
+    ``(events, camera)`` pairs: each segment's lines come in turn, every later one after a ``segment`` line
+    (its times start again from 0). A path ending in ``.gz`` is written gzip-compressed (with no time stamp,
+    so equal recordings give equal bytes).
     """
+    parts = [*earlier, (events, camera)]
+    if len(parts) != len(header.get("segments", [None])):
+        raise ValueError(f"{len(parts)} segments of events for a header that lists {len(header['segments'])}")
     lines = [json.dumps(header, allow_nan=False, sort_keys=False)]
-    cam = [{"t": c[0], "type": "camera", "yaw_rad": c[1], "pitch_rad": c[2], "distance_m": c[3]} for c in camera]
-    merged = sorted([(e.t, 0, i) for i, e in enumerate(events)] + [(c["t"], 1, i) for i, c in enumerate(cam)])
-    for _, kind, i in merged:
-        lines.append(event_to_json(events[i]) if kind == 0 else json.dumps(cam[i], allow_nan=False))
+    for index, (part_events, part_camera) in enumerate(parts):
+        if index:
+            lines.append(json.dumps({"t": 0.0, "type": "segment", "segment": index + 1}))
+        lines += _segment_lines(part_events, part_camera)
     text = "\n".join(lines) + "\n"
     if str(path).endswith(".gz"):
         with atomic_write(path, "wb") as handle:
@@ -148,6 +193,12 @@ def write_recording(path: str | os.PathLike, header: dict, events: list, camera:
     else:
         with atomic_write(path) as handle:
             handle.write(text)
+
+
+def _segment_lines(events: list, camera: list | tuple) -> list[str]:
+    cam = [{"t": c[0], "type": "camera", "yaw_rad": c[1], "pitch_rad": c[2], "distance_m": c[3]} for c in camera]
+    merged = sorted([(e.t, 0, i) for i, e in enumerate(events)] + [(c["t"], 1, i) for i, c in enumerate(cam)])
+    return [event_to_json(events[i]) if kind == 0 else json.dumps(cam[i], allow_nan=False) for _, kind, i in merged]
 
 
 #: The most a recording may hold once decompressed, and the longest line, in bytes (a 15-trial session is
@@ -202,7 +253,8 @@ def _out_of_range(kind: str, data: dict) -> str | None:
 
 
 def read_recording(path: str | os.PathLike, interface: str | None = None) -> tuple[dict, list]:
-    """Read and validate a recording; returns (header, input events in order).
+    """Read and validate a one-segment recording; returns (header, input events in order). A continued
+    session's recording (several segments) is read with :func:`read_recording_segments`.
 
     Raises
     ------
@@ -212,7 +264,14 @@ def read_recording(path: str | os.PathLike, interface: str | None = None) -> tup
         missing, mistyped or out-of-range field, a NaN or infinity, a time stamp that goes back, or (with
         ``interface``) a recording made with another interface.
     """
-    path = Path(path)
+    header, parts = read_recording_segments(path, interface)
+    if len(parts) != 1:
+        raise RecordingError(f"{path}: a continued session's recording of {len(parts)} segments; replay it whole")
+    return header, parts[0]
+
+
+def _lines(path: Path) -> list[str]:
+    """The file's lines, each checked for length; a missing, damaged or truncated file is a RecordingError."""
     try:
         text = _read_capped(path).decode("utf-8")
     except FileNotFoundError:
@@ -235,74 +294,146 @@ def read_recording(path: str | os.PathLike, interface: str | None = None) -> tup
     for number, line in enumerate(lines, start=1):
         if len(line) > MAX_LINE_BYTES:
             raise RecordingError(f"{path}:{number}: line longer than {MAX_LINE_BYTES // 1024} kB (the limit)")
+    return lines
 
-    def parse(number: int, line: str) -> dict:
-        try:
-            data = json.loads(line, parse_constant=_reject_constant)
-        except ValueError as exc:
-            raise RecordingError(f"{path}:{number}: not valid JSON ({exc})") from None
-        except RecursionError:
-            raise RecordingError(f"{path}:{number}: JSON nested too deep") from None
-        if not isinstance(data, dict):
-            raise RecordingError(f"{path}:{number}: expected a JSON object")
-        return data
 
-    header = parse(1, lines[0])
+def _parse(path: Path, number: int, line: str) -> dict:
+    try:
+        data = json.loads(line, parse_constant=_reject_constant)
+    except ValueError as exc:
+        raise RecordingError(f"{path}:{number}: not valid JSON ({exc})") from None
+    except RecursionError:
+        raise RecordingError(f"{path}:{number}: JSON nested too deep") from None
+    if not isinstance(data, dict):
+        raise RecordingError(f"{path}:{number}: expected a JSON object")
+    return data
+
+
+def _v1_as_v2(header: dict) -> dict:
+    """A version-1 header in version 2's shape: no practice counts, no settings (None: unknown), and one
+    segment to the session's end, scripted when it names the participant's parameters."""
+    scripted = "participant_params" in header
+    segment = Segment(
+        "scripted" if scripted else "recorded",
+        "scripted participant" if scripted else "recording",
+        header.get("first_trial", 1) if check_type(header.get("first_trial", 1), int) else 0,
+        participant_params=header.get("participant_params"),
+        speech_listener=header.get("speech_listener"),
+        microphone_audio=header.get("microphone_audio"),
+    )
+    return {**header, "practice": [0, 0], "settings": None, "segments": [segment.to_mapping()]}
+
+
+def check_header(header: dict, path: Path | str, interface: str | None = None) -> dict:
+    """A recording's header checked (version 1 read in version 2's shape); RecordingError ``file:1: ...``."""
     if header.get("format") != RECORDING_FORMAT:
         raise RecordingError(f"{path}:1: not an armcli recording (format {header.get('format')!r})")
-    if header.get("version") != RECORDING_VERSION:
+    if header.get("version") not in READABLE_VERSIONS:
         raise RecordingError(
-            f"{path}:1: schema version {header.get('version')!r}; armcli reads version {RECORDING_VERSION}"
+            f"{path}:1: schema version {header.get('version')!r}; armcli reads versions "
+            f"{', '.join(map(str, READABLE_VERSIONS))}"
         )
-    for name, expected in _HEADER_FIELDS.items():
+    for name, expected in {**_HEADER_FIELDS, **(_HEADER_FIELDS_V2 if header["version"] == 2 else {})}.items():
         if not check_type(header.get(name), expected):
             raise RecordingError(f"{path}:1: header field '{name}' missing or not a {expected.__name__}")
     if header["interface"] not in INTERFACE_EVENTS:
         raise RecordingError(f"{path}:1: header field 'interface': unknown interface {header['interface']!r}")
     if interface is not None and header["interface"] != interface:
         raise RecordingError(f"{path}:1: recorded with interface '{header['interface']}', not '{interface}'")
+    if header["version"] == 1:
+        header = _v1_as_v2(header)
+    practice = header["practice"]
+    if len(practice) != 2 or not all(check_type(n, int) and n >= 0 for n in practice):
+        raise RecordingError(f"{path}:1: header field 'practice': must be [study, interface], whole numbers >= 0")
     try:  # the same bounds as a session that is run, so that a replay cannot run away
-        config_from_header(header)
+        segments = [Segment.from_mapping(s, f"{path}:1: header") for s in header["segments"]]
+        _check_segments(segments, header["trials"])
+        for index in range(len(segments)):
+            config_from_header(header, index)
+        header_settings(header, str(path))
     except ArmcliError as exc:
-        raise RecordingError(f"{path}:1: header: {exc}") from None
+        raise RecordingError(f"{path}:1: header: {str(exc).removeprefix(f'{path}:1: header: ')}") from None
+    return header
+
+
+def _check_segments(segments: list[Segment], trials: int) -> None:
+    if not segments:
+        raise RecordingError("field 'segments': lists no segment")
+    for before, after in zip(segments, segments[1:]):
+        if before.trials is None or after.first_trial != before.first_trial + before.trials:
+            raise RecordingError(
+                f"field 'segments': segment from trial {after.first_trial} does not follow the one before it"
+            )
+    last = segments[-1]
+    if last.trials is not None and last.first_trial + last.trials - 1 > trials:
+        raise RecordingError(f"field 'segments': the last segment runs past trial {trials}")
+
+
+def header_settings(header: dict, source: str):
+    """The interface settings a header keeps (None for a version-1 recording, which kept none)."""
+    if header.get("settings") is None:
+        return None
+    return settings_from_mapping(header["interface"], header["settings"], f"{source}:1: header 'settings'")
+
+
+def read_recording_segments(path: str | os.PathLike, interface: str | None = None) -> tuple[dict, list[list]]:
+    """Read and validate a recording of one or more segments; returns (header, each segment's input events
+    in order). The errors are :func:`read_recording`'s; a version-1 header comes in version 2's shape."""
+    path = Path(path)
+    lines = _lines(path)
+    header = check_header(_parse(path, 1, lines[0]), path, interface)
     allowed = INTERFACE_EVENTS[header["interface"]]
-    events = []
+    parts: list[list] = [[]]
     last_t = 0.0
     for number, line in enumerate(lines[1:], start=2):
-        data = parse(number, line)
-        kind = data.get("type")
-        if kind not in _EVENT_FIELDS:
-            raise RecordingError(f"{path}:{number}: unknown event type {kind!r}")
-        stamp = data.get("t")
-        t = float(stamp) if isinstance(stamp, (int, float)) and check_type(stamp, float) else -1.0
-        if t < 0:
-            raise RecordingError(f"{path}:{number}: 't' must be a finite time >= 0, got {stamp!r}")
-        if t < last_t:
-            raise RecordingError(f"{path}:{number}: time goes back ({t} after {last_t})")
-        last_t = t
-        fields = _EVENT_FIELDS[kind]
-        for name, ftype in fields.items():
-            if not check_type(data.get(name), ftype):
-                raise RecordingError(
-                    f"{path}:{number}: {kind} field '{name}' missing or not a finite "
-                    f"{ftype.__name__}, got {data.get(name)!r}"
-                )
-        extra = sorted(set(data) - set(fields) - {"t", "type"})
-        if extra:
-            raise RecordingError(f"{path}:{number}: {kind} has unknown field '{extra[0]}'")
-        if kind not in allowed:
-            raise RecordingError(f"{path}:{number}: a {kind} event in a {header['interface']} recording")
-        wrong = _out_of_range(kind, data)
-        if wrong:
-            raise RecordingError(f"{path}:{number}: {kind} {wrong}")
-        if kind == "camera":
+        data = _parse(path, number, line)
+        if data.get("type") == "segment":
+            if data != {"t": 0.0, "type": "segment", "segment": len(parts) + 1}:
+                raise RecordingError(f"{path}:{number}: expected segment {len(parts) + 1}'s line, got {line[:80]}")
+            parts.append([])
+            last_t = 0.0
             continue
-        if kind == "hand_landmarks":
-            events.append(EVENT_TYPES[kind](t, _landmarks(data["landmarks"], path, number)))
-            continue
-        events.append(
-            EVENT_TYPES[kind](
-                t, *(data[name] if ftype is not float else float(data[name]) for name, ftype in fields.items())
-            )
+        event = _event(path, number, data, allowed, header["interface"], last_t)
+        last_t = data["t"]
+        if event is not None:
+            parts[-1].append(event)
+    if len(parts) != len(header["segments"]):
+        raise RecordingError(
+            f"{path}: holds {len(parts)} segment(s) of events; its header lists {len(header['segments'])}"
         )
-    return header, events
+    return header, parts
+
+
+def _event(path: Path, number: int, data: dict, allowed: set, interface: str, last_t: float):
+    """One event line checked; the event (None for a logged camera pose)."""
+    kind = data.get("type")
+    if kind not in _EVENT_FIELDS:
+        raise RecordingError(f"{path}:{number}: unknown event type {kind!r}")
+    stamp = data.get("t")
+    t = float(stamp) if isinstance(stamp, (int, float)) and check_type(stamp, float) else -1.0
+    if t < 0:
+        raise RecordingError(f"{path}:{number}: 't' must be a finite time >= 0, got {stamp!r}")
+    if t < last_t:
+        raise RecordingError(f"{path}:{number}: time goes back ({t} after {last_t})")
+    fields = _EVENT_FIELDS[kind]
+    for name, ftype in fields.items():
+        if not check_type(data.get(name), ftype):
+            raise RecordingError(
+                f"{path}:{number}: {kind} field '{name}' missing or not a finite "
+                f"{ftype.__name__}, got {data.get(name)!r}"
+            )
+    extra = sorted(set(data) - set(fields) - {"t", "type"})
+    if extra:
+        raise RecordingError(f"{path}:{number}: {kind} has unknown field '{extra[0]}'")
+    if kind not in allowed:
+        raise RecordingError(f"{path}:{number}: a {kind} event in a {interface} recording")
+    wrong = _out_of_range(kind, data)
+    if wrong:
+        raise RecordingError(f"{path}:{number}: {kind} {wrong}")
+    if kind == "camera":
+        return None
+    if kind == "hand_landmarks":
+        return EVENT_TYPES[kind](t, _landmarks(data["landmarks"], path, number))
+    return EVENT_TYPES[kind](
+        t, *(data[name] if ftype is not float else float(data[name]) for name, ftype in fields.items())
+    )

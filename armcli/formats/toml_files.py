@@ -257,3 +257,13 @@ def load_interface_settings(interface: str, path: str | os.PathLike | None = Non
     """Read an interface's settings file; ``None`` reads the shipped ``data/interfaces/<name>.toml``."""
     path = Path(path) if path is not None else DEFAULT_SETTINGS_DIR / f"{interface}.toml"
     return settings_from_mapping(interface, read_toml(path), str(path))
+
+
+def settings_to_mapping(interface: str, settings) -> dict[str, Any]:
+    """Interface settings as the mapping of a settings file (the inverse of :func:`settings_from_mapping`):
+    what a recording's header keeps by value, so that it replays with the settings it was made with."""
+    mapping: dict[str, Any] = {"format_version": 1, "interface": interface}
+    for f in dataclasses.fields(settings):
+        value = getattr(settings, f.name)
+        mapping[f.name] = dict(value) if isinstance(value, dict) else list(value) if isinstance(value, tuple) else value
+    return mapping

@@ -5,15 +5,16 @@ from __future__ import annotations
 import csv
 import hashlib
 import io
-import json
 import math
 import os
 from pathlib import Path
 
-from armcli.errors import StudyError
+from armcli.errors import FormatError, StudyError
 from armcli.formats.atomic import atomic_write
 from armcli.formats.names import spreadsheet_safe
 from armcli.formats.recording import session_header, write_recording
+from armcli.formats.session_meta import SESSION_META, SessionMeta, read_session_meta
+from armcli.formats.session_meta import write_session_meta as write_meta_file
 from armcli.sim.session import SessionResult
 from armcli.sim.tasks import LEGACY_TRIAL_FIELDS, TRIAL_FIELDS
 
@@ -28,35 +29,32 @@ def trials_csv_text(records: list) -> str:
     return out.getvalue()
 
 
-def write_session(folder: str | os.PathLike, result: SessionResult, compress: bool = False) -> tuple[Path, Path]:
+def write_session(folder: str | os.PathLike, result, compress: bool = False) -> tuple[Path, Path]:
     """Write ``trials.csv`` and ``events.jsonl`` (``events.jsonl.gz`` with ``compress``) into ``folder``,
-    each atomically; returns their paths."""
+    each atomically; returns their paths. ``result`` is a :class:`~armcli.sim.session.SessionResult`, or a
+    study's session run (anything with ``trials`` and ``write_recording(path)``: every segment's events)."""
     folder = Path(folder)
     trials = folder / "trials.csv"
     events = folder / ("events.jsonl.gz" if compress else "events.jsonl")
-    write_recording(events, session_header(result), result.events, result.camera)
+    if isinstance(result, SessionResult):
+        write_recording(events, session_header(result), result.events, result.camera)
+    else:
+        result.write_recording(events)
     with atomic_write(trials) as handle:
         handle.write(trials_csv_text(result.trials))
     return trials, events
-
-
-#: A study session's metadata, written last: its ``files`` (SHA-256 of each) say the session is complete.
-SESSION_META = "session.json"
 
 
 def _sha256(path: Path) -> str:
     return hashlib.sha256(path.read_bytes()).hexdigest()
 
 
-def write_session_meta(folder: str | os.PathLike, meta: dict) -> Path:
+def write_session_meta(folder: str | os.PathLike, meta: SessionMeta) -> Path:
     """Write ``session.json`` into a session folder, last: ``meta`` plus the SHA-256 of every other file,
     which is what makes the session complete (see :func:`session_damage`)."""
     folder = Path(folder)
     files = {p.name: _sha256(p) for p in sorted(folder.iterdir()) if p.is_file() and p.name != SESSION_META}
-    path = folder / SESSION_META
-    with atomic_write(path) as handle:
-        handle.write(json.dumps({**meta, "files": files}, indent=2, sort_keys=True) + "\n")
-    return path
+    return write_meta_file(folder, meta, files)
 
 
 def session_damage(folder: str | os.PathLike) -> str | None:
@@ -64,15 +62,13 @@ def session_damage(folder: str | os.PathLike) -> str | None:
     wrote it did not finish), one that is unreadable or lists no files, a listed file missing or changed,
     or a ``trials.csv`` that does not read."""
     folder = Path(folder)
-    path = folder / SESSION_META
-    try:
-        meta = json.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
+    if not (folder / SESSION_META).exists():
         return f"no {SESSION_META} (incomplete)"
-    except (OSError, UnicodeDecodeError, ValueError) as exc:
-        return f"{SESSION_META} unreadable ({exc})"
-    files = meta.get("files") if isinstance(meta, dict) else None
-    if not isinstance(files, dict) or "trials.csv" not in files:
+    try:
+        files = read_session_meta(folder).files
+    except FormatError as exc:
+        return f"{SESSION_META} unreadable ({str(exc).removeprefix(str(folder / SESSION_META) + ': ')})"
+    if "trials.csv" not in files:
         return f"{SESSION_META} lists no files (written by an older armcli, or damaged)"
     for name, digest in sorted(files.items()):
         try:

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Protocol
+from typing import Any, Protocol
 
 import numpy as np
 
@@ -54,6 +54,9 @@ class SessionConfig:
     #: The first trial this session runs (a session continued after a stop runs the rest: the same object
     #: positions, since they derive from the seed for every trial).
     first_trial: int = 1
+    #: The last trial this session runs (None: ``rules.trials``). A segment of a continued session replays
+    #: only the trials it completed, so that its replay stops where the segment stopped.
+    last_trial: int | None = None
 
     def __post_init__(self) -> None:
         if self.interface not in INTERFACES:
@@ -66,6 +69,16 @@ class SessionConfig:
             raise ArmcliError(
                 f"first trial must be a whole number from 1 to {self.rules.trials}, got {self.first_trial!r}"
             )
+        last = self.last_trial
+        if last is not None and (type(last) is not int or not self.first_trial - 1 <= last <= self.rules.trials):
+            raise ArmcliError(
+                f"last trial must be a whole number from {self.first_trial - 1} to {self.rules.trials}, got {last!r}"
+            )
+
+    @property
+    def final_trial(self) -> int:
+        """The last trial this session runs (``last_trial``, else ``rules.trials``)."""
+        return self.rules.trials if self.last_trial is None else self.last_trial
 
 
 @dataclass
@@ -90,6 +103,8 @@ class SessionResult:
     moments : list of (t, trial, what)
         Grabs (every one: in task 2 a trial may drop the object off the bin and grab it again), failed grabs
         (a pick that touched nothing), collisions and landings, s.
+    settings : interface settings
+        The interface's settings the session ran with (a recording's header keeps them by value).
     """
 
     config: SessionConfig
@@ -102,6 +117,7 @@ class SessionResult:
     params: ParticipantParams | None = None
     listener: dict | None = None
     moments: list = field(default_factory=list)
+    settings: Any = None
 
 
 class EventSource(Protocol):
@@ -218,7 +234,7 @@ def run_session(
     wants_observation, events_until = events.wants_observation, events.events_until
     handle, tick_interface, apply, step_world = interface.handle, interface.tick, controller.apply, world.step
     stopped = False
-    for trial, (x, z) in enumerate(spawns[config.first_trial - 1 :], start=config.first_trial):
+    for trial, (x, z) in enumerate(spawns[config.first_trial - 1 : config.final_trial], start=config.first_trial):
         controller.reset()
         world.place_end_effector(controller.end_effector)
         world.spawn(x, z)
@@ -285,4 +301,6 @@ def run_session(
         if stopped:
             break
     described = listener.description() if listener is not None and hasattr(listener, "description") else None
-    return SessionResult(config, arm, layout, records, delivered, tick * dt, camera_log, params, described, moments)
+    return SessionResult(
+        config, arm, layout, records, delivered, tick * dt, camera_log, params, described, moments, interface.settings
+    )

@@ -7,7 +7,7 @@ from pathlib import Path
 
 from armcli.errors import SpeechError
 from armcli.events import Speech, SpeechAudio
-from armcli.formats.recording import read_recording
+from armcli.formats.recording import read_recording, read_recording_segments
 from armcli.speech.audio import read_wav
 from armcli.speech.recognizer import Recognizer
 
@@ -66,3 +66,12 @@ def read_replay(
     :func:`resolve_speech_audio`): the events a session replays. pocketsphinx loads only if there is audio."""
     header, events = read_recording(path, interface)
     return header, resolve_speech_audio(events, Path(path).parent, str(path), audio_anywhere=audio_anywhere)
+
+
+def read_replay_segments(
+    path: str | os.PathLike, interface: str | None = None, audio_anywhere: bool = False
+) -> tuple[dict, list[list]]:
+    """:func:`read_replay` for a recording of one or more segments: (header, each segment's events)."""
+    header, parts = read_recording_segments(path, interface)
+    folder, name = Path(path).parent, str(path)
+    return header, [resolve_speech_audio(events, folder, name, audio_anywhere=audio_anywhere) for events in parts]

@@ -3,10 +3,10 @@ next`` and ``armcli study status``), from the counterbalancing in study.toml and
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass
 
-from armcli.formats.trials import SESSION_META, session_damage
+from armcli.formats.session_meta import read_session_meta
+from armcli.formats.trials import session_damage
 from armcli.study.spec import StudySpec, session_folder, session_seed
 
 DONE, PARTIAL, TO_DO = "done", "partial", "to do"
@@ -20,8 +20,9 @@ def session_state(spec: StudySpec, participant: str, interface: str, task: int) 
         return TO_DO
     if session_damage(folder) is not None:
         return PARTIAL
-    meta = json.loads((folder / SESSION_META).read_text(encoding="utf-8"))
-    return PARTIAL if meta.get("partial") else DONE  # a live session stopped early is kept, marked partial
+    return (
+        PARTIAL if read_session_meta(folder).partial else DONE
+    )  # a live session stopped early is kept, marked partial
 
 
 @dataclass(frozen=True)
@@ -88,3 +89,17 @@ def study_progress(spec: StudySpec) -> list[dict]:
             }
         )
     return rows
+
+
+def next_step(spec: StudySpec, missing: list[tuple[str, str, int]]) -> str:
+    """The command that makes the ``missing`` sessions: ``study run`` simulates scripted participants'; a
+    person's is recorded with ``study record`` (``study run`` runs nothing for them)."""
+    people = sorted({p for p, _, _ in missing if spec.kind_of(p) == "human"})
+    scripted = sorted({p for p, _, _ in missing if spec.kind_of(p) != "human"})
+    steps = []
+    if scripted:
+        steps.append(f"run `armcli study run {spec.folder}`")
+    if people:
+        more = f" (and {', '.join(people[1:4])}{' ...' if len(people) > 4 else ''})" if len(people) > 1 else ""
+        steps.append(f"record with `armcli study record {spec.folder} --participant {people[0]}`{more}")
+    return "; ".join(steps)

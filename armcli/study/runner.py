@@ -22,20 +22,16 @@ from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING
 
 from armcli.errors import ArmcliError, StudyError
 from armcli.formats.atomic import atomic_folder
-from armcli.formats.recording import config_from_header
+from armcli.formats.session_meta import SESSION_META, SessionMeta
 from armcli.formats.toml_files import load_arm, load_interface_settings, load_world
-from armcli.formats.trials import SESSION_META, session_damage, trials_csv_text, write_session, write_session_meta
+from armcli.formats.trials import session_damage, trials_csv_text, write_session, write_session_meta
 from armcli.sim.participants import ParticipantParams
-from armcli.speech.replay import read_replay
+from armcli.study.build import SessionPlan, SessionRun, build_session, plan_replay, run_plan
 from armcli.study.processes import worker_start
 from armcli.study.spec import LOCK_FILE, SESSION_DIR, StudySpec, participant_params, session_folder, session_seed
-
-if TYPE_CHECKING:
-    from armcli.sim.session import SessionConfig
 
 
 @dataclass(frozen=True)
@@ -102,24 +98,17 @@ def plan_runs(spec: StudySpec, force: bool = False) -> list[SessionJob]:
 
 @dataclass(frozen=True)
 class SessionInputs:
-    """Everything a session needs, read from the study's files where the run is planned, so that a worker on
-    another machine needs no access to the study's folder: the arm, the world, the interface's settings, the
-    session's config and (for a replayed session) the recorded events."""
+    """A job and its session's plan (:class:`~armcli.study.build.SessionPlan`: the arm, world, settings and,
+    for a replayed session, the recorded events, all by value), read from the study's files where the run is
+    planned, so that a worker on another machine needs no access to the study's folder."""
 
     job: SessionJob
-    arm: object
-    layout: object
-    settings: object
-    config: SessionConfig
-    events: list | None
+    plan: SessionPlan
 
 
 def read_inputs(job: SessionJob, cache: dict | None = None) -> SessionInputs:
     """Read what ``job`` needs from its files (see :class:`SessionInputs`); ``cache`` keeps the arm, world
     and settings files read for earlier jobs of the same run (they are shared, never changed)."""
-    from armcli.sim.session import SessionConfig
-    from armcli.sim.tasks import TaskRules
-
     cache = {} if cache is None else cache
     files = (job.arm_path, job.world_path, job.interface, job.settings_path)
     if files not in cache:
@@ -129,43 +118,51 @@ def read_inputs(job: SessionJob, cache: dict | None = None) -> SessionInputs:
             load_interface_settings(job.interface, job.settings_path),
         )
     arm, layout, settings = cache[files]
-    config = SessionConfig(
-        job.interface,
-        TaskRules(job.task, job.trials, job.time_limit_s),
-        job.participant,
-        job.seed,
-        practice=tuple(job.practice),
-    )
-    events = None
     if job.recording is not None:
-        header, events = read_replay(job.recording, job.interface)
-        if header["task"] != job.task or header["trials"] != job.trials:
-            raise StudyError(
-                f"{job.recording}: recorded task {header['task']} with {header['trials']} trials; "
-                f"the study wants task {job.task} with {job.trials}"
-            )
-        config = config_from_header(header, participant=job.participant)
-    return SessionInputs(job, arm, layout, settings, config, events)
+        plan = plan_replay(  # the study's own arm, world and settings: a recording made with others is refused
+            job.recording,
+            interface=job.interface,
+            arm=arm,
+            world=layout,
+            settings=settings,
+            expect={"task": job.task, "trials": job.trials},
+            participant=job.participant,
+            practice=job.practice,
+        )
+        return SessionInputs(job, plan)
+    plan = build_session(
+        job.interface,
+        arm=arm,
+        world=layout,
+        settings=settings,
+        task=job.task,
+        trials=job.trials,
+        time_limit_s=job.time_limit_s,
+        participant=job.participant,
+        seed=job.seed,
+        practice=job.practice,
+        params=None if job.params is None else ParticipantParams(**job.params),
+        voice_seed=job.voice_seed,
+    )
+    return SessionInputs(job, plan)
 
 
-def _run(inputs: SessionInputs):
-    from armcli.sim.session import run_session
+def session_meta(job: SessionJob, run: SessionRun, **more) -> SessionMeta:
+    """The session.json of a study session that ran."""
+    from armcli import __version__
 
-    job = inputs.job
-    params = None if job.params is None else ParticipantParams(**job.params)
-    listener = None
-    if job.voice_seed is not None:
-        from armcli.speech.synth import SyntheticListener
-
-        listener = SyntheticListener(job.participant, job.voice_seed)
-    return run_session(
-        inputs.arm,
-        inputs.layout,
-        inputs.config,
-        recording=inputs.events,
-        params=params,
-        settings=inputs.settings,
-        listener=listener,
+    return SessionMeta(
+        participant=job.participant,
+        interface=job.interface,
+        task=job.task,
+        order=job.order,
+        practice=job.practice,
+        seed=run.plan.config.seed,
+        segments=tuple(run.segments),
+        simulated_s=run.simulated_s,
+        armcli_version=__version__,
+        tick_hz=round(1.0 / run.plan.config.dt_s, 3),
+        **more,
     )
 
 
@@ -173,30 +170,20 @@ def simulate(inputs: SessionInputs) -> dict[str, bytes]:
     """Run one session and return its folder's files (name -> bytes, ``session.json`` among them): what a
     worker, local or on a cluster, sends back to be written with :func:`store`."""
     job = inputs.job
-    result = _run(inputs)
+    run = run_plan(inputs.plan)
     with tempfile.TemporaryDirectory(prefix="armcli-session-") as scratch:
         folder = Path(scratch)
         if job.keep_events:
-            write_session(folder, result, compress=True)
+            write_session(folder, run, compress=True)
         else:
-            (folder / "trials.csv").write_text(trials_csv_text(result.trials), encoding="utf-8")
-        meta = {
-            "participant": job.participant,
-            "interface": job.interface,
-            "task": job.task,
-            "order": job.order,
-            "practice_trials_before": {"study": job.practice[0], "interface": job.practice[1]},
-            "seed": inputs.config.seed,
-            "source": "recording" if inputs.events is not None else "scripted",
-            "simulated_s": result.simulated_s,
-        }
-        write_session_meta(folder, meta)
+            (folder / "trials.csv").write_text(trials_csv_text(run.trials), encoding="utf-8")
+        write_session_meta(folder, session_meta(job, run))
         return {path.name: path.read_bytes() for path in sorted(folder.iterdir())}
 
 
 def simulate_trials(inputs: SessionInputs) -> str:
     """Run one session and return only its ``trials.csv`` text (what a power replicate analyses)."""
-    return trials_csv_text(_run(inputs).trials)
+    return trials_csv_text(run_plan(inputs.plan).trials)
 
 
 def store(job: SessionJob, files: dict[str, bytes]) -> str:

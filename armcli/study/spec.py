@@ -340,7 +340,12 @@ def load_study(folder: str | os.PathLike) -> StudySpec:
 PARTICIPANT_KINDS = ("scripted", "human")
 #: The questionnaires asked after each interface (and the demographics once per person), unless study.toml's
 #: [questionnaires] says otherwise; for human participants only.
-DEFAULT_QUESTIONNAIRES = {"tlx": True, "tlx_weighted": False, "sus": True, "demographics": ["age_band", "handedness"]}
+DEFAULT_QUESTIONNAIRES: dict = {
+    "tlx": True,
+    "tlx_weighted": False,
+    "sus": True,
+    "demographics": ["age_band", "handedness"],
+}
 #: The demographic questions a study may ask.
 DEMOGRAPHICS = ("age_band", "gender", "handedness", "gaming", "robot_experience")
 

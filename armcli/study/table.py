@@ -2,14 +2,14 @@
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass, field
 from pathlib import Path
 
 from armcli.errors import ArmcliError, StudyError
 from armcli.formats.atomic import atomic_write, default_file_mode
 from armcli.formats.names import spreadsheet_frame
-from armcli.formats.trials import SESSION_META, read_trials_csv, session_damage
+from armcli.formats.session_meta import read_session_meta
+from armcli.formats.trials import read_trials_csv, session_damage
 from armcli.sim.tasks import TRIAL_FIELDS
 from armcli.study.spec import SESSION_DIR, StudySpec, session_folder
 
@@ -65,28 +65,40 @@ def load_study_trials(spec: StudySpec) -> StudyData:
             continue
         damage = session_damage(folder)
         if damage is not None:
-            problems.append(f"{folder}: {damage}; session left out (`armcli study run` runs it again)")
+            again = "`armcli study record --redo`" if spec.kind_of(participant) == "human" else "`armcli study run`"
+            problems.append(f"{folder}: {damage}; session left out ({again} runs it again)")
             continue
         trial_numbers = [r["trial"] for r in records]
         if len(set(trial_numbers)) != len(trial_numbers):
             problems.append(f"{folder / 'trials.csv'}: duplicated trial numbers; session left out")
             continue
         order = orders[participant].index(interface) + 1
+        meta = read_session_meta(folder)
         for record in records:
             record["order"] = order
+            record["source"] = trial_source(meta.segments, record["trial"])
         rows += records
-        meta = json.loads((folder / SESSION_META).read_text(encoding="utf-8"))
-        if meta.get("partial"):
+        if meta.partial:
             problems.append(
                 f"{folder}: a partial session ({len(records)} of {spec.trials} trials, stopped early); its trials "
                 "are included"
             )
         kinds = sources.setdefault(participant, [])
-        if meta.get("source", "unknown") not in kinds:
-            kinds.append(meta.get("source", "unknown"))
-    columns = list(TRIAL_FIELDS) + ["order"]
+        for segment in meta.segments:
+            if segment.source not in kinds:
+                kinds.append(segment.source)
+    columns = list(TRIAL_FIELDS) + ["order", "source"]
     frame = pd.DataFrame(rows, columns=columns)
     return StudyData(frame, problems, missing, orders, sources)
+
+
+def trial_source(segments, trial: int) -> str:
+    """Who made trial number ``trial``: the source of the segment that holds it (its last segment's past the
+    end, which a version-1 session.json, one segment to the end, leaves open)."""
+    for segment in segments:
+        if segment.trials is None or trial < segment.first_trial + segment.trials:
+            return segment.source
+    return segments[-1].source
 
 
 def _session_key(participant: str, name: str):
@@ -119,8 +131,14 @@ LONG_CODEBOOK = {
     "grab_ee_y_m": ("end-effector centre at the (last) grab, y (height)", "m"),
     "grab_ee_z_m": ("end-effector centre at the (last) grab, z", "m"),
     "order": ("the interface's position in the participant's order (1 = first)", ""),
+    "source": (
+        "who made the trial: human (a person at a live device), recorded (a person's recording replayed) or "
+        "scripted (a simulated operator: not human data)",
+        "",
+    ),
 }
 EXPORT_FORMATS = ("csv", "parquet", "wide", "sav")
+_SOURCE_MEANING = "who made the participant's trials: human, recorded, scripted (simulated: not human data), or mixed"
 
 
 def wide_table(frame):
@@ -130,7 +148,8 @@ def wide_table(frame):
     import numpy as np
     import pandas as pd
 
-    rows, book = {}, {"participant": ("participant id", "")}
+    rows: dict = {}
+    book = {"participant": ("participant id", ""), "source": (_SOURCE_MEANING, "")}
     for (person, interface, task), group in frame.groupby(["participant", "interface", "task"], sort=True):
         row = rows.setdefault(person, {"participant": person})
         ok = group[group["success"].astype(bool)]
@@ -139,6 +158,9 @@ def wide_table(frame):
         row[f"{stem}_success"] = float(group["success"].astype(bool).mean())
         row[f"{stem}_trials"] = len(group)
         row[f"{interface}_order"] = int(group["order"].iloc[0])
+        if "source" in group:
+            kinds = set(group["source"]) | ({row["source"]} if "source" in row else set())
+            row["source"] = kinds.pop() if len(kinds) == 1 else "mixed"
         book[f"{stem}_time_s"] = (f"{interface}, task {task}: geometric mean task time of the successful trials", "s")
         book[f"{stem}_success"] = (f"{interface}, task {task}: share of trials that succeeded", "0-1")
         book[f"{stem}_trials"] = (f"{interface}, task {task}: trials run", "count")
@@ -170,7 +192,7 @@ def export_trials(frame, path: Path, fmt: str, provenance: list[str] | None = No
             handle.write(spreadsheet_frame(table).to_csv(index=False))
     elif fmt == "parquet":
         try:
-            import pyarrow  # noqa: F401
+            import pyarrow  # type: ignore[import-untyped]  # noqa: F401
         except ImportError:
             raise ArmcliError("Parquet needs pyarrow: pip install pyarrow") from None
         with atomic_write(path, "wb") as handle:

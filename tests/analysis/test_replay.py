@@ -12,20 +12,15 @@ from helpers import ROOT, offline_page
 from armcli.analysis.replay import replay_frames
 from armcli.analysis.replay_page import PACKED, pack_frames
 from armcli.cli.app import invoke
-from armcli.formats.recording import read_recording
-from armcli.formats.toml_files import load_arm, load_world
-from armcli.sim.session import SessionConfig
-from armcli.sim.tasks import TaskRules
+from armcli.formats.toml_files import load_arm
+from armcli.study.build import plan_replay
 from armcli.study.table import read_trials_csv
 
 SESSION = ROOT / "studies" / "pilot" / "sessions" / "P01" / "keyboard-task2"
 
 
 def frames_of(session=SESSION, fps=30.0):
-    header, events = read_recording(session / "events.jsonl.gz", None)
-    rules = TaskRules(header["task"], header["trials"], header["time_limit_s"])
-    config = SessionConfig(header["interface"], rules, header["participant"], header["seed"], header["dt_s"])
-    return replay_frames(load_arm(), load_world(), config, events, fps)
+    return replay_frames(plan_replay(session / "events.jsonl.gz"), fps)
 
 
 def test_the_replay_is_the_measured_session():

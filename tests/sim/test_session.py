@@ -3,6 +3,7 @@ validated line by line."""
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 
@@ -10,7 +11,7 @@ import pytest
 
 from armcli.errors import FormatError
 from armcli.formats.population import load_population
-from armcli.formats.recording import read_recording, session_header, write_recording
+from armcli.formats.recording import config_from_header, read_recording, session_header, write_recording
 from armcli.formats.toml_files import load_arm, load_world
 from armcli.sim.participants import draw_participant
 from armcli.sim.participants.population import participant_rng
@@ -117,7 +118,7 @@ def good_recording(tmp_path):
             lambda lines: lines[:1] + ['{"t": 0.5, "type": "joy_axis", "axis": "x", "value": Infinity}'] + lines[1:],
             r":2: not valid JSON",
         ),
-        (lambda lines: [lines[0].replace('"version": 1', '"version": 7')] + lines[1:], r":1: schema version 7"),
+        (lambda lines: [lines[0].replace('"version": 2', '"version": 7')] + lines[1:], r":1: schema version 7"),
         (lambda lines: lines[:2] + ['{"t": 99.0, "type": "key_down"}'] + lines[2:], r":3: key_down field 'key'"),
     ],
 )
@@ -150,11 +151,13 @@ def test_a_continued_sessions_recording_starts_at_its_first_trial(tmp_path):
     assert [r.trial for r in original.trials] == [3, 4]
     path = tmp_path / "rest.jsonl"
     header = session_header(original)
-    assert header["first_trial"] == 3
+    assert header["segments"][0]["first_trial"] == 3 and header["segments"][0]["trials"] == 2
     write_recording(path, header, original.events, original.camera)
-    _, events = read_recording(path, "keyboard")
+    read_header, events = read_recording(path, "keyboard")
+    assert config_from_header(read_header) == dataclasses.replace(config, last_trial=4)
     assert same_records(original.trials, run_session(ARM, LAYOUT, config, recording=events).trials)
     bad = tmp_path / "bad.jsonl"
-    write_recording(bad, {**header, "first_trial": 9}, original.events, original.camera)
+    segment = {"source": "scripted", "device": "scripted participant", "first_trial": 9}
+    write_recording(bad, {**header, "segments": [segment]}, original.events, original.camera)
     with pytest.raises(FormatError, match=r":1: header: first trial must be a whole number from 1 to 4"):
         read_recording(bad, "keyboard")

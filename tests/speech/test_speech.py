@@ -589,7 +589,8 @@ def test_a_study_can_make_its_participants_speak(tmp_path):
     heard = [e.token for e in events if isinstance(e, Speech)]
     assert heard and set(heard) == {"pick"}
     header, _ = read_recording(Path(folder) / "events.jsonl.gz")
-    assert header["speech_listener"]["engine"] == "espeak" and header["speech_listener"]["recognizer"]
+    listener = header["segments"][0]["speech_listener"]
+    assert listener["engine"] == "espeak" and listener["recognizer"]
     assert "True" in (Path(folder) / "trials.csv").read_text().splitlines()[1].split(",")
 
 
@@ -654,7 +655,7 @@ def test_a_live_depth_session_hears_the_microphone(tmp_path, monkeypatch):
     header, events = read_recording(out, "depth")
     [command] = [e for e in events if isinstance(e, Speech)]
     assert command.token == "pick" and 1.0 < command.t < 2.5
-    assert header["microphone_audio"] == "talk.wav"
+    assert header["segments"][0]["microphone_audio"] == "talk.wav"
     assert np.array_equal(read_wav(tmp_path / "talk.wav"), said)
 
 

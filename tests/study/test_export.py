@@ -43,7 +43,7 @@ def test_spss_gets_the_wide_table_with_variable_labels(tmp_path):
     out = tmp_path / "wide.sav"
     assert invoke(["study", "export", str(PILOT), "--format", "sav", "--out", str(out)]) == 0
     frame, meta = pyreadstat.read_sav(str(out))
-    assert frame.shape == (12, 22)
+    assert frame.shape == (12, 23)  # participant, source, 3 x 2 cells x 3 measures, 3 orders
     labels = dict(zip(meta.column_names, meta.column_labels))
     assert labels["keyboard_task1_time_s"] == "keyboard, task 1: geometric mean task time of the successful trials (s)"
     csv = tmp_path / "wide.csv"

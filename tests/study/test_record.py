@@ -12,6 +12,7 @@ from armcli.cli.app import invoke
 from armcli.formats.population import load_population
 from armcli.formats.recording import session_header, write_recording
 from armcli.formats.toml_files import load_arm, load_world
+from armcli.formats.trials import trials_csv_text
 from armcli.sim.session import SessionConfig, run_session
 from armcli.sim.tasks import TaskRules
 from armcli.study import load_study
@@ -45,8 +46,9 @@ def test_record_files_the_next_condition_and_moves_on(tmp_path, capsys):
     assert invoke(["study", "record", str(folder), "--participant", "P01", "--input", str(path)]) == 0
     assert f"P01, {first.interface} task 1: 3 trial(s)" in capsys.readouterr().out
     meta = json.loads((folder / "sessions" / "P01" / f"{first.interface}-task1" / "session.json").read_text())
-    assert meta["source"] == "rehearsal" and meta["partial"] is False and meta["order_override"] is False
-    assert meta["order"] == 1 and meta["armcli_version"] and meta["recorded_utc"].endswith("UTC")
+    # a scripted participant's recording filed for a person is still simulated data, and says so
+    assert meta["source"] == "scripted" and meta["partial"] is False and meta["order_override"] is False
+    assert meta["order"] == 1 and meta["armcli_version"] and meta["segments"][0]["device"] == "scripted participant"
     assert meta["tick_hz"] == 60.0
     second = next_condition(load_study(folder), "P01")
     assert second.position == 2 and second.interface == spec.orders()["P01"][1]
@@ -84,7 +86,7 @@ def test_a_recording_of_another_condition_is_refused(tmp_path, capsys):
     first = next_condition(load_study(folder), "P01")
     path = rehearsal(tmp_path, first.interface, 1, 2, first.seed)  # 2 trials, not the study's 3
     assert invoke(["study", "record", str(folder), "--participant", "P01", "--input", str(path)]) == 2
-    assert "recorded task 1 with 2 trials; this session is task 1 with 3" in capsys.readouterr().err
+    assert "recorded with trials 2, not 3" in capsys.readouterr().err
     assert not (folder / "sessions" / "P01").exists()
 
 
@@ -105,7 +107,8 @@ def test_a_live_session_stopped_with_ctrl_c_is_filed_partial(tmp_path):
     code, screen = drive(["study", "record", str(folder), "--participant", "P01"], [], interrupt_at=3.0)
     assert code == 130, screen[-1500:]
     meta = json.loads((folder / "sessions" / "P01" / f"{first}-task1" / "session.json").read_text())
-    assert meta["partial"] is True and meta["source"] == "live" and meta["device"] == "terminal keyboard"
+    assert meta["partial"] is True and meta["source"] == "human"
+    assert meta["segments"][0]["device"] == "terminal keyboard" and meta["segments"][0]["started_utc"].endswith("UTC")
     upcoming = next_condition(load_study(folder), "P01")
     assert (upcoming.interface, upcoming.state) == (first, "partial")
 
@@ -152,39 +155,46 @@ def test_people_and_scripted_controls_are_reported_apart(tmp_path, capsys):
 
 def test_a_partial_session_continues_with_the_objects_it_would_have_had(tmp_path, capsys):
     """--continue runs the remaining trials: trial 3 of a session stopped after 2 gets the object a whole
-    session puts there (positions derive from the seed for every trial), both recordings are kept, and the
-    continued part's recording replays to the same trial."""
-    from armcli.formats.recording import read_recording
-    from armcli.formats.trials import read_trials_csv, write_session_meta
+    session puts there (positions derive from the seed for every trial), and the session's one recording
+    holds both segments and replays alone to its trials.csv, byte for byte."""
+    import dataclasses
+
+    from armcli.formats.trials import read_trials_csv
+    from armcli.study.build import plan_replay, run_plan
 
     folder = lab(tmp_path, trials=3)
     first = next_condition(load_study(folder), "P01")
     whole = rehearsal(tmp_path, first.interface, 1, 3, first.seed)
-    assert invoke(["study", "record", str(folder), "--participant", "P01", "--input", str(whole)]) == 0
-    session = folder / "sessions" / "P01" / f"{first.interface}-task1"
-    complete = read_trials_csv(session / "trials.csv")
-    lines = (session / "trials.csv").read_text().splitlines()
-    (session / "trials.csv").write_text("\n".join(lines[:3]) + "\n")  # stopped after 2 trials
-    meta = json.loads((session / "session.json").read_text())
-    (session / "session.json").unlink()
-    write_session_meta(session, {k: v for k, v in meta.items() if k != "files"} | {"partial": True})
+    complete = run_plan(plan_replay(whole)).trials
+    # the first part: a recording that stopped after trial 2 of 3
+    config = SessionConfig(first.interface, TaskRules(1, 3, 60.0), "P01", first.seed, last_trial=2)
+    head = run_session(load_arm(), load_world(), config, population=load_population())
+    part1 = tmp_path / "first-two.jsonl"
+    write_recording(part1, session_header(head), head.events, head.camera)
+    assert invoke(["study", "record", str(folder), "--participant", "P01", "--input", str(part1)]) == 0
+    assert "partial: 2 trial(s)" in capsys.readouterr().out
     # the rest of the session, rehearsed: a recording that starts at trial 3
-    config = SessionConfig(first.interface, TaskRules(1, 3, 60.0), "P01", first.seed, first_trial=3)
-    rest = run_session(load_arm(), load_world(), config, population=load_population())
+    rest = run_session(
+        load_arm(),
+        load_world(),
+        dataclasses.replace(config, first_trial=3, last_trial=None),
+        population=load_population(),
+    )
     assert [r.trial for r in rest.trials] == [3]
     part = tmp_path / "rest.jsonl"
     write_recording(part, session_header(rest), rest.events, rest.camera)
     args = ["study", "record", str(folder), "--participant", "P01", "--input", str(part), "--continue"]
     assert invoke(args) == 0
     assert "(from trial 3)" in capsys.readouterr().out
+    session = folder / "sessions" / "P01" / f"{first.interface}-task1"
     rows = read_trials_csv(session / "trials.csv")
     assert [r["trial"] for r in rows] == [1, 2, 3]
-    assert (rows[2]["object_x_m"], rows[2]["object_z_m"]) == (complete[2]["object_x_m"], complete[2]["object_z_m"])
-    assert json.loads((session / "session.json").read_text())["partial"] is False
-    header, events = read_recording(session / "events-from-trial3.jsonl.gz", first.interface)
-    assert header["first_trial"] == 3
-    replay = run_session(load_arm(), load_world(), config, recording=events)
-    assert replay.trials == rest.trials
+    assert (rows[2]["object_x_m"], rows[2]["object_z_m"]) == (complete[2].object_x_m, complete[2].object_z_m)
+    meta = json.loads((session / "session.json").read_text())
+    assert meta["partial"] is False
+    assert [(s["first_trial"], s["trials"]) for s in meta["segments"]] == [(1, 2), (3, 1)]
+    replayed = run_plan(plan_replay(session / "events.jsonl.gz"))
+    assert trials_csv_text(replayed.trials) == (session / "trials.csv").read_text()
 
 
 def test_a_scripted_participant_can_stand_in_for_the_person(tmp_path, capsys):
@@ -192,7 +202,7 @@ def test_a_scripted_participant_can_stand_in_for_the_person(tmp_path, capsys):
     assert invoke(["study", "record", str(folder), "--participant", "P03", "--input", "scripted"]) == 0
     first = load_study(folder).orders()["P03"][0]
     meta = json.loads((folder / "sessions" / "P03" / f"{first}-task1" / "session.json").read_text())
-    assert meta["source"] == "rehearsal" and meta["device"] == "scripted participant"
+    assert meta["source"] == "scripted" and meta["segments"][0]["device"] == "scripted participant"
     assert invoke(["study", "record", str(folder), "--participant", "P03", "--mic", "--input", "scripted"]) == 2
     assert "--mic works the depth interface's gripper" in capsys.readouterr().err or first == "depth"
 

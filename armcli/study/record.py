@@ -1,0 +1,261 @@
+"""Recording a participant: run their next condition (live, from a recording, or scripted in their place)
+with the study's arm, world, settings, seed and time limit, and file the session into the study
+(``armcli study record``).
+
+A session stopped early is kept, marked partial; continued later (``resume``), its recording holds every
+segment (who made which trials, with which device, when), so it replays alone to its ``trials.csv``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+from armcli.errors import ArmcliError
+from armcli.study.build import LIVE_DEVICES, SessionPlan, SessionRun, build_session, continue_run, plan_replay
+
+#: ``source="scripted"``: a scripted participant takes the person's place (a rehearsal with no recording).
+SCRIPTED = "scripted"
+
+
+@dataclass
+class LiveRun:
+    """How a live segment ended: its run, whether its device went away, and whether Ctrl-C ended it."""
+
+    run: SessionRun
+    lost: bool
+    interrupted: bool
+
+
+#: ``live(plan, practice)`` runs a plan on the live device (the CLI's terminal or station) and returns a
+#: LiveRun; ``practice`` says it is the untimed practice block.
+LiveRunner = Callable[[SessionPlan, bool], LiveRun]
+
+
+@dataclass(frozen=True)
+class Condition:
+    """The session a participant records: interface, task, the folder it goes to, and the practice before."""
+
+    interface: str
+    task: int
+    folder: Path
+    position: int
+    order: int
+    practice: tuple[int, int]
+    order_override: bool
+
+
+def choose_condition(spec, participant: str, interface: str | None, say: Callable[[str], None]) -> Condition:
+    """The participant's next counterbalanced condition, or their next ``interface`` session (which breaks
+    the order: ``say`` warns, and session.json records it)."""
+    from armcli.study.progress import DONE, next_condition, participant_sessions, session_state
+    from armcli.study.spec import session_folder
+
+    if participant not in spec.participants:
+        raise ArmcliError(f"{participant!r} is not a participant of {spec.folder}")
+    order = participant_sessions(spec, participant)
+    planned = next_condition(spec, participant)
+    if interface is None:
+        if planned is None:
+            raise ArmcliError(f"{participant}: every session is done")
+        chosen, task = planned.interface, planned.task
+    else:
+        if interface not in spec.interfaces:
+            raise ArmcliError(f"{interface!r} is not an interface of {spec.folder} ({', '.join(spec.interfaces)})")
+        left = [t for i, t in order if i == interface and session_state(spec, participant, i, t) != DONE]
+        if not left:
+            raise ArmcliError(f"{participant}: every {interface} session is done")
+        chosen, task = interface, left[0]
+    broken = planned is not None and (planned.interface, planned.task) != (chosen, task)
+    if broken:
+        assert planned is not None
+        say(
+            f"Warning: {participant}'s order says {planned.interface} task {planned.task} next; recording "
+            f"{chosen} task {task} breaks the counterbalancing (session.json says so)"
+        )
+    position = order.index((chosen, task))
+    before = [i for i, _ in order[:position]]
+    practice = (position * spec.trials, before.count(chosen) * spec.trials)
+    order_position = spec.orders()[participant].index(chosen) + 1
+    folder = session_folder(spec, participant, chosen, task)
+    return Condition(chosen, task, folder, position, order_position, practice, broken)
+
+
+def _earlier(spec, target: Path, condition: Condition) -> tuple[SessionRun | None, list[str]]:
+    """A partial session's earlier segments, replayed from its recording, and its trials.csv rows (text);
+    refused when the folder is damaged or its recording does not replay to its trials."""
+    from armcli.formats.toml_files import load_interface_settings
+    from armcli.formats.trials import read_trials_csv, session_damage, trials_csv_text
+    from armcli.study.build import earlier_segments_plan, run_plan
+
+    damage = session_damage(target)
+    if damage is not None:
+        raise ArmcliError(f"{target}: cannot be continued ({damage}); --redo runs it again")
+    text = (target / "trials.csv").read_text(encoding="utf-8")
+    rows = text.splitlines()[1:]
+    if len(read_trials_csv(target / "trials.csv")) != len(rows):
+        raise ArmcliError(f"{target / 'trials.csv'}: cannot be continued (unexpected lines); --redo runs it again")
+    settings = load_interface_settings(condition.interface, spec.settings_paths.get(condition.interface))
+    earlier = run_plan(earlier_segments_plan(target / "events.jsonl.gz", condition.interface, settings))
+    if trials_csv_text(earlier.trials) != text:
+        raise ArmcliError(
+            f"{target}: its recording does not replay to its trials.csv, so it cannot be continued; --redo runs it "
+            "again"
+        )
+    return earlier, rows
+
+
+def record_participant(
+    folder: Path,
+    participant: str,
+    *,
+    interface: str | None = None,
+    source: Path | str | None = None,
+    redo: bool = False,
+    resume: bool = False,
+    say: Callable[[str], None] = lambda text: None,
+    live: LiveRunner | None = None,
+    microphone: bool = False,
+) -> tuple[str, bool]:
+    """Run and file one session; returns a one-line summary and whether it was interrupted (Ctrl-C).
+
+    ``interface`` overrides the counterbalanced condition (session.json records the broken order);
+    ``source`` rehearses the session from a recording (its own seed and settings, so that it replays what
+    was measured: source ``recorded``), or, as ``"scripted"``, with a scripted participant drawn for this id
+    (source ``scripted``); otherwise ``live`` runs it on the person's device (source ``human``), after the
+    study's practice trials. ``microphone``: the depth interface's spoken commands (the live runner's to use).
+    """
+    from armcli.study import load_study
+    from armcli.study.progress import PARTIAL, session_state
+
+    spec = load_study(folder)
+    condition = choose_condition(spec, participant, interface, say)
+    if microphone and condition.interface != "depth":
+        raise ArmcliError(
+            f"--mic works the depth interface's gripper; {participant}'s session is {condition.interface}"
+        )
+    target = condition.folder
+    state = session_state(spec, participant, condition.interface, condition.task)
+    if state == PARTIAL and not (redo or resume):
+        raise ArmcliError(
+            f"{target}: a partial session is there; --continue runs its remaining trials, --redo runs it again "
+            "from its first trial"
+        )
+    earlier, rows = _earlier(spec, target, condition) if resume and state == PARTIAL else (None, [])
+    first_trial = len(rows) + 1
+    run, lost, interrupted = _run_condition(spec, participant, condition, source, first_trial, live, say)
+    whole = continue_run(earlier, run)
+    partial = lost or interrupted or len(whole.trials) < spec.trials
+    _file(target, whole, condition, partial, keep_beside=earlier is not None)
+    done = sum(r.success for r in run.trials)
+    status = "partial: " if partial else ""
+    trials = f"{len(run.trials)} trial(s), {done} succeeded" + (f" (from trial {first_trial})" if rows else "")
+    return (
+        f"{participant}, {condition.interface} task {condition.task}: {status}{trials}; filed in {target}",
+        interrupted,
+    )
+
+
+def _run_condition(spec, participant, condition: Condition, source, first_trial: int, live, say):
+    """The new segment: (run, device lost, interrupted)."""
+    from armcli.study.build import run_plan
+    from armcli.study.spec import participant_params, session_seed
+
+    common = dict(
+        arm=spec.arm_path,
+        world=spec.world_path,
+        settings=spec.settings_paths.get(condition.interface),
+        task=condition.task,
+        trials=spec.trials,
+        time_limit_s=spec.time_limit_s,
+        participant=participant,
+        seed=session_seed(spec, participant, condition.interface, condition.task),
+        practice=condition.practice,
+        first_trial=first_trial,
+    )
+    if source is not None and str(source) == SCRIPTED:
+        params = participant_params(spec, participant)
+        plan = build_session(condition.interface, **common, params=params)
+        return run_plan(plan), False, False
+    if source is not None:
+        return _rehearse(spec, participant, condition, Path(source), first_trial, common), False, False
+    if live is None:
+        raise ArmcliError("a live session needs a live device")
+    plan = build_session(condition.interface, **common, source="human", device=LIVE_DEVICES[condition.interface])
+    if spec.practice_trials and first_trial == 1:
+        say(f"{spec.practice_trials} practice trials first (not analysed)")
+        practice = build_session(
+            condition.interface,
+            **{**common, "trials": spec.practice_trials, "seed": common["seed"] + 1, "practice": (0, 0)},
+            source="human",
+        )
+        live(practice, True)
+    outcome = live(plan, False)
+    return outcome.run, outcome.lost, outcome.interrupted
+
+
+def _rehearse(spec, participant, condition: Condition, source: Path, first_trial: int, common: dict) -> SessionRun:
+    """A recording replayed as this session (with the study's arm, world and settings, which it must match)."""
+    from armcli.study.build import run_plan
+
+    plan = plan_replay(
+        source,
+        interface=condition.interface,
+        arm=common["arm"],
+        world=common["world"],
+        settings=common["settings"] if common["settings"] is not None else _shipped(condition.interface),
+        expect={"task": condition.task, "trials": spec.trials},
+        participant=participant,
+        practice=condition.practice,
+    )
+    if plan.config.first_trial != first_trial:
+        raise ArmcliError(
+            f"{source}: starts at trial {plan.config.first_trial}; this session goes on from trial {first_trial}"
+        )
+    return run_plan(plan)
+
+
+def _shipped(interface: str):
+    from armcli.formats.toml_files import load_interface_settings
+
+    return load_interface_settings(interface)
+
+
+def _file(target: Path, run: SessionRun, condition: Condition, partial: bool, keep_beside: bool) -> None:
+    """Write the session's folder whole: its recording (every segment), trials.csv, session.json last. A
+    continued session keeps what else its folder held (an older armcli's recording of a later segment, a
+    microphone's audio)."""
+    from armcli import __version__
+    from armcli.formats.atomic import atomic_folder
+    from armcli.formats.session_meta import SessionMeta
+    from armcli.formats.trials import trials_csv_text, write_session_meta
+
+    config = run.plan.config
+    with atomic_folder(target) as staging:
+        if keep_beside:
+            import shutil
+
+            for old in target.iterdir():
+                if old.is_file() and old.name not in ("trials.csv", "session.json", "events.jsonl.gz"):
+                    shutil.copy2(old, staging / old.name)
+        run.write_recording(staging / "events.jsonl.gz")
+        # The earlier segments' rows are those of their trials.csv: their replay was checked to give them.
+        (staging / "trials.csv").write_text(trials_csv_text(run.trials), encoding="utf-8")
+        write_session_meta(
+            staging,
+            SessionMeta(
+                participant=config.participant,
+                interface=condition.interface,
+                task=condition.task,
+                order=condition.order,
+                practice=condition.practice,
+                seed=config.seed,
+                segments=tuple(run.segments),
+                simulated_s=run.simulated_s,
+                armcli_version=__version__,
+                tick_hz=round(1.0 / config.dt_s, 3),
+                partial=partial,
+                order_override=condition.order_override,
+            ),
+        )

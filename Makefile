@@ -6,7 +6,7 @@ BIN := $(VENV)/bin
 PIP := $(BIN)/python -m pip --disable-pip-version-check --quiet
 DEPS := pyproject.toml constraints.txt
 
-.PHONY: demo test test-fast lint bench golden speech-model speech-voices clean
+.PHONY: demo test test-fast lint bench golden docs speech-model speech-voices clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -95,6 +95,10 @@ bench: $(VENV)/.installed-bench
 ## each batch's embeddings are kept in .speech-cache/ (clear it after changing how clips are made)
 speech-model: $(VENV)/.installed-test
 	$(BIN)/python -m armcli.speech.training armcli/data/models/grip_verifier.npz --workers 2 --cache .speech-cache
+
+## docs: regenerate docs/cli-reference.md from the commands' help (a test fails when it is stale)
+docs: $(VENV)/.installed
+	$(BIN)/python -m armcli.cli.reference docs/cli-reference.md
 
 ## golden: rewrite the golden files of exact-output tests (deliberately)
 golden: $(VENV)/.installed-test

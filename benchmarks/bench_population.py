@@ -1,6 +1,6 @@
 """Population benchmark: ``armcli population check`` on two seeds, each line PASS/FAIL.
 
-Run with ``make bench``. The simulated operators are judged by what people do (see the README's ``armcli
+Run with ``make bench``. The simulated operators are judged by what people do (see docs/simulate.md, ``armcli
 population check``); the issue that built them is done when every line passes on two different seeds, so
 this runs the check as a user would, 36 participants a seed on 2 cores, and prints one target per seed and
 line. A reported line (``-``) has no target and is not counted. No timing: the check's time is printed for
@@ -14,7 +14,7 @@ import time
 
 from checks import print_checks
 
-from armcli.cli.population import CHECK_PARTICIPANTS, run_population_check
+from armcli.study.population import CHECK_PARTICIPANTS, run_population_check
 
 SEEDS = (7, 11)
 WORKERS = 2

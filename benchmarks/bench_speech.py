@@ -32,7 +32,7 @@ import os
 import sys
 import time
 
-from armcli.cli.app import PROCESS_ENVIRONMENT
+from armcli.study.processes import PROCESS_ENVIRONMENT
 
 # As in every armcli process (``armcli speech`` included): numpy's BLAS on one thread. With a thread per core
 # the perceptron's small products wait on spinning threads, and the recogniser would not run on one core.

@@ -23,7 +23,7 @@ from checks import print_checks
 
 from armcli.analysis.analyse import Columns, analyse, prepare_table
 from armcli.analysis.documents import write_report
-from armcli.cli.report import build_report
+from armcli.study.report import build_report
 from armcli.study.runner import run_study
 from armcli.study.spec import load_study
 

@@ -11,8 +11,8 @@ PACKAGE = Path(__file__).resolve().parent.parent / "armcli"
 
 #: Outside library -> the modules (dotted, inside armcli) that may import it.
 OWNERS = {
-    "typer": {"cli.app", "cli.options"},
-    "rich": {"cli.render"},
+    "typer": {"cli.app", "cli.options", "cli.sessions", "cli.studies", "cli.analyses", "cli.signals", "cli.reference"},
+    "rich": {"cli.render", "cli.render_live"},
     "pymunk": {"sim.world"},
     "matplotlib": {"analysis.figures"},
     "pygame": {"devices.joystick"},
@@ -191,3 +191,90 @@ def test_the_tree_has_its_rooms():
     }
     flat = {p.stem for p in PACKAGE.glob("*.py")}
     assert flat == {"__init__", "__main__", "errors", "events"}
+
+
+#: The CLI's modules: typer glue (they import typer), the terminal's drawing (rich), and the live terminal
+#: view that paces a session to the wall clock and draws it (it imports the drawing).
+CLI_GLUE = OWNERS["typer"] | OWNERS["rich"]
+#: The most lines a module of cli/ may have.
+CLI_MODULE_LINES = 400
+#: The most lines a function may have, and the functions allowed more, each with its reason.
+FUNCTION_LINES = 80
+LONG_FUNCTIONS = {
+    # The tick loop: every name it calls is bound once before the loop, and a call per tick more costs
+    # measurable session speed (issue: sessions near the physics engine's own speed).
+    "sim.session.run_session": "the tick loop, bound for speed",
+    # One mixed-model fit read top to bottom: the REML fit, its fallback ladder and the diagnostics.
+    "analysis.mixed.mixed_model": "one model fit and its fallback ladder",
+    # The analysis's one pass over the table in the order the report reads it.
+    "analysis.analyse.analyse": "the analysis in the report's order",
+    # The report's summary printed in its reading order, one table after another.
+    "cli.render.print_report": "the terminal summary, in reading order",
+    # One synthesiser call per engine, each a few lines, in one dispatch.
+    "speech.synth.synthesize": "one dispatch over the synthesisers",
+}
+
+
+def cli_modules():
+    return [(module, path) for module, path in modules() if module.startswith("cli.") and module != "cli"]
+
+
+def is_glue(module: str, outside: set[str], inside: set[str]) -> bool:
+    """Whether a cli module is glue: it declares commands or draws (typer, rich), or uses the drawing."""
+    declares = module in CLI_GLUE or "typer" in outside or "rich" in outside
+    return declares or any(name.startswith("cli.render") for name in inside)
+
+
+def test_cli_is_glue_only():
+    """No domain code in cli/: every module there is typer glue or the terminal's drawing, or imports the
+    drawing (the live view); everything a study folder does is a library function below it."""
+    for module, path in cli_modules():
+        outside, inside = imports_of(path)
+        assert is_glue(module, outside, inside), f"{module} neither declares commands nor draws: move it below the CLI"
+
+
+def test_no_cli_module_is_over_its_length():
+    for module, path in cli_modules():
+        lines = len(path.read_text(encoding="utf-8").splitlines())
+        assert lines <= CLI_MODULE_LINES, f"{module}: {lines} lines (at most {CLI_MODULE_LINES})"
+
+
+def test_benchmarks_use_the_library_not_the_cli():
+    for path in sorted((PACKAGE.parent / "benchmarks").glob("*.py")):
+        _, inside = imports_of(path)
+        used = sorted(name for name in inside if name == "cli" or name.startswith("cli."))
+        assert not used, f"{path.name} imports {used}: benchmarks import the library, never cli/"
+
+
+def long_functions(tree: ast.AST, module: str) -> dict[str, int]:
+    """``module.function`` (or ``module.Class.method``) -> lines, for each function over FUNCTION_LINES."""
+    found = {}
+    for node in ast.walk(tree):
+        body = node.body if isinstance(node, (ast.Module, ast.ClassDef)) else []
+        prefix = module if isinstance(node, ast.Module) else None
+        for child in body:
+            if isinstance(child, (ast.FunctionDef, ast.AsyncFunctionDef)):
+                lines = child.end_lineno - child.lineno + 1
+                if lines > FUNCTION_LINES:
+                    name = f"{prefix}.{child.name}" if prefix else child.name
+                    found[name] = lines
+    return found
+
+
+def test_no_function_is_over_its_length_but_the_named_few():
+    too_long = {}
+    for module, path in modules():
+        too_long |= long_functions(ast.parse(path.read_text(encoding="utf-8")), module)
+    unexplained = {name: lines for name, lines in too_long.items() if name not in LONG_FUNCTIONS}
+    assert not unexplained, f"functions over {FUNCTION_LINES} lines: {unexplained}"
+    assert set(LONG_FUNCTIONS) <= set(too_long), "a named exception is no longer long: take it off the list"
+
+
+def test_the_length_rules_can_fail():
+    """The checks above on made-up sources: a long function and a cli module with domain code are caught."""
+    long_source = "def f():\n" + "    x = 1\n" * FUNCTION_LINES
+    assert long_functions(ast.parse(long_source), "m") == {"m.f": FUNCTION_LINES + 1}
+    assert long_functions(ast.parse("def g():\n    return 1\n"), "m") == {}
+    # the power analysis as it was in cli/: math and the study room, no typer, no drawing
+    assert not is_glue("cli.power", {"math", "json"}, {"study.spec", "errors"})
+    assert is_glue("cli.studies", {"typer"}, {"study.spec"})

@@ -28,26 +28,61 @@ def replay_frames(plan: SessionPlan, fps: float = 30.0) -> dict:
         raise ValueError(f"fps must be from 1 to 120, got {fps!r}")
     if plan.replayed is None:
         raise ValueError("replay_frames replays a recording's plan (plan_replay)")
-    arm, layout, config = plan.arm, plan.layout, plan.config
-    period = 1.0 / fps
-    samples: list[dict] = []
-    next_t = [0.0]
-    clock = {"last": 0.0, "offset": 0.0}  # a segment's time starts from 0: it follows on from the last tick
+    config = plan.config
+    sampler = _Sampler(plan, 1.0 / fps)
+    run = run_plan(plan, observer=sampler)
+    events, moments, records = _one_timeline(run)
+    samples = sampler.samples
+    captions = input_captions(events, [s["t"] for s in samples], config.interface, plan.settings)
+    table: dict[str, int] = {}  # each distinct caption once; a frame holds its index
+    for sample, caption in zip(samples, captions):
+        sample["input"] = table.setdefault(caption, len(table))
+    trials = [
+        {
+            "trial": r.trial,
+            "time_s": round(r.task_time_s, 3),
+            "success": r.success,
+            "collisions": r.collisions,
+            "pick_commands": r.pick_commands,
+        }
+        for r in run.trials
+    ]
+    return {
+        "fps": fps,
+        "interface": config.interface,
+        "task": config.rules.task,
+        "participant": config.participant,
+        "frames": samples,
+        "inputs": list(table),
+        "marks": _marks(records, moments),
+        "trials": trials,
+        "scene": _scene(plan.arm, plan.layout),
+    }
 
-    def observe(t, trial, controller, world):
-        if t < clock["last"]:
-            clock["offset"] += clock["last"]
-        clock["last"] = t
-        t += clock["offset"]
-        if t + 1e-9 < next_t[0]:
+
+class _Sampler:
+    """The observer that samples the scene every ``period`` s; a segment's time starts again from 0, so it
+    follows on from the last tick of the segment before."""
+
+    def __init__(self, plan: SessionPlan, period: float) -> None:
+        self.arm, self.layout, self.period = plan.arm, plan.layout, period
+        self.samples: list[dict] = []
+        self.next_t = self.last = self.offset = 0.0
+
+    def __call__(self, t, trial, controller, world) -> bool:
+        if t < self.last:
+            self.offset += self.last
+        self.last = t
+        t += self.offset
+        if t + 1e-9 < self.next_t:
             return False
-        next_t[0] += period
-        points = joint_positions(arm, controller.pose)
+        self.next_t += self.period
+        points = joint_positions(self.arm, controller.pose)
         obj = None
         if world.object_body is not None:
             ox, oz = world.object_body.position
-            obj = [round(1000 * ox), round(500 * layout.obj.height_m), round(1000 * oz)]
-        samples.append(
+            obj = [round(1000 * ox), round(500 * self.layout.obj.height_m), round(1000 * oz)]
+        self.samples.append(
             {
                 "t": round(t, 3),
                 "trial": trial,
@@ -60,20 +95,24 @@ def replay_frames(plan: SessionPlan, fps: float = 30.0) -> dict:
         )
         return False
 
-    run = run_plan(plan, observer=observe)
+
+def _one_timeline(run) -> tuple[list, list, list]:
+    """Every segment's events, moments and (record, segment start) on one timeline."""
     offsets: list[float] = []
     events: list = []
     moments: list = []
-    for part in run.parts:  # each segment's events and moments on the one timeline
+    for part in run.parts:
         start = float(sum(p.simulated_s for p in run.parts[: len(offsets)]))
         offsets.append(start)
         events += [e._replace(t=e.t + start) for e in part.events]
         moments += [(t + start, trial, what) for t, trial, what in part.moments]
     records = [(record, start) for part, start in zip(run.parts, offsets) for record in part.trials]
-    captions = input_captions(events, [s["t"] for s in samples], config.interface, plan.settings)
-    table: dict[str, int] = {}  # each distinct caption once; a frame holds its index
-    for sample, caption in zip(samples, captions):
-        sample["input"] = table.setdefault(caption, len(table))
+    return events, moments, records
+
+
+def _marks(records: list, moments: list) -> list[dict]:
+    """Trial starts, drops and timeouts from the records; grabs, failed grabs, collisions and landings from
+    the moments; in time order."""
     marks: list[dict] = []
     for record, start in records:
         marks.append({"trial": record.trial, "kind": "start", "t": round(start + record.spawn_time_s, 3)})
@@ -88,32 +127,17 @@ def replay_frames(plan: SessionPlan, fps: float = 30.0) -> dict:
         for t, trial, what in moments
     ]
     marks.sort(key=lambda m: float(m["t"]))
+    return marks
+
+
+def _scene(arm, layout) -> dict:
     b = layout.bin
     return {
-        "fps": fps,
-        "interface": config.interface,
-        "task": config.rules.task,
-        "participant": config.participant,
-        "frames": samples,
-        "inputs": list(table),
-        "marks": marks,
-        "trials": [
-            {
-                "trial": r.trial,
-                "time_s": round(r.task_time_s, 3),
-                "success": r.success,
-                "collisions": r.collisions,
-                "pick_commands": r.pick_commands,
-            }
-            for r in run.trials
-        ],
-        "scene": {
-            "bin": [round(1000 * v) for v in (b.x_m, b.z_m, b.inner_half_x_m, b.inner_half_z_m, b.wall_height_m)],
-            "object_radius": round(1000 * layout.obj.radius_m),
-            "object_height": round(1000 * layout.obj.height_m),
-            "ee_radius": round(1000 * arm.end_effector_radius_m),
-            "shoulder": [round(1000 * v) for v in joint_positions(arm, [0.0, 0.0, 0.0, 0.0])[1]],
-        },
+        "bin": [round(1000 * v) for v in (b.x_m, b.z_m, b.inner_half_x_m, b.inner_half_z_m, b.wall_height_m)],
+        "object_radius": round(1000 * layout.obj.radius_m),
+        "object_height": round(1000 * layout.obj.height_m),
+        "ee_radius": round(1000 * arm.end_effector_radius_m),
+        "shoulder": [round(1000 * v) for v in joint_positions(arm, [0.0, 0.0, 0.0, 0.0])[1]],
     }
 
 

@@ -1,4 +1,5 @@
-"""Live sessions in the terminal: a person drives the arm with the keyboard, in real time.
+"""The terminal's live view: a person drives the arm in real time (keyboard, joystick or depth camera), a
+recording plays back at a chosen speed, and a scripted session runs behind a progress bar.
 
 The terminal is put in cbreak mode (keys arrive at once, not echoed); keys are read without blocking each
 tick and turned into held keys by :class:`armcli.devices.terminal.HeldKeys`; the session loop is paced to the
@@ -20,7 +21,7 @@ from armcli.devices.base import LiveDevice
 from armcli.devices.terminal import TerminalKeys, cbreak, stdin_fd
 from armcli.errors import ArmcliError
 from armcli.sim.session import SessionResult
-from armcli.study.build import SessionRun
+from armcli.study.build import SessionPlan, SessionRun
 
 
 class Pacer:
@@ -67,7 +68,7 @@ def run_live(plan, microphone: bool = False) -> LiveOutcome:
     terminal shows the scene, and Esc Esc ends the session. With ``microphone`` (depth interface) spoken
     commands go through the recogniser too. Ctrl-C (or SIGTERM) ends the session the same way, keeping the
     trials done so far, and says so in the outcome."""
-    from armcli.cli.render import LiveScreen
+    from armcli.cli.render_live import LiveScreen
     from armcli.study.build import run_plan
 
     fd = stdin_fd()
@@ -146,3 +147,38 @@ def live_runner(microphone: bool = False):
         return LiveRun(outcome.run, outcome.lost_at is not None, outcome.interrupted)
 
     return run
+
+
+def play_in_terminal(recording: Path, speed: float, settings: Path | None = None) -> str:
+    """Play ``recording`` in this terminal, in the live view ``armcli session --live`` shows, at ``speed``
+    times real time; returns a summary line."""
+    import time
+
+    from armcli.cli.render_live import LiveScreen
+    from armcli.study.build import run_plan
+
+    if not 0.1 <= speed <= 100.0:
+        raise ArmcliError(f"--speed must be from 0.1 to 100, got {speed!r}")
+    from armcli.study.replay import replay_plan
+
+    plan = replay_plan(recording, settings)
+    with LiveScreen(plan.arm, plan.layout, plan.config.rules.trials) as screen:
+        pacer = Pacer(screen.draw, clock=lambda: time.monotonic() * speed, sleep=lambda s: time.sleep(s / speed))
+        run = run_plan(plan, observer=pacer)
+    done = sum(r.success for r in run.trials)
+    return f"{recording}: {len(run.trials)} trial(s) replayed, {done} succeeded, at {speed:g}x"
+
+
+def run_prepared(plan: SessionPlan, live: bool):
+    """Run a prepared plan: live in this terminal (returns the run and the live outcome), or with a progress
+    bar (the run and None)."""
+    if live:
+        from armcli.cli.live import run_live
+
+        outcome = run_live(plan)
+        return outcome.run, outcome
+    from armcli.cli.render import TrialProgress
+    from armcli.study.build import run_plan
+
+    with TrialProgress(f"{plan.config.interface} task {plan.config.rules.task}", plan.config.rules.trials) as bar:
+        return run_plan(plan, progress=bar.update), None

@@ -1,5 +1,5 @@
-"""What every command shares: the options declared once, and the one translator from a named error to
-``Error: ...`` on stderr with exit code 2."""
+"""What every command shares: the apps (``armcli``, ``armcli study``, ``armcli population``), the options
+declared once, and the one translator from a named error to ``Error: ...`` on stderr with exit code 2."""
 
 from __future__ import annotations
 
@@ -10,7 +10,48 @@ from typing import Annotated, Optional
 
 import typer
 
+from armcli import __version__
 from armcli.errors import ArmcliError
+
+APP_SETTINGS = dict(
+    name="armcli",
+    help="Robot-arm teleoperation research: IK for a yaw + three-pitch arm, batch user-study sessions, reports.",
+    no_args_is_help=True,
+    add_completion=False,
+    pretty_exceptions_enable=False,
+    context_settings={"help_option_names": ["-h", "--help"]},
+    # Help is plain text: with rich markup, "[dask]" in "pip install 'armcli[dask]'" and "[settings]" vanish.
+    rich_markup_mode=None,
+)
+app = typer.Typer(**APP_SETTINGS)
+
+
+def _version(value: bool) -> None:
+    if value:
+        typer.echo(f"armcli {__version__}")
+        raise typer.Exit(0)
+
+
+@app.callback()
+def main(
+    version: Annotated[
+        bool, typer.Option("--version", callback=_version, is_eager=True, help="Print the version and exit.")
+    ] = False,
+) -> None:
+    """armcli: IK, sessions and study reports for robot-arm teleoperation research."""
+
+
+study_app = typer.Typer(
+    help="Run and export within-subject studies (study.toml + sessions/).", no_args_is_help=True, rich_markup_mode=None
+)
+
+population_app = typer.Typer(
+    help="The simulated operators' population: check it against what people do.",
+    no_args_is_help=True,
+    rich_markup_mode=None,
+)
+app.add_typer(study_app, name="study")
+app.add_typer(population_app, name="population")
 
 ArmOption = Annotated[
     Optional[Path],

@@ -129,3 +129,10 @@ def _utterances(source, blocks: queue.Queue, stream: SpeechStream, stop) -> Iter
     while not blocks.empty():  # the device has stopped: what it delivered is still heard
         yield from stream.feed(np.frombuffer(blocks.get(), np.int16))
     yield from stream.close()
+
+
+def listen_for_commands(min_confidence: float | None, block_s: float, transcribe: bool = False) -> Iterator[Heard]:
+    """The microphone's utterances as they end, until Ctrl-C."""
+    from armcli.speech.commands import command_recognizer
+
+    return listen(command_recognizer(min_confidence, transcribe).stream(), block_s=block_s)

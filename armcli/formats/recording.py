@@ -19,8 +19,9 @@ from armcli.events import EVENT_TYPES
 from armcli.formats.atomic import atomic_write
 from armcli.formats.session_meta import Segment
 from armcli.formats.toml_files import arm_to_mapping, check_type, settings_from_mapping, settings_to_mapping
+from armcli.formats.world import layout_to_mapping
 from armcli.kinematics import ArmSpec
-from armcli.sim.layout import WorldLayout, layout_to_mapping
+from armcli.sim.layout import WorldLayout
 from armcli.sim.session import SessionConfig, SessionResult
 from armcli.sim.tasks import TaskRules
 from armcli.vision.gestures import GESTURES

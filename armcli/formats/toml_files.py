@@ -9,7 +9,6 @@ are imported where their files are read: ``armcli solve`` reads only an arm, and
 from __future__ import annotations
 
 import dataclasses
-import math
 import os
 import re
 import tomllib
@@ -17,6 +16,8 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from armcli.errors import ArmSpecError, FormatError
+from armcli.formats.fields import Fields, is_whole
+from armcli.formats.fields import is_number as is_number
 from armcli.kinematics import ArmSpec
 
 if TYPE_CHECKING:
@@ -165,7 +166,7 @@ DEFAULT_WORLD_PATH = package_data("worlds", "default.toml")
 
 def load_world(path: str | os.PathLike | None = None) -> WorldLayout:
     """Read and validate a world file (TOML); ``None`` reads ``data/worlds/default.toml``."""
-    from armcli.sim.layout import layout_from_mapping
+    from armcli.formats.world import layout_from_mapping
 
     path = Path(path) if path is not None else DEFAULT_WORLD_PATH
     return layout_from_mapping(read_toml(path), str(path))
@@ -181,76 +182,73 @@ def check_type(value: Any, kind: type) -> bool:
     return isinstance(value, kind)
 
 
-def is_number(value: Any) -> bool:
-    """A finite int or float (not a bool) of magnitude at most 1e300: it turns into a float without
-    overflow, whatever a file says (ranges are the reader's to check)."""
-    if type(value) is int:
-        return -(10**300) <= value <= 10**300
-    return type(value) is float and math.isfinite(value) and abs(value) <= 1e300
-
-
 DEFAULT_SETTINGS_DIR = package_data("interfaces")
 
 
 def settings_from_mapping(interface: str, data: dict, source: str):
-    """Interface settings from a settings file's mapping; every key optional, unknown keys refused."""
+    """Interface settings from a settings file's mapping; every key optional, unknown keys refused, each
+    value checked as its field declares (:mod:`armcli.interfaces.setting`)."""
     from armcli.interfaces import SETTINGS
 
     cls = SETTINGS[interface]
+    fields = Fields(data, source)
+    if fields.whole("format_version", 1) != 1:
+        raise fields.fail("format_version", "armcli reads version 1")
+    if data.get("interface", interface) != interface:
+        raise fields.fail("interface", f"this file is not for the {interface} interface")
+    known = {f.name: f for f in dataclasses.fields(cls)}
+    unknown = sorted(set(data) - set(known) - {"format_version", "interface"})
+    if unknown:
+        raise fields.fail(unknown[0], f"unknown key for the {interface} interface")
     defaults = cls()
-    data = dict(data)
-    if data.pop("format_version", 1) != 1:
-        raise FormatError(f"{source}: field 'format_version': armcli reads version 1")
-    if data.pop("interface", interface) != interface:
-        raise FormatError(f"{source}: field 'interface': this file is not for the {interface} interface")
-    values: dict[str, Any] = {}
-    for f in dataclasses.fields(cls):
-        if f.name not in data:
-            continue
-        value = data.pop(f.name)
-        default = getattr(defaults, f.name)
-        if isinstance(default, dict):
-            if not isinstance(value, dict) or not all(isinstance(v, str) and v for v in value.values()):
-                raise FormatError(f"{source}: field '{f.name}': must be a table of action = \"key\"")
-            unknown = sorted(set(value) - set(default))
-            if unknown:
-                raise FormatError(
-                    f"{source}: field '{f.name}.{unknown[0]}': unknown action (expected: {', '.join(default)})"
-                )
-            merged = {**default, **value}
-            if len(set(merged.values())) != len(merged):
-                raise FormatError(f"{source}: field '{f.name}': two actions share one key")
-            values[f.name] = merged
-        elif f.name == "device_buttons":
-            if not isinstance(value, list) or len(value) != 4 or not all(check_type(v, int) and v >= 0 for v in value):
-                raise FormatError(f"{source}: field 'device_buttons': must be 4 button indices (whole numbers >= 0)")
-            values[f.name] = tuple(value)
-        elif f.name == "device_y_sign":
-            if value not in (1, -1) or isinstance(value, bool):
-                raise FormatError(f"{source}: field 'device_y_sign': must be 1 or -1, got {value!r}")
-            values[f.name] = value
-        elif isinstance(default, tuple):
-            if (
-                not isinstance(value, list)
-                or len(value) != 2
-                or not all(check_type(v, float) for v in value)
-                or not value[0] < value[1]
-            ):
-                raise FormatError(f"{source}: field '{f.name}': must be [lower, upper] with lower < upper")
-            values[f.name] = (float(value[0]), float(value[1]))
-        elif isinstance(default, int):
-            if not check_type(value, int) or value < (0 if f.name.startswith("device_") else 1):
-                raise FormatError(f"{source}: field '{f.name}': must be a whole number >= 1, got {value!r}")
-            values[f.name] = value
-        else:
-            if not check_type(value, float) or value < 0 or (value == 0 and f.name != "dead_zone"):
-                raise FormatError(f"{source}: field '{f.name}': must be a positive finite number, got {value!r}")
-            if f.name == "dead_zone" and value >= 1:
-                raise FormatError(f"{source}: field 'dead_zone': must be below 1, got {value!r}")
-            values[f.name] = float(value)
-    if data:
-        raise FormatError(f"{source}: field '{sorted(data)[0]}': unknown key for the {interface} interface")
+    values = {
+        name: _SETTING_READERS[f.metadata["check"]](fields, name, f.metadata, getattr(defaults, name))
+        for name, f in known.items()
+        if name in data
+    }
     return cls(**values)
+
+
+def _read_keys(fields: Fields, name: str, rule: dict, default: dict) -> dict:
+    table = fields.table(name)
+    if not all(isinstance(v, str) and v for v in table.values()):
+        raise fields.fail(name, 'must be a table of action = "key"')
+    unknown = sorted(set(table) - set(default))
+    if unknown:
+        raise fields.fail(f"{name}.{unknown[0]}", f"unknown action (expected: {', '.join(default)})")
+    merged = {**default, **table}
+    if len(set(merged.values())) != len(merged):
+        raise fields.fail(name, "two actions share one key")
+    return merged
+
+
+def _read_interval(fields: Fields, name: str, rule: dict, default) -> tuple[float, float]:
+    value = fields.data[name]
+    if not (isinstance(value, list) and len(value) == 2 and all(is_number(v) for v in value) and value[0] < value[1]):
+        raise fields.fail(name, "must be [lower, upper] with lower < upper")
+    return (float(value[0]), float(value[1]))
+
+
+def _read_indices(fields: Fields, name: str, rule: dict, default: tuple) -> tuple:
+    value = fields.data[name]
+    if not (isinstance(value, list) and len(value) == len(default) and all(is_whole(v) and v >= 0 for v in value)):
+        raise fields.fail(name, f"must be {len(default)} button indices (whole numbers >= 0)")
+    return tuple(value)
+
+
+def _bounds(rule: dict) -> dict:
+    return {k: rule[k] for k in ("low", "high", "low_open", "high_open") if k in rule}
+
+
+#: How each kind of setting is read (the ``check`` of its field's metadata).
+_SETTING_READERS = {
+    "number": lambda fields, name, rule, default: fields.number(name, **_bounds(rule)),
+    "whole": lambda fields, name, rule, default: fields.whole(name, low=rule.get("low"), high=rule.get("high")),
+    "choice": lambda fields, name, rule, default: fields.choice(name, rule["options"]),
+    "keys": _read_keys,
+    "interval": _read_interval,
+    "indices": _read_indices,
+}
 
 
 def load_interface_settings(interface: str, path: str | os.PathLike | None = None):

@@ -12,6 +12,7 @@ from dataclasses import dataclass
 
 from armcli.events import Gesture, HandLandmarks, HandSample, Speech
 from armcli.interfaces.command import Command, view_axes
+from armcli.interfaces.setting import interval, positive, whole
 from armcli.vision.gestures import Debouncer, classify
 
 GRIP_WORDS = {"pick": "pick", "drop": "drop"}
@@ -34,12 +35,12 @@ class DepthSettings:
         Landmark frames a thumbs-up/down must hold before it becomes one grip command.
     """
 
-    x_range_m: tuple[float, float] = (-0.30, 0.30)
-    y_range_m: tuple[float, float] = (-0.25, 0.35)
-    z_range_m: tuple[float, float] = (0.45, 1.05)
-    step_m: float = 0.004
-    hand_timeout_s: float = 0.25
-    gesture_frames: int = 5
+    x_range_m: tuple[float, float] = interval((-0.30, 0.30))
+    y_range_m: tuple[float, float] = interval((-0.25, 0.35))
+    z_range_m: tuple[float, float] = interval((0.45, 1.05))
+    step_m: float = positive(0.004)
+    hand_timeout_s: float = positive(0.25)
+    gesture_frames: int = whole(5, low=1)
 
 
 def cell_of(value: float, bounds: tuple[float, float]) -> int:

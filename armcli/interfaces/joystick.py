@@ -8,6 +8,7 @@ from dataclasses import dataclass
 
 from armcli.events import JoyAxis, JoyButton
 from armcli.interfaces.command import Command
+from armcli.interfaces.setting import fraction, indices, one_of, positive, whole
 
 
 @dataclass(frozen=True)
@@ -30,13 +31,13 @@ class JoystickSettings:
         The device's button indices for armcli's buttons 1-4 (Extreme 3D Pro: 0-3, labelled 1-4).
     """
 
-    dead_zone: float = 0.1
-    yaw_rate_rad_s: float = 0.8
-    joint_rate_rad_s: float = 0.8
-    device_axis_x: int = 0
-    device_axis_y: int = 1
-    device_y_sign: int = -1
-    device_buttons: tuple = (0, 1, 2, 3)
+    dead_zone: float = fraction(0.1)
+    yaw_rate_rad_s: float = positive(0.8)
+    joint_rate_rad_s: float = positive(0.8)
+    device_axis_x: int = whole(0, low=0)
+    device_axis_y: int = whole(1, low=0)
+    device_y_sign: int = one_of(-1, (1, -1))
+    device_buttons: tuple = indices((0, 1, 2, 3))
 
 
 class JoystickInterface:

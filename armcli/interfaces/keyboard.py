@@ -9,10 +9,11 @@ moves the way it looks on screen; the camera pose is part of the state and goes 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 from armcli.events import KeyDown, KeyUp
 from armcli.interfaces.command import Command, view_axes
+from armcli.interfaces.setting import key_map, positive
 
 DEFAULT_KEYS = {
     "up": "w",
@@ -48,11 +49,11 @@ class KeyboardSettings:
         How fast held camera keys turn, tilt and zoom the view.
     """
 
-    keys: dict = field(default_factory=lambda: dict(DEFAULT_KEYS))
-    step_m: float = 0.004
-    camera_yaw_rate_rad_s: float = 1.2
-    camera_pitch_rate_rad_s: float = 0.8
-    zoom_rate_m_s: float = 1.0
+    keys: dict = key_map(DEFAULT_KEYS)
+    step_m: float = positive(0.004)
+    camera_yaw_rate_rad_s: float = positive(1.2)
+    camera_pitch_rate_rad_s: float = positive(0.8)
+    zoom_rate_m_s: float = positive(1.0)
 
 
 @dataclass

@@ -1,6 +1,6 @@
 """Arm model, forward kinematics and inverse kinematics for a yaw + three-pitch arm (numpy only).
 
-Conventions (see the README): world frame in metres, right-handed, Y up, base on the floor at the origin.
+Conventions (docs/file-formats.md): world frame in metres, right-handed, Y up, base on the floor at the origin.
 Joint 0 is the base yaw about +Y; joints 1-3 pitch about their local Z, so the arm lies in the vertical
 plane that the yaw selects. In that plane a point has a signed horizontal coordinate ``r`` along
 ``(cos yaw, 0, -sin yaw)`` and a height ``y``. Pitch angles are cumulative: joint 1 is measured from the

@@ -5,7 +5,7 @@ chunks of any size. pocketsphinx's endpointer cuts the stream into utterances; w
 utterance, with 0.4 s of the quiet before it, goes to the command verifier (:mod:`armcli.speech.verifier`:
 speech embeddings and a perceptron trained on synthetic voices), which gives the probabilities of "pick",
 "drop" and anything else; a command is accepted when its probability reaches ``min_confidence`` (0.8) and
-beats "anything else". Its figures are in the README.
+beats "anything else". Its figures are in docs/speech-and-gestures.md.
 
 On request (``transcribe=True``, ``armcli speech --transcript``) pocketsphinx also decodes each utterance
 with a grammar of the command phrases (``pick``, ``pick it up``, ``drop``, ``drop it``) and of their

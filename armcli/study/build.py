@@ -45,8 +45,9 @@ from armcli.formats.toml_files import (
     load_world,
     settings_to_mapping,
 )
+from armcli.formats.world import layout_from_mapping, layout_to_mapping
 from armcli.kinematics import ArmSpec
-from armcli.sim.layout import WorldLayout, layout_from_mapping, layout_to_mapping
+from armcli.sim.layout import WorldLayout
 from armcli.sim.participants import STREAM_SESSION_PARAMS, ParticipantParams, draw_participant, participant_rng
 from armcli.sim.session import DEFAULT_DT_S, SessionConfig, SessionResult, run_session
 from armcli.sim.tasks import TaskRules

@@ -13,9 +13,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from armcli.errors import ArmcliError, StudyError
+from armcli.formats.fields import Fields, is_number
 from armcli.formats.names import check_prefix
 from armcli.formats.population import load_population
-from armcli.formats.toml_files import is_number, read_toml
+from armcli.formats.toml_files import read_toml
 from armcli.interfaces import INTERFACES
 from armcli.sim.participants import STREAM_STUDY_PARAMS, ParticipantParams, draw_participant, participant_rng
 from armcli.sim.tasks import MAX_TIME_LIMIT_S, MAX_TRIALS, TASKS, TaskRules
@@ -172,168 +173,135 @@ def load_study(folder: str | os.PathLike) -> StudySpec:
     if not path.exists():
         raise StudyError(f"{path}: file not found (a study folder needs a study.toml)")
     data = read_toml(path)
-
-    def bad(key: str, message: str) -> StudyError:
-        return StudyError(f"{path}: field '{key}': {message}")
-
-    unknown = sorted(set(data) - _STUDY_KEYS)
-    if unknown:
-        raise bad(unknown[0], f"unknown key (expected: {', '.join(sorted(_STUDY_KEYS))})")
+    fields = Fields(data, str(path), error=StudyError)
+    fields.only(_STUDY_KEYS)
     if data.get("format_version") != STUDY_FORMAT_VERSION:
-        raise bad("format_version", f"armcli reads version {STUDY_FORMAT_VERSION}, got {data.get('format_version')!r}")
-    name = data.get("name")
-    if not isinstance(name, str) or not name.strip() or len(name) > 200 or not name.isprintable():
-        raise bad("name", "must be a non-empty line of text (at most 200 characters)")
-    interfaces = data.get("interfaces", list(INTERFACES))
-    if not isinstance(interfaces, list) or not interfaces or not all(isinstance(i, str) for i in interfaces):
-        raise bad("interfaces", "must be a list of interface names")
-    for interface in interfaces:
-        if interface not in INTERFACES:
-            raise bad("interfaces", f"unknown interface {interface!r} (choose from {', '.join(INTERFACES)})")
-    if len(set(interfaces)) != len(interfaces):
-        raise bad("interfaces", "names an interface twice")
-    tasks = data.get("tasks", [1, 2])
-    if (
-        not isinstance(tasks, list)
-        or not tasks
-        or not all(type(t) is int and t in TASKS for t in tasks)
-        or len(set(tasks)) != len(tasks)
-    ):
-        raise bad("tasks", f"must be a list of distinct tasks, 1 and/or 2, got {tasks!r}")
-    trials = data.get("trials", 15)
-    if type(trials) is not int or not 1 <= trials <= MAX_TRIALS:
-        raise bad("trials", f"must be a whole number from 1 to {MAX_TRIALS}, got {trials!r}")
-    limit = data.get("time_limit_s", 60.0)
-    if type(limit) not in (int, float) or not 0 < limit <= MAX_TIME_LIMIT_S:
-        raise bad("time_limit_s", f"must be a number of seconds in (0, {MAX_TIME_LIMIT_S:g}], got {limit!r}")
+        raise fields.fail(
+            "format_version", f"armcli reads version {STUDY_FORMAT_VERSION}, got {data.get('format_version')!r}"
+        )
+    interfaces, tasks = _interfaces(fields), _tasks(fields)
+    trials = fields.whole("trials", 15, low=1, high=MAX_TRIALS)
+    limit = fields.number("time_limit_s", 60.0, low=0, low_open=True, high=MAX_TIME_LIMIT_S)
     try:
         TaskRules(tasks[0], trials, float(limit))
     except ArmcliError as exc:
-        raise bad("trials", str(exc)) from None
-    counterbalance_tasks = data.get("counterbalance_tasks", False)
-    if not isinstance(counterbalance_tasks, bool):
-        raise bad("counterbalance_tasks", f"must be true or false, got {counterbalance_tasks!r}")
-    counterbalance = data.get("counterbalance", "latin")
-    if counterbalance not in ("latin", "none"):
-        raise bad("counterbalance", f"must be 'latin' (balanced Latin square) or 'none', got {counterbalance!r}")
-    people = data.get("participants")
-    if not isinstance(people, dict):
-        raise bad("participants", "missing or not a table")
-    extra = sorted(set(people) - {"count", "seed", "prefix", "population", "speech_audio", "kind"})
-    if extra:
-        raise bad(
-            f"participants.{extra[0]}", "unknown key (expected: count, seed, prefix, kind, population, speech_audio)"
-        )
-    kind = people.get("kind", "scripted")
-    if kind not in PARTICIPANT_KINDS:
-        raise bad("participants.kind", f"must be 'scripted' (simulated) or 'human', got {kind!r}")
-    practice_trials = data.get("practice_trials", 0)
-    if type(practice_trials) is not int or not 0 <= practice_trials <= MAX_TRIALS:
-        raise bad("practice_trials", f"must be a whole number from 0 to {MAX_TRIALS}, got {practice_trials!r}")
-    questionnaires = _questionnaires(data.get("questionnaires", {}), bad)
-    speech_audio = people.get("speech_audio", False)
-    if not isinstance(speech_audio, bool):
-        raise bad("participants.speech_audio", f"must be true or false, got {speech_audio!r}")
-    count, seed, prefix = people.get("count"), people.get("seed", 0), people.get("prefix", "P")
-    if type(count) is not int or not 1 <= count <= MAX_PARTICIPANTS:
-        raise bad("participants.count", f"must be a whole number from 1 to {MAX_PARTICIPANTS}, got {count!r}")
-    if type(seed) is not int or not 0 <= seed < 2**63:
-        raise bad("participants.seed", f"must be a whole number from 0 to 2^63 - 1, got {seed!r}")
-    if not isinstance(prefix, str) or len(prefix) > 32:
-        raise bad("participants.prefix", f"must be a string of at most 32 characters, got {prefix!r}")
-    try:
-        check_prefix(prefix, "prefix")
-    except ArmcliError as exc:
-        raise bad("participants.prefix", str(exc)) from None
-    population = people.get("population", {})
-    if not isinstance(population, dict):
-        raise bad("participants.population", "must be a table")
-    for key, value in population.items():
-        _check_distribution(key, value, bad)
-    width = max(2, len(str(count)))
-    participants = tuple(f"{prefix}{i:0{width}d}" for i in range(1, count + 1))
-    kinds = _participant_kinds(data.get("participant", []), participants, bad)
-    recordings = []
-    entries = data.get("recording", [])
-    if not isinstance(entries, list):
-        raise bad("recording", "must be [[recording]] tables (participant, interface, task, file)")
-    for i, entry in enumerate(entries):
-        where = f"recording[{i}]"
-        if not isinstance(entry, dict) or set(entry) != {"participant", "interface", "task", "file"}:
-            raise bad(where, "needs exactly participant, interface, task and file")
-        if not isinstance(entry["file"], str) or not entry["file"]:
-            raise bad(f"{where}.file", "must be the path of a recording")
-        if entry["participant"] not in participants:
-            raise bad(f"{where}.participant", f"{entry['participant']!r} is not one of the study's participants")
-        if entry["interface"] not in interfaces:
-            raise bad(f"{where}.interface", f"{entry['interface']!r} is not one of the study's interfaces")
-        if type(entry["task"]) is not int or entry["task"] not in tasks:
-            raise bad(f"{where}.task", f"{entry['task']!r} is not one of the study's tasks")
-        file = folder / entry["file"]
-        if not file.exists():
-            raise bad(f"{where}.file", f"{file}: file not found")
-        recordings.append(RecordedSession(entry["participant"], entry["interface"], entry["task"], file))
-    settings = data.get("settings", {})
-    if not isinstance(settings, dict):
-        raise bad("settings", 'must be a table of interface = "settings file"')
-    settings_paths = {}
-    for interface, file in settings.items():
-        if interface not in interfaces:
-            raise bad(f"settings.{interface}", f"{interface!r} is not one of the study's interfaces")
-        if not isinstance(file, str) or not file:
-            raise bad(f"settings.{interface}", "must be the path of a settings file (TOML)")
-        settings_paths[interface] = folder / file
-        if not settings_paths[interface].is_file():
-            raise bad(f"settings.{interface}", f"{settings_paths[interface]}: file not found")
-    analysis = data.get("analysis", {})
-    if not isinstance(analysis, dict):
-        raise bad("analysis", "must be a table (primary, bootstrap_replicates, bootstrap_seed)")
-    extra = sorted(set(analysis) - {"primary", "bootstrap_replicates", "bootstrap_seed"})
-    if extra:
-        raise bad(f"analysis.{extra[0]}", "unknown key (expected: primary, bootstrap_replicates, bootstrap_seed)")
-    primary = analysis.get("primary", "rm_anova")
-    if primary not in ("rm_anova", "lmm", "friedman"):
-        raise bad("analysis.primary", f"must be 'rm_anova', 'lmm' or 'friedman', got {primary!r}")
-    replicates, boot_seed = analysis.get("bootstrap_replicates", 2000), analysis.get("bootstrap_seed", 1)
-    if type(replicates) is not int or not 100 <= replicates <= 100_000:
-        raise bad("analysis.bootstrap_replicates", f"must be a whole number from 100 to 100000, got {replicates!r}")
-    if type(boot_seed) is not int or not 0 <= boot_seed < 2**63:
-        raise bad("analysis.bootstrap_seed", f"must be a whole number >= 0, got {boot_seed!r}")
-    paths = {}
-    for key in ("arm", "world", "population"):
-        if key in data:
-            if not isinstance(data[key], str) or not data[key]:
-                raise bad(key, f"must be the path of an {key} file (TOML), got {data[key]!r}")
-            paths[key] = folder / data[key]
-            if not paths[key].is_file():
-                raise bad(key, f"{paths[key]}: file not found")
-    if "population" in paths:
+        raise fields.fail("trials", str(exc)) from None
+    people = _participants(fields)
+    paths = {key: fields.path(key, folder, None, what=f"{key} file (TOML)") for key in ("arm", "world", "population")}
+    if paths["population"] is not None:
         load_population(paths["population"])  # a bad table is an error naming its file and parameter now
+    primary, bootstrap = _analysis(fields.sub("analysis", {}))
     return StudySpec(
         folder=folder,
-        name=name,
-        arm_path=paths.get("arm"),
-        world_path=paths.get("world"),
-        population_path=paths.get("population"),
+        name=fields.text("name"),
+        arm_path=paths["arm"],
+        world_path=paths["world"],
+        population_path=paths["population"],
         interfaces=tuple(interfaces),
         tasks=tuple(tasks),
         trials=trials,
         time_limit_s=float(limit),
-        participants=participants,
-        seed=seed,
-        population=population,
-        counterbalance=counterbalance,
-        recordings=tuple(recordings),
-        speech_audio=speech_audio,
-        kind=kind,
-        kinds=kinds,
-        practice_trials=practice_trials,
-        questionnaires=questionnaires,
-        settings_paths=settings_paths,
+        participants=people.ids,
+        seed=people.seed,
+        population=people.population,
+        counterbalance=fields.choice("counterbalance", ("latin", "none"), "latin"),
+        recordings=_recordings(fields, folder, people.ids, interfaces, tasks),
+        speech_audio=people.speech_audio,
+        kind=people.kind,
+        kinds=_participant_kinds(data.get("participant", []), people.ids, fields.fail),
+        practice_trials=fields.whole("practice_trials", 0, low=0, high=MAX_TRIALS),
+        questionnaires=_questionnaires(data.get("questionnaires", {}), fields.fail),
+        settings_paths=_settings_paths(fields, folder, interfaces),
         primary=primary,
-        bootstrap=(replicates, boot_seed),
-        counterbalance_tasks=counterbalance_tasks,
+        bootstrap=bootstrap,
+        counterbalance_tasks=fields.flag("counterbalance_tasks", False),
     )
+
+
+def _interfaces(fields: Fields) -> list[str]:
+    interfaces = fields.data.get("interfaces", list(INTERFACES))
+    if not isinstance(interfaces, list) or not interfaces or not all(isinstance(i, str) for i in interfaces):
+        raise fields.fail("interfaces", "must be a list of interface names")
+    for interface in interfaces:
+        if interface not in INTERFACES:
+            raise fields.fail("interfaces", f"unknown interface {interface!r} (choose from {', '.join(INTERFACES)})")
+    if len(set(interfaces)) != len(interfaces):
+        raise fields.fail("interfaces", "names an interface twice")
+    return interfaces
+
+
+def _tasks(fields: Fields) -> list[int]:
+    tasks = fields.data.get("tasks", [1, 2])
+    ok = isinstance(tasks, list) and tasks and all(type(t) is int and t in TASKS for t in tasks)
+    if not ok or len(set(tasks)) != len(tasks):
+        raise fields.fail("tasks", f"must be a list of distinct tasks, 1 and/or 2, got {tasks!r}")
+    return tasks
+
+
+@dataclass(frozen=True)
+class _People:
+    ids: tuple[str, ...]
+    seed: int
+    kind: str
+    population: dict
+    speech_audio: bool
+
+
+def _participants(fields: Fields) -> _People:
+    """The ``[participants]`` table: ids from the count and prefix, the seed, kind and population overrides."""
+    people = fields.sub("participants")
+    people.only(("count", "seed", "prefix", "population", "speech_audio", "kind"))
+    kind = people.choice("kind", PARTICIPANT_KINDS, "scripted")
+    count = people.whole("count", low=1, high=MAX_PARTICIPANTS)
+    seed = people.whole("seed", 0, low=0, high=2**63 - 1)
+    prefix = people.text("prefix", "P", longest=32) if people.data.get("prefix", "P") != "" else ""
+    try:
+        check_prefix(prefix, "prefix")
+    except ArmcliError as exc:
+        raise people.fail("prefix", str(exc)) from None
+    population = people.table("population", {})
+    for key, value in population.items():
+        _check_distribution(key, value, fields.fail)
+    width = max(2, len(str(count)))
+    ids = tuple(f"{prefix}{i:0{width}d}" for i in range(1, count + 1))
+    return _People(ids, seed, kind, population, people.flag("speech_audio", False))
+
+
+def _recordings(fields: Fields, folder: Path, participants, interfaces, tasks) -> tuple[RecordedSession, ...]:
+    entries = fields.data.get("recording", [])
+    if not isinstance(entries, list):
+        raise fields.fail("recording", "must be [[recording]] tables (participant, interface, task, file)")
+    recordings = []
+    for i, entry in enumerate(entries):
+        where = f"recording[{i}]"
+        if not isinstance(entry, dict) or set(entry) != {"participant", "interface", "task", "file"}:
+            raise fields.fail(where, "needs exactly participant, interface, task and file")
+        entry_fields = Fields(entry, fields.where, f"{where}.", StudyError)
+        entry_fields.choice("participant", participants)
+        entry_fields.choice("interface", interfaces)
+        if type(entry["task"]) is not int or entry["task"] not in tasks:
+            raise entry_fields.fail("task", f"{entry['task']!r} is not one of the study's tasks")
+        file = entry_fields.path("file", folder, what="recording")
+        recordings.append(RecordedSession(entry["participant"], entry["interface"], entry["task"], file))
+    return tuple(recordings)
+
+
+def _settings_paths(fields: Fields, folder: Path, interfaces) -> dict[str, Path]:
+    settings = fields.sub("settings", {})
+    paths = {}
+    for interface in settings.data:
+        if interface not in interfaces:
+            raise settings.fail(interface, f"{interface!r} is not one of the study's interfaces")
+        paths[interface] = settings.path(interface, folder, what="settings file (TOML)")
+    return paths
+
+
+def _analysis(analysis: Fields) -> tuple[str, tuple[int, int]]:
+    """The ``[analysis]`` table: the primary analysis and the bootstraps' (replicates, seed)."""
+    analysis.only(("primary", "bootstrap_replicates", "bootstrap_seed"))
+    primary = analysis.choice("primary", ("rm_anova", "lmm", "friedman"), "rm_anova")
+    replicates = analysis.whole("bootstrap_replicates", 2000, low=100, high=100_000)
+    return primary, (replicates, analysis.whole("bootstrap_seed", 1, low=0, high=2**63 - 1))
 
 
 #: Who a study's participants are.

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 from armcli.errors import ArmcliError, StudyError
 from armcli.formats.atomic import atomic_write, default_file_mode
@@ -18,7 +19,7 @@ from armcli.study.spec import SESSION_DIR, StudySpec, session_folder
 class StudyData:
     """The tidy trials table and what was left out, with the reason, file by file."""
 
-    trials: object  # pandas.DataFrame
+    trials: Any  # pandas.DataFrame
     problems: list[str]
     missing: list[tuple[str, str, int]]
     orders: dict[str, list[str]]

@@ -190,8 +190,8 @@ def test_sensitivity_shifts_each_parameter_by_one_sd(monkeypatch):
     moved by its SD, kept above 0); fake trials make the ratio the shifted value itself, so it can be checked."""
     import math
 
-    from armcli.cli import population as module
     from armcli.formats.population import load_population
+    from armcli.study import population as module
 
     table = load_population()
 
@@ -279,8 +279,8 @@ def test_the_default_cohort_is_the_smallest_that_rarely_passes_people_who_do_not
     from scipy import stats as sps
 
     from armcli.analysis.population import SESSION_RELIABILITY
-    from armcli.cli.app import population_check
-    from armcli.cli.population import CHECK_PARTICIPANTS
+    from armcli.cli.analyses import population_check
+    from armcli.study.population import CHECK_PARTICIPANTS
 
     def chance(people: int, trials: int = 15) -> float:
         within = people * (trials - 1)

@@ -236,7 +236,7 @@ def test_fresh_mode_simulates_every_cohort_and_the_engines_agree(tmp_path, capsy
 
 
 def test_fresh_replicates_are_new_participants():
-    from armcli.cli.power import fresh_seed
+    from armcli.study.power import fresh_seed
 
     seeds = {fresh_seed(1, n, r) for n in (6, 12) for r in range(500)}
     assert len(seeds) == 1000

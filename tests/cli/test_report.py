@@ -11,7 +11,7 @@ from helpers import ROOT
 
 from armcli.analysis.analyse import Columns, analyse, prepare_table
 from armcli.analysis.figures import figure_data, figure_files
-from armcli.cli.report import FigureWorker
+from armcli.study.report import FigureWorker
 from armcli.study.spec import load_study
 from armcli.study.table import load_study_trials
 
@@ -125,9 +125,11 @@ def write_small_csv(path) -> None:
     path.write_text("\n".join(rows) + "\n")
 
 
-def test_a_short_report_imports_no_heavy_statistics_nor_the_study_room(tmp_path):
+def test_a_short_report_imports_no_heavy_statistics_nor_the_session_machinery(tmp_path):
     """The whole ``armcli report`` of a small CSV, in a fresh process: its start-up is its imports, so
-    scipy.stats, statsmodels (1.2 s together, measured) and armcli.study (0.2 s) stay out of it."""
+    scipy.stats, statsmodels (1.2 s together, measured) and the study room's session machinery (the runner,
+    the session builder, the simulation and pymunk: 0.2 s) stay out of it; the report pipeline itself lives
+    in the study room (armcli.study.report)."""
     csv = tmp_path / "small.csv"
     write_small_csv(csv)
     code = (
@@ -138,7 +140,7 @@ def test_a_short_report_imports_no_heavy_statistics_nor_the_study_room(tmp_path)
         "    app(prog_name='armcli')\n"
         "except SystemExit as stop:\n"
         "    assert not stop.code, stop.code\n"
-        "heavy = ('scipy.stats', 'statsmodels', 'armcli.study')\n"
+        "heavy = ('scipy.stats', 'statsmodels', 'armcli.study.runner', 'armcli.study.build', 'armcli.sim', 'pymunk')\n"
         "print(sorted(m for m in heavy if m in sys.modules), file=sys.stderr)\n"
     )
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)

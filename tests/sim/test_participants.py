@@ -266,10 +266,10 @@ def test_task_time_grows_with_the_distance_to_the_object(interface):
         assert np.corrcoef(ids, times)[0, 1] > 0.5  # 0.71; steering every joint toward an IK pose gave 0.11
 
 
-def test_the_readme_documents_every_parameter():
+def test_the_docs_document_every_parameter():
     from helpers import ROOT
 
-    readme = (ROOT / "README.md").read_text()
+    readme = (ROOT / "docs" / "simulate.md").read_text()
     for name, spec in POPULATION.items():
         assert f"| `{name}` |" in readme, name
         assert ("**unverified**" in readme.split(f"| `{name}` |")[1].splitlines()[0]) == (not spec.verified), name

@@ -295,7 +295,7 @@ def test_missing_pocketsphinx_is_a_hint(monkeypatch):
 
 def recording_with_audio(tmp_path, wav_name="say.wav"):
     from armcli.formats.toml_files import arm_to_mapping, load_arm, load_world
-    from armcli.sim.layout import layout_to_mapping
+    from armcli.formats.world import layout_to_mapping
 
     header = {
         "format": "armcli.recording",

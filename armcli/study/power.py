@@ -8,9 +8,11 @@ import dataclasses
 import hashlib
 import json
 import math
+import os
 import shutil
 import time
 import zlib
+from collections.abc import Callable
 from pathlib import Path
 
 from armcli.errors import ArmcliError
@@ -196,22 +198,23 @@ def fresh_cohorts(spec, folder: Path, *, sizes, replicates, alpha, seed, primary
 
 
 def run_power(
-    folder: Path,
+    folder: str | os.PathLike,
     *,
     sizes: list[int],
-    replicates: int,
-    alpha: float,
-    seed: int,
-    workers: int,
-    say,
+    replicates: int = 200,
+    alpha: float = 0.05,
+    seed: int = 1,
+    workers: int = 1,
+    say: Callable[[str], None] = lambda text: None,
     mode: str = "pool",
     engine: str = "local",
     scheduler: str | None = None,
 ):
-    """Returns (power table, smallest sizes, the folder written)."""
-    from armcli.analysis.figures import power_figure
+    """Power at each cohort size (``sizes``) for every effect the report tests, from ``replicates``
+    simulated cohorts per size (``mode``: ``pool`` or ``fresh``); writes ``DIR/power/results/`` and returns
+    (power table, smallest sizes, the folder written). ``say`` gets the progress lines."""
+    folder = Path(folder)
     from armcli.analysis.power import smallest_sizes
-    from armcli.formats.atomic import atomic_folder
     from armcli.study import load_study
 
     spec = load_study(folder)
@@ -255,8 +258,16 @@ def run_power(
         "engine": engine,
         "cohorts": how["cohorts"],
     }
+    target = _write_results(folder / "power" / "results", result, smallest, assumptions, sizes)
+    return result, smallest, target
+
+
+def _write_results(target: Path, result, smallest, assumptions: dict, sizes: list[int]) -> Path:
+    """power.csv, smallest_n.csv, power.json, power.png/.svg and power.md, written whole into ``target``."""
+    from armcli.analysis.figures import power_figure
+    from armcli.formats.atomic import atomic_folder
+
     png, svg = power_figure(result)
-    target = folder / "power" / "results"
     with atomic_folder(target) as staging:
         result.to_csv(staging / "power.csv", index=False)
         smallest.to_csv(staging / "smallest_n.csv", index=False)
@@ -288,4 +299,4 @@ def run_power(
             lines.append(f"| {effect} | " + " | ".join(cells_text) + f" | {n80} | {n90} |")
         lines += ["", "![power](power.png)"]
         (staging / "power.md").write_text("\n".join(lines) + "\n", encoding="utf-8")
-    return result, smallest, target
+    return target

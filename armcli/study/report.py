@@ -1,7 +1,10 @@
-"""What ``armcli report`` does: read a study folder or a trials CSV, analyse, write the report folder."""
+"""The report pipeline (``armcli report``): read a study folder or a trials CSV, analyse it, and write the
+report folder (report.md, report.html, figures, tables, stats.json), the figures drawn in a worker process
+while the tests run."""
 
 from __future__ import annotations
 
+import os
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from dataclasses import replace
@@ -16,23 +19,26 @@ if TYPE_CHECKING:
 
 
 def build_report(
-    source: Path,
+    source: str | os.PathLike,
     *,
-    subject: str,
-    condition: str,
-    task: str,
-    time: str,
-    success: str | None,
-    trial: str | None,
-    out: Path | None,
+    subject: str = "participant",
+    condition: str = "interface",
+    task: str = "task",
+    time: str = "task_time_s",
+    success: str | None = None,
+    trial: str | None = None,
+    out: Path | None = None,
     primary: str | None = None,
     replays: bool = False,
     while_drawing: Callable[[Analysis, Path], None] | None = None,
 ):
-    """Returns (analysis, report folder). ``while_drawing(analysis, folder)`` is called once the analysis is
-    done, while the figures are still being drawn (the CLI renders its summary then)."""
+    """Analyse a study folder or a trials CSV (its columns named by ``subject`` ... ``trial``) and write the
+    report folder (``out``, else ``DIR/report`` or ``<csv>-report``); returns (analysis, report folder).
+    ``while_drawing(analysis, folder)`` is called once the analysis is done, while the figures are still
+    being drawn (the CLI renders its summary then)."""
     from armcli.analysis.report_folder import check_report_folder
 
+    source = Path(source)
     if not source.exists():
         raise ArmcliError(f"{source}: no such file or study folder")
     default = source / "report" if source.is_dir() else source.with_name(f"{source.stem}-report")
@@ -70,123 +76,147 @@ def _analyse_and_write(
 ):
     """:func:`build_report` from its report folder on: ``early`` is the figure worker started for the first
     analysis."""
+    if source.is_dir():
+        return _study_report(source, target, early, primary, replays, while_drawing)
+    return _csv_report(source, target, early, names, primary, while_drawing)
+
+
+def _study_report(source: Path, target: Path, early: FigureWorker, primary, replays: bool, while_drawing):
+    """A study folder's report (people and scripted controls apart, never pooled)."""
+    from armcli.analysis.documents import write_report
+    from armcli.study.spec import load_study
+    from armcli.study.table import load_study_trials
+
+    spec = load_study(source)
+    data = load_study_trials(spec)
+    if data.trials.empty:
+        raise ArmcliError(f"{source}: no valid sessions to report on")
+    analyses = _study_analyses(source, target, spec, data, early, primary)
+    if while_drawing is not None:
+        while_drawing(analyses[""][0], target)
+    for suffix, (analysis, figures) in analyses.items():
+        drawn: Callable[[], dict | None] = figures.result  # waited for once the rest is rendered
+        extra: dict[str, str] = {}
+        if replays:  # each report gets the pages and trajectories of its own participants
+            extra, trajectories = session_replays(spec, set(analysis.participants))
+            analysis.replays = sorted(extra)
+            drawn = _adding(figures, analysis, {"trajectories": trajectories})
+        write_report(analysis, target.with_name(f"{target.name}{suffix}"), figures=drawn, extra=extra)
+    return analyses[""][0], target
+
+
+def _left_out(source: Path, spec, data) -> list[str]:
+    """What a study's report says it left out: damaged sessions, missing ones (and how to make them), an
+    unbalanced design."""
+    from armcli.study.progress import next_step
+
+    left_out = list(data.problems)
+    if data.missing:
+        left_out.append(
+            f"{len(data.missing)} session(s) missing: "
+            + ", ".join(f"{p}/{i}-task{t}" for p, i, t in data.missing[:12])
+            + (" ..." if len(data.missing) > 12 else "")
+            + f" ({next_step(spec, data.missing)})"
+        )
+    if not spec.balanced():
+        left_out.append(
+            f"the design is unbalanced: {len(spec.participants)} participants is not a multiple of the "
+            f"{spec.cycle()} orders of the counterbalancing (the balanced Latin square of interfaces"
+            f"{', times two task orders' if spec.counterbalance_tasks and len(spec.tasks) > 1 else ''})"
+        )
+    return left_out
+
+
+def _study_analyses(source: Path, target: Path, spec, data, early: FigureWorker, primary) -> dict:
+    """The analyses of a study, by report folder suffix: ``""`` (the people, or everyone) and, when people
+    and scripted controls are mixed, ``"-simulated"`` (the controls); each with its figure worker."""
+    from armcli.analysis.analyse import Columns, analyse, prepare_table
+    from armcli.analysis.report_folder import check_report_folder
+
+    left_out = _left_out(source, spec, data)
+    cols = Columns()
+    answers, ratings = study_questionnaires(source)
+    people = {p for p in spec.participants if spec.kind_of(p) == "human"}
+    present = set(data.trials["participant"])
+    groups = {"": data.trials}
+    if present & people and present - people:  # people and scripted controls: reported apart, never pooled
+        check_report_folder(target.with_name(f"{target.name}-simulated"), source)
+        is_person = data.trials["participant"].isin(people)
+        groups = {"": data.trials[is_person], "-simulated": data.trials[~is_person]}
+    analyses = {}
+    for suffix, trials in groups.items():
+        whose = set(trials["participant"])
+        figures = early if not suffix else FigureWorker()  # the people's (or everyone's) has started
+        notes = list(left_out)
+        if len(groups) > 1:
+            other = f"{target.name}{'-simulated' if not suffix else ''}"
+            kind, others = ("scripted participants", "people") if suffix else ("people", "scripted participants")
+            notes.append(f"only the {kind} are here; the {others} are in {other}/")
+        analysis = analyse(
+            prepare_table(trials, cols, str(source)),
+            cols,
+            f"Study '{spec.name}'" + (" (scripted participants)" if suffix else ""),
+            orders={p: o for p, o in data.orders.items() if p in whose},
+            left_out=notes,
+            condition_order=list(spec.interfaces),
+            primary=primary or spec.primary,
+            bootstrap=spec.bootstrap,
+            provenance=provenance(source, {p: k for p, k in data.sources.items() if p in whose}, spec.seed),
+            questionnaires=None if answers is None else answers[answers["participant"].isin(whose)],
+            tlx_ratings=None if ratings is None else ratings[ratings["participant"].isin(whose)],
+            described=figures.draw,
+        )
+        if not whose & people and analysis.questionnaires == {}:
+            analysis.conventions.append("Scripted participants answer no questionnaires (NASA-TLX, SUS).")
+        analyses[suffix] = (analysis, figures)
+    return analyses
+
+
+def _csv_report(source: Path, target: Path, early: FigureWorker, names: _CsvColumns, primary, while_drawing):
+    """A trials CSV's report: its columns named by ``names``."""
     import pandas as pd
 
     from armcli.analysis.analyse import Columns, analyse, prepare_table
     from armcli.analysis.documents import write_report
-    from armcli.analysis.report_folder import check_report_folder
 
-    if source.is_dir():
-        from armcli.study.progress import next_step
-        from armcli.study.spec import load_study
-        from armcli.study.table import load_study_trials
+    subject, condition, task, time, success, trial = names
+    try:
+        # Ids as written (NA, None or null stay ids, never missing), read as categories: a code per row.
+        # Other columns are parsed as numbers where they are numbers (far faster than parsing text later);
+        # a column with anything else stays text, and prepare_table names the row.
+        frame = pd.read_csv(source, dtype={subject: "category", condition: "category"}, keep_default_na=False)
+    except (OSError, UnicodeDecodeError, pd.errors.ParserError, pd.errors.EmptyDataError, ValueError) as exc:
+        raise ArmcliError(f"{source}: cannot read as CSV: {str(exc).splitlines()[0]}") from None
+    one_task = task not in frame.columns and task == "task"
+    if one_task:  # no task column: a one-task study, said so in the report
+        frame = frame.assign(task="1")
+    success_col = success if success is not None else ("success" if "success" in frame.columns else None)
+    trial_col = trial if trial is not None else ("trial" if "trial" in frame.columns else None)
+    cols = Columns.plain(
+        subject=subject, condition=condition, task=task, time=time, success=success_col, trial=trial_col
+    )
+    table = prepare_table(frame, cols, str(source))
+    del frame  # the prepared table is all that is needed: a large CSV is not held twice
+    if len(table) > TRIM_AFTER_TRIALS:
+        from armcli.study.processes import release_freed_memory
 
-        spec = load_study(source)
-        data = load_study_trials(spec)
-        left_out = list(data.problems)
-        if data.missing:
-            left_out.append(
-                f"{len(data.missing)} session(s) missing: "
-                + ", ".join(f"{p}/{i}-task{t}" for p, i, t in data.missing[:12])
-                + (" ..." if len(data.missing) > 12 else "")
-                + f" ({next_step(spec, data.missing)})"
-            )
-        if not spec.balanced():
-            left_out.append(
-                f"the design is unbalanced: {len(spec.participants)} participants is not a multiple of the "
-                f"{spec.cycle()} orders of the counterbalancing (the balanced Latin square of interfaces"
-                f"{', times two task orders' if spec.counterbalance_tasks and len(spec.tasks) > 1 else ''})"
-            )
-        if data.trials.empty:
-            raise ArmcliError(f"{source}: no valid sessions to report on")
-        cols = Columns()
-        answers, ratings = study_questionnaires(source)
-        people = {p for p in spec.participants if spec.kind_of(p) == "human"}
-        present = set(data.trials["participant"])
-        groups = {"": data.trials}
-        if present & people and present - people:  # people and scripted controls: reported apart, never pooled
-            apart = target.with_name(f"{target.name}-simulated")
-            check_report_folder(apart, source)
-            is_person = data.trials["participant"].isin(people)
-            groups = {"": data.trials[is_person], "-simulated": data.trials[~is_person]}
-        analyses = {}
-        for suffix, trials in groups.items():
-            table = prepare_table(trials, cols, str(source))
-            whose = set(trials["participant"])
-            scores = None if answers is None else answers[answers["participant"].isin(whose)]
-            figures = early if not suffix else FigureWorker()  # the people's (or everyone's) has started
-            notes = list(left_out)
-            if len(groups) > 1:
-                other = f"{target.name}{'-simulated' if not suffix else ''}"
-                kind, others = ("scripted participants", "people") if suffix else ("people", "scripted participants")
-                notes.append(f"only the {kind} are here; the {others} are in {other}/")
-            analysis = analyse(
-                table,
-                cols,
-                f"Study '{spec.name}'" + (" (scripted participants)" if suffix else ""),
-                orders={p: o for p, o in data.orders.items() if p in whose},
-                left_out=notes,
-                condition_order=list(spec.interfaces),
-                primary=primary or spec.primary,
-                bootstrap=spec.bootstrap,
-                provenance=provenance(source, {p: k for p, k in data.sources.items() if p in whose}, spec.seed),
-                questionnaires=scores,
-                tlx_ratings=None if ratings is None else ratings[ratings["participant"].isin(whose)],
-                described=figures.draw,
-            )
-            if not whose & people and analysis.questionnaires == {}:
-                analysis.conventions.append("Scripted participants answer no questionnaires (NASA-TLX, SUS).")
-            analyses[suffix] = (analysis, figures)
-        if while_drawing is not None:
-            while_drawing(analyses[""][0], target)
-        for suffix, (analysis, figures) in analyses.items():
-            drawn: Callable[[], dict | None] = figures.result  # waited for once the rest is rendered
-            extra: dict[str, str] = {}
-            if replays:  # each report gets the pages and trajectories of its own participants
-                extra, trajectories = session_replays(spec, set(analysis.participants))
-                analysis.replays = sorted(extra)
-                drawn = _adding(figures, analysis, {"trajectories": trajectories})
-            write_report(analysis, target.with_name(f"{target.name}{suffix}"), figures=drawn, extra=extra)
-        return analyses[""][0], target
-    else:
-        subject, condition, task, time, success, trial = names
-        try:
-            # Ids as written (NA, None or null stay ids, never missing), read as categories: a code per row.
-            # Other columns are parsed as numbers where they are numbers (far faster than parsing text later);
-            # a column with anything else stays text, and prepare_table names the row.
-            frame = pd.read_csv(source, dtype={subject: "category", condition: "category"}, keep_default_na=False)
-        except (OSError, UnicodeDecodeError, pd.errors.ParserError, pd.errors.EmptyDataError, ValueError) as exc:
-            raise ArmcliError(f"{source}: cannot read as CSV: {str(exc).splitlines()[0]}") from None
-        one_task = task not in frame.columns and task == "task"
-        if one_task:  # no task column: a one-task study, said so in the report
-            frame = frame.assign(task="1")
-        success_col = success if success is not None else ("success" if "success" in frame.columns else None)
-        trial_col = trial if trial is not None else ("trial" if "trial" in frame.columns else None)
-        cols = Columns.plain(
-            subject=subject, condition=condition, task=task, time=time, success=success_col, trial=trial_col
-        )
-        table = prepare_table(frame, cols, str(source))
-        del frame  # the prepared table is all that is needed: a large CSV is not held twice
-        if len(table) > TRIM_AFTER_TRIALS:
-            from armcli.study.processes import release_freed_memory
-
-            release_freed_memory()
-        if cols.success is None:  # prepare_table made it: a trial with a time succeeded
-            cols = replace(cols, success="_success")
-        sources = {str(p): ["imported CSV"] for p in table[cols.subject].unique()}
-        figures = early
-        analysis = analyse(
-            table,
-            cols,
-            f"Trials from {source.name}",
-            primary=primary or "rm_anova",
-            provenance=provenance(source, sources, None),
-            described=figures.draw,
-        )
-        if one_task:
-            analysis.conventions.append("The table has no task column: it is read as a one-task study (task 1).")
-        if while_drawing is not None:
-            while_drawing(analysis, target)
+        release_freed_memory()
+    if cols.success is None:  # prepare_table made it: a trial with a time succeeded
+        cols = replace(cols, success="_success")
+    sources = {str(p): ["imported CSV"] for p in table[cols.subject].unique()}
+    figures = early
+    analysis = analyse(
+        table,
+        cols,
+        f"Trials from {source.name}",
+        primary=primary or "rm_anova",
+        provenance=provenance(source, sources, None),
+        described=figures.draw,
+    )
+    if one_task:
+        analysis.conventions.append("The table has no task column: it is read as a one-task study (task 1).")
+    if while_drawing is not None:
+        while_drawing(analysis, target)
     write_report(analysis, target, figures=figures.result)  # waits for them once the rest is rendered
     return analysis, target
 
@@ -412,11 +442,12 @@ def session_replays(spec, participants: set[str]) -> tuple[dict[str, str], tuple
     same frames."""
     from armcli.analysis.figures import trajectory_figure
     from armcli.analysis.replay_page import replay_html
-    from armcli.cli.replay import _replayed
     from armcli.formats.toml_files import DEFAULT_SETTINGS_DIR
+    from armcli.study.replay import replayed_frames
     from armcli.study.spec import session_folder
 
-    pages, paths = {}, {}
+    pages: dict[str, str] = {}
+    paths: dict[str, list] = {}
     for participant, interface, task in spec.sessions():
         if participant not in participants:
             continue
@@ -426,7 +457,7 @@ def session_replays(spec, participants: set[str]) -> tuple[dict[str, str], tuple
             continue
         # The study's settings: checked against each recording's own (and used for an older one, which kept none).
         settings = spec.settings_paths.get(interface, DEFAULT_SETTINGS_DIR / f"{interface}.toml")
-        data, title = _replayed(recording, 30.0, settings)
+        data, title = replayed_frames(recording, 30.0, settings)
         pages[f"replays/{participant}-{interface}-task{task}.html"] = replay_html(data, title)
         if task == spec.tasks[0]:
             paths.setdefault(interface, []).append(data)

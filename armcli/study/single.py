@@ -1,6 +1,6 @@
-"""What ``armcli session`` and ``armcli import`` do around the session builder
-(:mod:`armcli.study.build`): resolve files and options into a plan (failing early, before anything runs or
-is written), then write the outputs."""
+"""One session outside a study (``armcli session``, ``armcli record``, ``armcli import``): a command's
+options and files resolved into a plan by the session builder (:mod:`armcli.study.build`), failing early,
+before anything runs or is written; then the outputs written, each atomically."""
 
 from __future__ import annotations
 
@@ -8,6 +8,7 @@ import dataclasses
 import json
 import math
 from pathlib import Path
+from typing import Any
 
 from armcli.errors import ArmcliError
 from armcli.formats.names import check_name
@@ -65,6 +66,7 @@ def prepare_session(
 
     population = load_population() if source == "scripted" else None
     seed_value = given.get("seed", 0)
+    numbers: dict[str, Any] = {k: float(v) if k == "time_limit_s" else v for k, v in given.items()}
     return build_session(
         interface,
         arm=arm,
@@ -74,7 +76,7 @@ def prepare_session(
         source=source,
         population=population,
         voice_seed=seed_value if speech_audio else None,
-        **{k: float(v) if k == "time_limit_s" else v for k, v in given.items()},
+        **numbers,
     )
 
 
@@ -173,18 +175,3 @@ def import_hand_recording(
     segment = Segment("recorded", f"hand positions {source.name}", 1)  # a person's hand, recorded elsewhere
     write_recording(out, recording_header(load_arm(arm), load_world(world), config, None, [segment]), events)
     return len(events)
-
-
-def run_prepared(plan: SessionPlan, live: bool):
-    """Run a prepared plan: live in this terminal (returns the run and the live outcome), or with a progress
-    bar (the run and None)."""
-    if live:
-        from armcli.cli.live import run_live
-
-        outcome = run_live(plan)
-        return outcome.run, outcome
-    from armcli.cli.render import TrialProgress
-    from armcli.study.build import run_plan
-
-    with TrialProgress(f"{plan.config.interface} task {plan.config.rules.task}", plan.config.rules.trials) as bar:
-        return run_plan(plan, progress=bar.update), None

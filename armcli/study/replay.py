@@ -1,5 +1,14 @@
-"""What ``armcli replay`` does: find the session's recording (a file, a session folder, or a study folder
-and the session's participant, interface and task), replay it into frames and write the viewer page."""
+"""Watching a session: find its recording (a file, a session folder, or a study folder and the session's
+participant, interface and task), replay it from the recording alone into frames, and write the viewer page,
+a still or an animation (``armcli replay``, ``armcli report --replays``).
+
+Examples
+--------
+>>> from armcli.formats.toml_files import package_data
+>>> pilot = package_data().parent.parent / "studies" / "pilot"
+>>> recording_of(pilot, "P01", "keyboard", 1).name
+'events.jsonl.gz'
+"""
 
 from __future__ import annotations
 
@@ -50,7 +59,7 @@ def write_replay_outputs(
 
     if html is None and png is None and animation is None:
         raise ArmcliError("name what to write: --html, --png, --gif or --mp4")
-    data, title = _replayed(recording, fps, settings)
+    data, title = replayed_frames(recording, fps, settings)
     if trial is not None and trial not in {t["trial"] for t in data["trials"]}:
         raise ArmcliError(
             f"{recording}: no trial {trial} (trials {data['trials'][0]['trial']}-{data['trials'][-1]['trial']})"
@@ -98,7 +107,8 @@ def replay_plan(recording: Path, settings: Path | None = None):
     return plan_replay(recording, settings=settings)
 
 
-def _replayed(recording: Path, fps: float, settings=None) -> tuple[dict, str]:
+def replayed_frames(recording: Path, fps: float, settings=None) -> tuple[dict, str]:
+    """The replay's frames (:func:`armcli.analysis.replay.replay_frames`) and the page's title."""
     from armcli.analysis.replay import replay_frames
 
     plan = replay_plan(recording, settings)
@@ -108,22 +118,3 @@ def _replayed(recording: Path, fps: float, settings=None) -> tuple[dict, str]:
         raise ArmcliError(str(exc)) from None
     config = plan.config
     return data, f"{config.participant}: {config.interface}, task {config.rules.task} ({recording.name})"
-
-
-def play_in_terminal(recording: Path, speed: float, settings: Path | None = None) -> str:
-    """Play ``recording`` in this terminal, in the live view ``armcli session --live`` shows, at ``speed``
-    times real time; returns a summary line."""
-    import time
-
-    from armcli.cli.live import Pacer
-    from armcli.cli.render import LiveScreen
-    from armcli.study.build import run_plan
-
-    if not 0.1 <= speed <= 100.0:
-        raise ArmcliError(f"--speed must be from 0.1 to 100, got {speed!r}")
-    plan = replay_plan(recording, settings)
-    with LiveScreen(plan.arm, plan.layout, plan.config.rules.trials) as screen:
-        pacer = Pacer(screen.draw, clock=lambda: time.monotonic() * speed, sleep=lambda s: time.sleep(s / speed))
-        run = run_plan(plan, observer=pacer)
-    done = sum(r.success for r in run.trials)
-    return f"{recording}: {len(run.trials)} trial(s) replayed, {done} succeeded, at {speed:g}x"

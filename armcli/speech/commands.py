@@ -1,17 +1,16 @@
-"""What ``armcli speech`` does: recognise the grip commands in WAV files or from the microphone, and say
-what was heard, one line (or one JSON object) per utterance; with ``--transcript``, also the words
-pocketsphinx's grammar heard."""
+"""Recognising the grip commands in WAV files (``armcli speech``; the microphone's are
+:func:`armcli.devices.microphone.listen_for_commands`), and what was heard, one line (or one JSON object)
+per utterance; with ``transcribe``, also the words pocketsphinx's grammar heard."""
 
 from __future__ import annotations
 
-from collections.abc import Iterator
 from pathlib import Path
 
 from armcli.speech.audio import read_wav
 from armcli.speech.recognizer import Heard, Recognizer, SpeechSettings
 
 
-def _recognizer(min_confidence: float | None, transcribe: bool) -> Recognizer:
+def command_recognizer(min_confidence: float | None, transcribe: bool) -> Recognizer:
     settings = SpeechSettings() if min_confidence is None else SpeechSettings(min_confidence=min_confidence)
     return Recognizer(settings, transcribe=transcribe)
 
@@ -22,15 +21,8 @@ def recognize_files(
     """Every file's utterances, streamed in chunks of ``chunk_s`` s; all files are read before any is judged,
     so a bad file fails before the recogniser loads."""
     audio = [(path, read_wav(path)) for path in files]
-    recognizer = _recognizer(min_confidence, transcribe)
+    recognizer = command_recognizer(min_confidence, transcribe)
     return [(path, recognizer.recognize(samples, chunk_s=chunk_s)) for path, samples in audio]
-
-
-def listen_live(min_confidence: float | None, block_s: float, transcribe: bool = False) -> Iterator[Heard]:
-    """The microphone's utterances as they end, until Ctrl-C."""
-    from armcli.devices.microphone import listen
-
-    return listen(_recognizer(min_confidence, transcribe).stream(), block_s=block_s)
 
 
 def heard_line(name: str, h: Heard) -> str:

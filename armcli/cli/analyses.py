@@ -1,0 +1,181 @@
+"""The analysis commands: ``report``, ``power`` and ``population check`` / ``sensitivity`` (typer glue:
+what they do is :mod:`armcli.study.report`, :mod:`armcli.study.power` and :mod:`armcli.study.population`)."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+from typing import Annotated, Optional
+
+import typer
+
+from armcli.cli.options import (
+    EngineOption,
+    SchedulerOption,
+    StudyDir,
+    app,
+    population_app,
+    user_errors,
+    whole_numbers,
+)
+from armcli.study.population import CHECK_PARTICIPANTS
+
+
+@app.command()
+def report(
+    source: Annotated[
+        Path, typer.Argument(help="A study folder (with study.toml), or a trials CSV file.", show_default=False)
+    ],
+    subject: Annotated[str, typer.Option("--subject", help="CSV column: participant id.")] = "participant",
+    condition: Annotated[
+        str, typer.Option("--condition", help="CSV column: interface (the compared condition).")
+    ] = "interface",
+    task: Annotated[str, typer.Option("--task", help="CSV column: task.")] = "task",
+    time: Annotated[str, typer.Option("--time", help="CSV column: task time in s.")] = "task_time_s",
+    success: Annotated[
+        Optional[str],
+        typer.Option(
+            "--success",
+            help="CSV column: trial succeeded (true/false). "
+            "Default 'success' if present, else a "
+            "trial with a time succeeded.",
+            show_default=False,
+        ),
+    ] = None,
+    trial: Annotated[
+        Optional[str],
+        typer.Option(
+            "--trial",
+            help="CSV column: trial number (for learning curves and the mixed model). Default 'trial' if present.",
+            show_default=False,
+        ),
+    ] = None,
+    out: Annotated[
+        Optional[Path],
+        typer.Option(
+            "--out", help="Report folder. Default: DIR/report, or <csv>-report beside a CSV.", show_default=False
+        ),
+    ] = None,
+    primary: Annotated[
+        Optional[str],
+        typer.Option(
+            "--primary",
+            help="The primary analysis: rm_anova, lmm or friedman. Default: study.toml's [analysis] primary, "
+            "else rm_anova.",
+            show_default=False,
+        ),
+    ] = None,
+    replays: Annotated[
+        bool, typer.Option("--replays", help="A study: a replay page per session, linked, and a trajectory figure.")
+    ] = False,
+) -> None:
+    """Analyse a study (or a trials CSV) and write report.md, report.html, figures, tables and stats.json."""
+    from armcli.study.report import build_report
+
+    summary: list[str] = []
+
+    def render_summary(analysis, target: Path) -> None:  # while the figures are drawn; shown once written
+        # rich is imported here, not before: the report's figure worker waits on what comes first
+        from armcli.cli.render import make_console, print_report
+
+        console = make_console()
+        with console.capture() as captured:
+            print_report(console, analysis, str(target / "report.html"))
+        summary.append(captured.get())
+
+    with user_errors():
+        build_report(
+            source,
+            subject=subject,
+            condition=condition,
+            task=task,
+            time=time,
+            success=success,
+            trial=trial,
+            out=out,
+            primary=primary,
+            replays=replays,
+            while_drawing=render_summary,
+        )
+    sys.stdout.write(summary[0])
+    sys.stdout.flush()
+
+
+@population_app.command("check")
+def population_check(
+    seed: Annotated[int, typer.Option("--seed", help="The check study's seed (not the pilot's).")] = 7,
+    participants: Annotated[
+        int, typer.Option("--participants", help="Scripted participants (a multiple of 6; fewer widen the intervals).")
+    ] = CHECK_PARTICIPANTS,
+    workers: Annotated[int, typer.Option("--workers", "-w", help="Sessions run in parallel on local cores.")] = 2,
+    keep: Annotated[Path | None, typer.Option("--keep", help="Keep the check's study in this new folder.")] = None,
+) -> None:
+    """Run a fresh simulated study and check its trials against published human performance: Fitts-like
+    growth with distance, practice and transfer, individual differences, failures. Exits 1 when a check
+    fails."""
+    from armcli.cli.render import make_console, print_population_checks
+    from armcli.study.population import run_population_check
+
+    with user_errors():
+        checks = run_population_check(seed, participants, workers, keep)
+    print_population_checks(make_console(), checks, seed, participants)
+    if any(c.passed is False for c in checks):
+        raise typer.Exit(1)
+
+
+@population_app.command("sensitivity")
+def population_sensitivity(
+    seed: Annotated[int, typer.Option("--seed", help="The studies' seed (the same for every run).")] = 7,
+    participants: Annotated[int, typer.Option("--participants", help="Scripted participants (a multiple of 6).")] = 12,
+    workers: Annotated[int, typer.Option("--workers", "-w", help="Sessions run in parallel on local cores.")] = 2,
+) -> None:
+    """Which parameters carry the interface ranking: task 1 time ratios with the whole population shifted
+    one SD down and up in each parameter in turn (a tornado table, largest swing first; about 30 studies)."""
+    from armcli.cli.render import make_console, print_sensitivity
+    from armcli.study.population import run_sensitivity
+
+    with user_errors():
+        base, rows = run_sensitivity(seed, participants, workers)
+    print_sensitivity(make_console(), base, rows, seed, participants)
+
+
+@app.command()
+def power(
+    folder: StudyDir,
+    participants: Annotated[str, typer.Option("--participants", help="Cohort sizes, comma-separated.")] = "6,12,18,24",
+    replicates: Annotated[int, typer.Option("--replicates", help="Cohorts drawn per size.")] = 200,
+    alpha: Annotated[float, typer.Option("--alpha", help="The significance level.")] = 0.05,
+    seed: Annotated[int, typer.Option("--seed", help="The cohorts' seed.")] = 1,
+    workers: Annotated[int, typer.Option("--workers", "-w", help="Sessions run in parallel.")] = 2,
+    mode: Annotated[
+        str,
+        typer.Option(
+            "--mode",
+            help="pool: draw cohorts from one simulated pool (fast); fresh: simulate new participants for "
+            "every cohort (exact, costly: for a cluster).",
+        ),
+    ] = "pool",
+    engine: EngineOption = "local",
+    scheduler: SchedulerOption = None,
+) -> None:
+    """Plan a study: power at each cohort size for every effect the report tests, from simulated cohorts:
+    drawn out of a pool of simulated participants (kept in DIR/power/pool and reused while nothing it depends
+    on changes), or simulated afresh; writes DIR/power/results/ (power.csv, smallest_n.csv, power.json,
+    power.md, power.png and .svg)."""
+    from armcli.cli.render import make_console, print_power
+    from armcli.study.power import run_power
+
+    with user_errors():
+        table, smallest, target = run_power(
+            folder,
+            sizes=whole_numbers(participants, "--participants"),
+            replicates=replicates,
+            alpha=alpha,
+            seed=seed,
+            workers=workers,
+            say=lambda text: typer.echo(text, err=True),
+            mode=mode,
+            engine=engine,
+            scheduler=scheduler,
+        )
+    print_power(make_console(), table, smallest, str(target))

@@ -19,7 +19,7 @@ from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
 
-from armcli.errors import FormatError
+from armcli.errors import ArmSpecError, FormatError
 
 #: The marker of a field with no default: a missing one is an error.
 REQUIRED: Any = object()
@@ -75,6 +75,8 @@ class Fields:
 
     def fail(self, key: str, message: str) -> Exception:
         """The error for ``key`` (to raise): ``where: field 'prefix.key': message``."""
+        if self.error is ArmSpecError:  # it keeps the field apart (ArmSpecError.field)
+            return ArmSpecError(f"{self.prefix}{key}", message, self.where)
         return self.error(f"{self.where}: field '{self.prefix}{key}': {message}")
 
     def _get(self, key: str, default: Any) -> tuple[bool, Any]:
@@ -109,6 +111,16 @@ class Fields:
             bounds = _bounds(low, high, low_open, high_open)
             raise self.fail(key, f"must be a finite number{' ' + bounds if bounds else ''}, got {str(value)[:40]}")
         return float(value)
+
+    def numbers(self, key: str, count: int) -> list[float]:
+        """A list of exactly ``count`` finite numbers, as floats."""
+        value = self.data.get(key)
+        if not isinstance(value, list) or len(value) != count:
+            raise self.fail(key, f"must be a list of {count} numbers, got {str(value)[:60]}")
+        for i, item in enumerate(value):
+            if not is_number(item):
+                raise self.fail(f"{key}[{i}]", f"must be a finite number, got {str(item)[:40]}")
+        return [float(v) for v in value]
 
     def whole(self, key: str, default: Any = REQUIRED, *, low: int | None = None, high: int | None = None) -> int:
         """A whole number within the bounds (a float such as 15.0 is refused: it says something else)."""

@@ -9,7 +9,8 @@ from functools import lru_cache
 from typing import Any
 
 from armcli.errors import FormatError
-from armcli.formats.toml_files import is_number, package_data, read_toml
+from armcli.formats.fields import Fields
+from armcli.formats.toml_files import package_data, read_toml
 from armcli.sim.participants.population import DISTRIBUTIONS, PARAMETERS, ParameterSpec, Population
 
 #: The population shipped with armcli.
@@ -46,42 +47,40 @@ def population_from_mapping(data: dict, source: str) -> Population:
 
 
 def _parameter(name: str, table, source: str) -> ParameterSpec:
-    where = f"{source}: [{name}]"
+    """One ``[name]`` table: its distribution and numbers, its unit, what it is, its source and loading."""
     if not isinstance(table, dict):
-        raise FormatError(f"{where}: must be a table")
-    kind = table.get("distribution")
-    if kind not in DISTRIBUTIONS:
-        raise FormatError(f"{where}: distribution must be one of {', '.join(DISTRIBUTIONS)}, got {kind!r}")
+        raise FormatError(f"{source}: field '{name}': must be a table")
+    fields = Fields(table, source, f"{name}.")
+    kind = fields.choice("distribution", DISTRIBUTIONS)
     keys = DISTRIBUTIONS[kind]
-    allowed = {"distribution", "unit", "what", "source", "speed_loading", *keys}
-    extra = sorted(set(table) - allowed)
-    if extra:
-        raise FormatError(f"{where}: unknown key {extra[0]!r} (expected: {', '.join(sorted(allowed))})")
-    for text in ("unit", "what", "source"):
-        if not isinstance(table.get(text), str) or (text != "unit" and not table[text].strip()):
-            raise FormatError(f"{where}: {text} must be given as text (every parameter says what it is and why)")
-    args: tuple[Any, ...] = tuple(table.get(key) for key in keys)
-    if kind in ("lognormal", "uniform"):
-        if not all(is_number(a) for a in args):
-            raise FormatError(f"{where}: {' and '.join(keys)} must be numbers, got {list(args)!r}")
-        first, second = float(args[0]), float(args[1])
-        if kind == "lognormal" and not (first > 0 and second >= 0):
-            raise FormatError(f"{where}: lognormal needs median > 0 and sigma >= 0, got {list(args)!r}")
-        if kind == "uniform" and not first < second:
-            raise FormatError(f"{where}: uniform needs low < high, got {list(args)!r}")
-        args = (first, second)
-    elif kind == "choice":
-        if not isinstance(args[0], list) or not args[0]:
-            raise FormatError(f"{where}: values must be a non-empty list")
-        args = (tuple(args[0]),)
-    elif args[0] is None:
-        raise FormatError(f"{where}: a fixed parameter needs its value")
-    loading = table.get("speed_loading", 0.0)
-    if not is_number(loading) or not 0.0 <= loading <= 1.0:
-        raise FormatError(f"{where}: speed_loading must be a number from 0 to 1, got {loading!r}")
-    return ParameterSpec(
-        name, kind, args, table["unit"], table["what"].strip(), table["source"].strip(), float(loading)
-    )
+    fields.only(["distribution", "unit", "what", "source", "speed_loading", *keys])
+    texts: dict[str, Any] = {key: fields.data.get(key) for key in ("unit", "what", "source")}
+    for key, text in texts.items():  # any text, on several lines if need be; only the unit may be empty
+        if not isinstance(text, str) or (key != "unit" and not text.strip()):
+            raise fields.fail(key, "must be given as text (every parameter says what it is and why)")
+    unit, what, why = texts["unit"], texts["what"].strip(), texts["source"].strip()
+    loading = fields.number("speed_loading", 0.0, low=0.0, high=1.0)
+    return ParameterSpec(name, kind, _arguments(fields, kind, keys), unit, what, why, float(loading))
+
+
+def _arguments(fields: Fields, kind: str, keys: tuple) -> tuple:
+    """A distribution's numbers: lognormal (median > 0, sigma >= 0), uniform (low < high), a choice's
+    values, a fixed value."""
+    if kind == "lognormal":
+        return fields.number(keys[0], low=0.0, low_open=True), fields.number(keys[1], low=0.0)
+    if kind == "uniform":
+        low, high = fields.number(keys[0]), fields.number(keys[1])
+        if not low < high:
+            raise fields.fail(keys[1], f"uniform needs low < high, got [{low:g}, {high:g}]")
+        return low, high
+    if kind == "choice":
+        values = fields.data.get(keys[0])
+        if not isinstance(values, list) or not values:
+            raise fields.fail(keys[0], "must be a non-empty list")
+        return (tuple(values),)
+    if fields.data.get(keys[0]) is None:
+        raise fields.fail(keys[0], "a fixed parameter needs its value")
+    return (fields.data[keys[0]],)
 
 
 def population_to_toml(population: Population) -> str:

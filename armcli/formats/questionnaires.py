@@ -18,6 +18,7 @@ from pathlib import Path
 
 from armcli.errors import FormatError
 from armcli.formats.atomic import atomic_write
+from armcli.formats.fields import Fields
 
 #: The six NASA-TLX subscales (Hart & Staveland 1988), in the form's order.
 TLX_SUBSCALES = ("mental", "physical", "temporal", "performance", "effort", "frustration")
@@ -72,40 +73,38 @@ def read_answers(path: str | os.PathLike, kind: str) -> list[dict]:
 
 
 def _checked(raw: dict, kind: str, where: str) -> dict:
+    """One answer row, every value checked (:class:`~armcli.formats.fields.Fields`; numbers arrive as text)."""
     if any(value is None for value in raw.values()) or None in raw:
         raise FormatError(f"{where}: the row has the wrong number of fields")
     row = {k: v.strip() for k, v in raw.items()}
-    if not row["participant"]:
-        raise FormatError(f"{where}: no participant")
-
-    def whole(name: str, low: int, high: int, step: int = 1) -> int:
-        try:
-            value = int(row[name])
-        except ValueError:
-            raise FormatError(f"{where}: {name} must be a whole number, got {row[name]!r}") from None
-        if not low <= value <= high or value % step:
-            raise FormatError(
-                f"{where}: {name} must be {low} to {high}{f' in steps of {step}' if step > 1 else ''}, got {value}"
-            )
-        return value
-
+    fields = Fields(row, where)
+    fields.text("participant", longest=200)
     if kind in ("tlx", "tlx_weights"):
-        if row["subscale"] not in TLX_SUBSCALES:
-            raise FormatError(f"{where}: subscale must be one of {', '.join(TLX_SUBSCALES)}, got {row['subscale']!r}")
+        fields.choice("subscale", TLX_SUBSCALES)
         if kind == "tlx":
-            row["rating"] = whole("rating", 0, 100, 5)
+            row["rating"] = _whole_text(fields, "rating", 0, 100, 5)
         else:
-            row["weight"] = whole("weight", 0, 5)
+            row["weight"] = _whole_text(fields, "weight", 0, 5)
     elif kind == "sus":
-        row["item"], row["rating"] = whole("item", 1, 10), whole("rating", 1, 5)
+        row["item"], row["rating"] = _whole_text(fields, "item", 1, 10), _whole_text(fields, "rating", 1, 5)
     else:
-        question = row["question"]
-        if question not in DEMOGRAPHIC_ANSWERS:
-            raise FormatError(f"{where}: question must be one of {', '.join(DEMOGRAPHIC_ANSWERS)}, got {question!r}")
+        question = fields.choice("question", DEMOGRAPHIC_ANSWERS)
         allowed = DEMOGRAPHIC_ANSWERS[question]
-        if allowed is not None and row["answer"] not in allowed:
-            raise FormatError(f"{where}: {question} must be one of {', '.join(allowed)}, got {row['answer']!r}")
+        if allowed is not None:
+            fields.choice("answer", allowed)
+        else:
+            fields.text("answer", longest=200)
     return row
+
+
+def _whole_text(fields: Fields, name: str, low: int, high: int, step: int = 1) -> int:
+    """A whole number written as text, from ``low`` to ``high`` in steps of ``step``."""
+    text = fields.data[name]
+    value = int(text) if text.lstrip("-").isdigit() and len(text) < 10 else None
+    if value is None or not low <= value <= high or value % step:
+        steps = f" in steps of {step}" if step > 1 else ""
+        raise fields.fail(name, f"must be a whole number from {low} to {high}{steps}, got {text[:40]!r}")
+    return value
 
 
 def save_answers(study: str | os.PathLike, kind: str, rows: list[dict]) -> Path:

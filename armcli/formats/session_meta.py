@@ -96,6 +96,32 @@ class Segment:
         )
 
 
+@dataclass(frozen=True)
+class Abandoned:
+    """An attempt at a session that was run again from its first trial (``study record --redo``): its files
+    are kept in the session's folder under ``kept_in``, its trials and segments listed here."""
+
+    kept_in: str
+    trials: int
+    segments: tuple[Segment, ...] = ()
+
+    def to_mapping(self) -> dict[str, Any]:
+        return {"kept_in": self.kept_in, "trials": self.trials, "segments": [s.to_mapping() for s in self.segments]}
+
+    @classmethod
+    def from_mapping(cls, data: Any, where: str) -> Abandoned:
+        fields = Fields(data, where, "abandoned.")
+        fields.only(("kept_in", "trials", "segments"))
+        segments = data.get("segments", [])
+        if not isinstance(segments, list):
+            raise fields.fail("segments", "must be a list of segments")
+        return cls(
+            kept_in=fields.text("kept_in"),
+            trials=fields.whole("trials", low=0),
+            segments=tuple(Segment.from_mapping(s, where) for s in segments),
+        )
+
+
 def session_source(segments: list[Segment] | tuple[Segment, ...]) -> str:
     """A session's source: its segments' one source, or ``mixed`` when they differ."""
     kinds = {s.source for s in segments}
@@ -124,6 +150,8 @@ class SessionMeta:
         Stopped before its last trial (a live session ended early); its trials are kept.
     order_override : bool
         Recorded out of the counterbalanced order.
+    abandoned : tuple of Abandoned
+        Earlier attempts run again from their first trial, their files kept beside (see :class:`Abandoned`).
     armcli_version : str
     tick_hz : float
         The simulation's (and a live screen's) rate, Hz.
@@ -143,6 +171,7 @@ class SessionMeta:
     tick_hz: float = 60.0
     partial: bool = False
     order_override: bool = False
+    abandoned: tuple[Abandoned, ...] = ()
     files: dict = field(default_factory=dict)
 
     @property
@@ -154,6 +183,9 @@ class SessionMeta:
         data = dataclasses.asdict(self)
         data["practice"] = {"study": self.practice[0], "interface": self.practice[1]}
         data["segments"] = [s.to_mapping() for s in self.segments]
+        data["abandoned"] = [a.to_mapping() for a in self.abandoned]
+        if not self.abandoned:
+            del data["abandoned"]
         return {"format": SESSION_FORMAT, "version": SESSION_VERSION, "source": self.source, **data}
 
     @classmethod
@@ -166,9 +198,11 @@ class SessionMeta:
         if fields.choice("format", [SESSION_FORMAT]) and fields.whole("version") != SESSION_VERSION:
             raise fields.fail("version", f"armcli reads version {SESSION_VERSION} (and 1), got {data['version']!r}")
         practice = fields.sub("practice")
-        segments = data.get("segments")
+        segments, abandoned = data.get("segments"), data.get("abandoned", [])
         if not isinstance(segments, list) or not segments:
             raise fields.fail("segments", "must be a list of one or more segments")
+        if not isinstance(abandoned, list):
+            raise fields.fail("abandoned", "must be a list of earlier attempts")
         return cls(
             participant=fields.text("participant"),
             interface=fields.text("interface"),
@@ -182,6 +216,7 @@ class SessionMeta:
             tick_hz=fields.number("tick_hz", 60.0, low=0, low_open=True),
             partial=fields.flag("partial", False),
             order_override=fields.flag("order_override", False),
+            abandoned=tuple(Abandoned.from_mapping(a, where) for a in abandoned),
             files=fields.table("files", {}),
         )
 

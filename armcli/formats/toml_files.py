@@ -85,59 +85,42 @@ def arm_from_mapping(data: dict[str, Any], source: str = "<arm>") -> ArmSpec:
     ArmSpecError
         Naming ``source`` and the field: unknown or missing keys, wrong types, values out of range.
     """
-    unknown = sorted(set(data) - set(_ARM_FIELDS))
-    if unknown:
-        raise ArmSpecError(unknown[0], f"unknown key (expected one of: {', '.join(_ARM_FIELDS)})", source)
+    fields = Fields(data, source, error=ArmSpecError)
+    fields.only(_ARM_FIELDS)
     missing = [key for key in _ARM_FIELDS if key not in data]
     if missing:
-        raise ArmSpecError(missing[0], "missing", source)
-    version = data["format_version"]
-    if version != ARM_FORMAT_VERSION:
-        raise ArmSpecError("format_version", f"armcli reads version {ARM_FORMAT_VERSION}, got {version!r}", source)
-    if not isinstance(data["name"], str) or not data["name"]:
-        raise ArmSpecError("name", "must be a non-empty string", source)
-
-    def number(key: str) -> float:
-        return _number(data[key], key, source)
-
-    def numbers(key: str, count: int) -> list[float]:
-        value = data[key]
-        if not isinstance(value, list) or len(value) != count:
-            raise ArmSpecError(key, f"must be a list of {count} numbers, got {value!r}", source)
-        return [_number(v, f"{key}[{i}]", source) for i, v in enumerate(value)]
-
+        raise fields.fail(missing[0], "missing")
+    if data["format_version"] != ARM_FORMAT_VERSION:
+        raise fields.fail(
+            "format_version", f"armcli reads version {ARM_FORMAT_VERSION}, got {data['format_version']!r}"
+        )
     pitch = data["pitch_limits_rad"]
     if not isinstance(pitch, list) or len(pitch) != 3:
-        raise ArmSpecError("pitch_limits_rad", f"must be 3 [lower, upper] pairs, got {pitch!r}", source)
-    pairs = []
-    for i, pair in enumerate(pitch):
-        if not isinstance(pair, list) or len(pair) != 2:
-            raise ArmSpecError(f"pitch_limits_rad[{i}]", f"must be [lower, upper], got {pair!r}", source)
-        lo, hi = (_number(v, f"pitch_limits_rad[{i}]", source) for v in pair)
-        pairs.append((lo, hi))
-    lengths, yaw = numbers("link_lengths_m", 3), numbers("yaw_limits_rad", 2)
-    speeds, home = numbers("speed_limits_rad_s", 4), numbers("home_rad", 4)
+        raise fields.fail("pitch_limits_rad", f"must be 3 [lower, upper] pairs, got {pitch!r}")
+    lengths, yaw = fields.numbers("link_lengths_m", 3), fields.numbers("yaw_limits_rad", 2)
+    speeds, home = fields.numbers("speed_limits_rad_s", 4), fields.numbers("home_rad", 4)
+    limits = [_pair(fields, pitch, i) for i in range(3)]
     try:
         return ArmSpec(
-            name=data["name"],
-            base_height_m=number("base_height_m"),
+            name=fields.text("name"),
+            base_height_m=fields.number("base_height_m"),
             link_lengths_m=(lengths[0], lengths[1], lengths[2]),
             yaw_limits_rad=(yaw[0], yaw[1]),
-            pitch_limits_rad=(pairs[0], pairs[1], pairs[2]),
+            pitch_limits_rad=(limits[0], limits[1], limits[2]),
             speed_limits_rad_s=(speeds[0], speeds[1], speeds[2], speeds[3]),
-            end_effector_radius_m=number("end_effector_radius_m"),
+            end_effector_radius_m=fields.number("end_effector_radius_m"),
             home_rad=(home[0], home[1], home[2], home[3]),
         )
     except ArmSpecError as exc:
         raise ArmSpecError(exc.field, str(exc).split(": ", 1)[1], source) from None
 
 
-def _number(value: Any, key: str, source: str) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise ArmSpecError(key, f"must be a number, got {value!r}", source)
-    if not is_number(value):
-        raise ArmSpecError(key, f"must be a finite number, got {str(value)[:40]}", source)
-    return float(value)
+def _pair(fields: Fields, pitch: list, i: int) -> tuple[float, float]:
+    """``pitch_limits_rad[i]``: [lower, upper], two finite numbers."""
+    pair = pitch[i]
+    if not (isinstance(pair, list) and len(pair) == 2 and all(is_number(v) for v in pair)):
+        raise fields.fail(f"pitch_limits_rad[{i}]", f"must be [lower, upper], two finite numbers, got {str(pair)[:60]}")
+    return (float(pair[0]), float(pair[1]))
 
 
 def load_arm(path: str | os.PathLike | None = None) -> ArmSpec:

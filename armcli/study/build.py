@@ -36,7 +36,7 @@ from armcli.formats.recording import (
     recording_header,
     write_recording,
 )
-from armcli.formats.session_meta import SOURCES, Segment
+from armcli.formats.session_meta import SOURCES, Segment, SessionMeta
 from armcli.formats.toml_files import (
     arm_from_mapping,
     arm_to_mapping,
@@ -127,6 +127,26 @@ class SessionRun:
         config = dataclasses.replace(plan.config, first_trial=1, last_trial=None)
         return recording_header(plan.arm, plan.layout, config, plan.settings, self.segments)
 
+    def session_meta(self, order: int, **more) -> SessionMeta:
+        """The session.json of this run as a study session at ``order`` in its participant's interface
+        order; ``more``: ``partial``, ``order_override``, ``abandoned``."""
+        from armcli import __version__
+
+        config = self.plan.config
+        return SessionMeta(
+            participant=config.participant,
+            interface=config.interface,
+            task=config.rules.task,
+            order=order,
+            practice=config.practice,
+            seed=config.seed,
+            segments=tuple(self.segments),
+            simulated_s=self.simulated_s,
+            armcli_version=__version__,
+            tick_hz=round(1.0 / config.dt_s, 3),
+            **more,
+        )
+
     def write_recording(self, path: str | os.PathLike, extra: dict | None = None) -> None:
         """Write the session's recording (every segment) atomically; ``extra`` adds header fields."""
         header = {**self.header(), **(extra or {})}
@@ -162,14 +182,10 @@ def build_session(
     """A session from its inputs: ``arm``, ``world`` and ``settings`` as objects or files (None: the shipped
     ones); a scripted participant's ``params``, else drawn from ``population`` (None: the shipped table) by
     the seed and participant id, as every scripted session is."""
-    from armcli.interfaces import SETTINGS
-
     config = SessionConfig(
         interface, TaskRules(task, trials, float(time_limit_s)), participant, seed, dt_s, _pair(practice), first_trial
     )
-    settings_cls = SETTINGS[interface]
-    if not isinstance(settings, settings_cls):
-        settings = load_interface_settings(interface, settings)
+    settings = _settings(interface, settings)
     if source == "scripted" and params is None:
         if population is None:
             from armcli.formats.population import load_population
@@ -188,6 +204,13 @@ def build_session(
         params,
         voice_seed,
     )
+
+
+def _settings(interface: str, settings: Any):
+    """An interface's settings as given, or read from their file (None: the shipped ones)."""
+    from armcli.interfaces import SETTINGS
+
+    return settings if isinstance(settings, SETTINGS[interface]) else load_interface_settings(interface, settings)
 
 
 def _pair(values) -> tuple[int, int]:
@@ -252,9 +275,9 @@ def plan_replay(
     )
     kept = header_settings(header, str(path))
     if kept is None:  # a version-1 recording: the caller's settings, else the shipped ones
-        kept = build_session(header["interface"], settings=settings, source="recorded").settings
+        kept = _settings(header["interface"], settings)
     elif settings is not None:
-        given = build_session(header["interface"], settings=settings, source="recorded").settings
+        given = _settings(header["interface"], settings)
         _agree(path, "settings", settings_to_mapping(header["interface"], given), header["settings"])
     recorded_options = {
         "task": header["task"],

@@ -143,11 +143,12 @@ def record_participant(
             "from its first trial"
         )
     earlier, rows = _earlier(spec, target, condition) if resume and state == PARTIAL else (None, [])
+    abandoned = _abandoned(target) if redo and state == PARTIAL else _kept(target) if earlier else ()
     first_trial = len(rows) + 1
     run, lost, interrupted = _run_condition(spec, participant, condition, source, first_trial, live, say)
     whole = continue_run(earlier, run)
     partial = lost or interrupted or len(whole.trials) < spec.trials
-    _file(target, whole, condition, partial, keep_beside=earlier is not None)
+    _file(target, whole, condition, partial, keep_beside=earlier is not None, abandoned=abandoned)
     done = sum(r.success for r in run.trials)
     status = "partial: " if partial else ""
     trials = f"{len(run.trials)} trial(s), {done} succeeded" + (f" (from trial {first_trial})" if rows else "")
@@ -222,17 +223,60 @@ def _shipped(interface: str):
     return load_interface_settings(interface)
 
 
-def _file(target: Path, run: SessionRun, condition: Condition, partial: bool, keep_beside: bool) -> None:
+def _abandoned(target: Path) -> tuple:
+    """The attempts a redo leaves behind: the partial session there now (kept in ``abandoned-N/``, its
+    trials and segments as far as its files tell) after those it had itself abandoned."""
+    from armcli.errors import FormatError
+    from armcli.formats.session_meta import Abandoned, read_session_meta
+    from armcli.formats.trials import read_trials_csv
+
+    try:
+        meta = read_session_meta(target)
+        before, segments = meta.abandoned, meta.segments
+    except FormatError:  # a damaged session.json: its files are kept all the same
+        before, segments = (), ()
+    try:
+        trials = len(read_trials_csv(target / "trials.csv"))
+    except ArmcliError:
+        trials = 0
+    return (*before, Abandoned(f"abandoned-{len(before) + 1}", trials, segments))
+
+
+def _kept(target: Path) -> tuple:
+    """The attempts a session being continued had abandoned before (they stay with it)."""
+    from armcli.formats.session_meta import read_session_meta
+
+    return read_session_meta(target).abandoned
+
+
+def _keep_abandoned(target: Path, staging: Path, abandoned: tuple, redo: bool) -> None:
+    """Copy the older attempts into ``staging`` as they were and, for a redo, the attempt it replaces into
+    ``staging/abandoned-N/``."""
+    import shutil
+
+    older = abandoned[:-1] if redo else abandoned
+    newest = staging / abandoned[-1].kept_in
+    if redo:
+        newest.mkdir()
+    for old in target.iterdir():
+        if old.is_dir() and any(old.name == a.kept_in for a in older):
+            shutil.copytree(old, staging / old.name)
+        elif old.is_file() and redo:
+            shutil.copy2(old, newest / old.name)
+
+
+def _file(
+    target: Path, run: SessionRun, condition: Condition, partial: bool, keep_beside: bool, abandoned: tuple = ()
+) -> None:
     """Write the session's folder whole: its recording (every segment), trials.csv, session.json last. A
     continued session keeps what else its folder held (an older armcli's recording of a later segment, a
-    microphone's audio)."""
-    from armcli import __version__
+    microphone's audio); a redone one keeps the attempt it replaces, whole, in ``abandoned-N/``."""
     from armcli.formats.atomic import atomic_folder
-    from armcli.formats.session_meta import SessionMeta
     from armcli.formats.trials import trials_csv_text, write_session_meta
 
-    config = run.plan.config
     with atomic_folder(target) as staging:
+        if abandoned:
+            _keep_abandoned(target, staging, abandoned, redo=not keep_beside)
         if keep_beside:
             import shutil
 
@@ -242,20 +286,7 @@ def _file(target: Path, run: SessionRun, condition: Condition, partial: bool, ke
         run.write_recording(staging / "events.jsonl.gz")
         # The earlier segments' rows are those of their trials.csv: their replay was checked to give them.
         (staging / "trials.csv").write_text(trials_csv_text(run.trials), encoding="utf-8")
-        write_session_meta(
-            staging,
-            SessionMeta(
-                participant=config.participant,
-                interface=condition.interface,
-                task=condition.task,
-                order=condition.order,
-                practice=condition.practice,
-                seed=config.seed,
-                segments=tuple(run.segments),
-                simulated_s=run.simulated_s,
-                armcli_version=__version__,
-                tick_hz=round(1.0 / config.dt_s, 3),
-                partial=partial,
-                order_override=condition.order_override,
-            ),
+        meta = run.session_meta(
+            condition.order, partial=partial, order_override=condition.order_override, abandoned=abandoned
         )
+        write_session_meta(staging, meta)

@@ -25,11 +25,11 @@ from pathlib import Path
 
 from armcli.errors import ArmcliError, StudyError
 from armcli.formats.atomic import atomic_folder
-from armcli.formats.session_meta import SESSION_META, SessionMeta
+from armcli.formats.session_meta import SESSION_META
 from armcli.formats.toml_files import load_arm, load_interface_settings, load_world
 from armcli.formats.trials import session_damage, trials_csv_text, write_session, write_session_meta
 from armcli.sim.participants import ParticipantParams
-from armcli.study.build import SessionPlan, SessionRun, build_session, plan_replay, run_plan
+from armcli.study.build import SessionPlan, build_session, plan_replay, run_plan
 from armcli.study.processes import worker_start
 from armcli.study.spec import LOCK_FILE, SESSION_DIR, StudySpec, participant_params, session_folder, session_seed
 
@@ -147,25 +147,6 @@ def read_inputs(job: SessionJob, cache: dict | None = None) -> SessionInputs:
     return SessionInputs(job, plan)
 
 
-def session_meta(job: SessionJob, run: SessionRun, **more) -> SessionMeta:
-    """The session.json of a study session that ran."""
-    from armcli import __version__
-
-    return SessionMeta(
-        participant=job.participant,
-        interface=job.interface,
-        task=job.task,
-        order=job.order,
-        practice=job.practice,
-        seed=run.plan.config.seed,
-        segments=tuple(run.segments),
-        simulated_s=run.simulated_s,
-        armcli_version=__version__,
-        tick_hz=round(1.0 / run.plan.config.dt_s, 3),
-        **more,
-    )
-
-
 def simulate(inputs: SessionInputs) -> dict[str, bytes]:
     """Run one session and return its folder's files (name -> bytes, ``session.json`` among them): what a
     worker, local or on a cluster, sends back to be written with :func:`store`."""
@@ -177,7 +158,7 @@ def simulate(inputs: SessionInputs) -> dict[str, bytes]:
             write_session(folder, run, compress=True)
         else:
             (folder / "trials.csv").write_text(trials_csv_text(run.trials), encoding="utf-8")
-        write_session_meta(folder, session_meta(job, run))
+        write_session_meta(folder, run.session_meta(job.order))
         return {path.name: path.read_bytes() for path in sorted(folder.iterdir())}
 
 

@@ -45,11 +45,14 @@ def test_every_parameter_says_what_it_is_its_unit_and_its_source():
     [
         (lambda d: d.pop("reaction_s"), r"no \[reaction_s\] table"),
         (lambda d: d.update(extra={"distribution": "fixed", "value": 1}), r"\[extra\]: not a parameter"),
-        (lambda d: d["reaction_s"].update(distribution="gamma"), r"\[reaction_s\]: distribution must be one of"),
-        (lambda d: d["reaction_s"].update(median=-1.0), r"\[reaction_s\]: lognormal needs median > 0"),
-        (lambda d: d["reaction_s"].pop("source"), r"\[reaction_s\]: source must be given"),
-        (lambda d: d["hand_move_s"].update(low=0.5), r"\[hand_move_s\]: uniform needs low < high"),
-        (lambda d: d["reaction_s"].update(speed_loading=1.5), r"speed_loading must be a number from 0 to 1"),
+        (lambda d: d["reaction_s"].update(distribution="gamma"), r"'reaction_s.distribution': must be one of"),
+        (lambda d: d["reaction_s"].update(median=-1.0), r"'reaction_s.median': must be a finite number > 0"),
+        (lambda d: d["reaction_s"].pop("source"), r"'reaction_s.source': must be given as text"),
+        (lambda d: d["hand_move_s"].update(low=0.5), r"'hand_move_s.high': uniform needs low < high"),
+        (
+            lambda d: d["reaction_s"].update(speed_loading=1.5),
+            r"'reaction_s.speed_loading': must be a finite number >= 0 and <= 1",
+        ),
     ],
 )
 def test_a_bad_population_table_names_the_file_and_parameter(change, message):

@@ -150,6 +150,8 @@ def test_a_session_with_a_population_override_replays_alone(tmp_path):
         header, _ = read_recording_segments(session / "events.jsonl.gz")
         assert header["segments"][0]["participant_params"]["reaction_s"] == 0.6
         assert replayed_csv(session / "events.jsonl.gz") == (session / "trials.csv").read_text()
+        assert page_trials(session / "events.jsonl.gz") == csv_trials(session / "trials.csv")
+    assert invoke(["report", str(folder), "--replays"]) == 0
 
 
 def test_a_study_session_with_settings_replays_alone_and_through_the_report(tmp_path, capsys):
@@ -209,3 +211,24 @@ def test_help_texts_keep_their_brackets():
     runner = CliRunner()
     assert "'armcli[dask]'" in runner.invoke(app, ["study", "run", "--help"]).output
     assert "[analysis]" in runner.invoke(app, ["report", "--help"]).output
+
+
+def test_a_redone_session_keeps_the_attempt_it_replaces(tmp_path):
+    from armcli.formats.trials import session_damage
+    from armcli.study.table import load_study_trials
+
+    folder = lab(tmp_path, trials=3, limit=2.0)
+    record_participant(folder, "P01", live=live_until(1))  # stopped after one timed-out trial
+    first = load_study(folder).orders()["P01"][0]
+    session = folder / "sessions" / "P01" / f"{first}-task1"
+    attempt = (session / "trials.csv").read_text()
+    record_participant(folder, "P01", source="scripted", redo=True)
+    meta = json.loads((session / "session.json").read_text())
+    assert meta["source"] == "scripted" and [s["first_trial"] for s in meta["segments"]] == [1]
+    [kept] = meta["abandoned"]
+    assert kept["kept_in"] == "abandoned-1" and kept["trials"] == 1 and kept["segments"][0]["source"] == "human"
+    assert (session / "abandoned-1" / "trials.csv").read_text() == attempt
+    assert (session / "abandoned-1" / "events.jsonl.gz").exists() and session_damage(session) is None
+    assert replayed_csv(session / "events.jsonl.gz") == (session / "trials.csv").read_text()
+    assert replayed_csv(session / "abandoned-1" / "events.jsonl.gz") == attempt  # the attempt still replays
+    assert len(load_study_trials(load_study(folder)).trials) == 3  # the abandoned attempt is not analysed

@@ -59,7 +59,7 @@ def test_paper_forms_import_and_bad_files_name_the_line(lab, tmp_path, capsys):
     bad = tmp_path / "bad.csv"
     bad.write_text("participant,interface,item,rating\nP03,joystick,1,4\nP03,joystick,2,9\n")
     assert invoke(["study", "import-questionnaires", str(lab), str(bad), "--kind", "sus"]) == 2
-    assert "bad.csv: line 3: rating must be 1 to 5, got 9" in capsys.readouterr().err
+    assert "bad.csv: line 3: field 'rating': must be a whole number from 1 to 5, got '9'" in capsys.readouterr().err
     stranger = tmp_path / "who.csv"
     stranger.write_text("participant,question,answer\nZ9,handedness,left\n")
     assert invoke(["study", "import-questionnaires", str(lab), str(stranger), "--kind", "demographics"]) == 2

@@ -16,7 +16,6 @@ from armcli.cli.options import (
     user_errors,
     whole_numbers,
 )
-from armcli.errors import ArmcliError
 
 
 @study_app.command("run")
@@ -128,7 +127,13 @@ def study_record(
         Path | None,
         typer.Option("--input", help="Rehearse from a recording (or 'scripted': a scripted participant), no device."),
     ] = None,
-    redo: Annotated[bool, typer.Option("--redo", help="Run a partial session again from its first trial.")] = False,
+    redo: Annotated[
+        bool,
+        typer.Option(
+            "--redo",
+            help="Run a partial session again from its first trial (the attempt it replaces is kept in abandoned-N/).",
+        ),
+    ] = False,
     resume: Annotated[bool, typer.Option("--continue", help="Run a partial session's remaining trials.")] = False,
     mic: Annotated[bool, typer.Option("--mic", help="Depth: spoken commands from the microphone too.")] = False,
 ) -> None:
@@ -188,26 +193,11 @@ def study_import_questionnaires(
 ) -> None:
     """Add answers from paper forms: a CSV with the columns of DIR/questionnaires/<kind>.csv; each
     participant's (and interface's) answers replace any already stored."""
-    from armcli.formats.questionnaires import KINDS, read_answers, save_answers
-    from armcli.study import load_study
+    from armcli.study.questionnaire import import_answers
 
     with user_errors():
-        if kind not in KINDS:
-            raise fail(f"--kind must be one of {', '.join(KINDS)}, got {kind!r}")
-        spec = load_study(folder)
-        rows = read_answers(source, kind) if source.exists() else None
-        if rows is None:
-            raise fail(f"{source}: no such file")
-        strangers = sorted({r["participant"] for r in rows} - set(spec.participants))
-        if strangers:
-            raise fail(f"{source}: {strangers[0]!r} is not a participant of {folder}")
-        owner = KINDS[kind][2]
-        groups: dict = {}
-        for row in rows:
-            groups.setdefault(tuple(row[c] for c in owner), []).append(row)
-        for group in groups.values():
-            save_answers(folder, kind, group)
-    typer.echo(f"{folder}: {len(rows)} {kind} answer(s) of {len(groups)} form(s) imported from {source}")
+        answers, forms = import_answers(folder, source, kind)
+    typer.echo(f"{folder}: {answers} {kind} answer(s) of {forms} form(s) imported from {source}")
 
 
 @study_app.command("status")
@@ -244,34 +234,15 @@ def study_export(
     ] = None,
 ) -> None:
     """Export a study's trials: the tidy long table or the wide one, with a codebook beside it."""
-    from armcli.study.report import provenance
-    from armcli.study.spec import load_study
-    from armcli.study.table import EXPORT_FORMATS, export_trials, load_study_trials
+    from armcli.study.progress import next_step
+    from armcli.study.table import export_study
 
     with user_errors():
-        spec = load_study(folder)
-        if fmt not in EXPORT_FORMATS:
-            raise ArmcliError(f"unknown export format {fmt!r}; choose {', '.join(EXPORT_FORMATS)}")
-        data = load_study_trials(spec)
-        default = {
-            "csv": "trials.csv",
-            "parquet": "trials.parquet",
-            "wide": "trials-wide.csv",
-            "sav": "trials-wide.sav",
-        }
-        target = out or folder / default[fmt]
-        origin = provenance(folder, data.sources, spec.seed)
-        lines = [
-            f"Exported by armcli {origin['armcli_version']} on {origin['written_utc']} from {folder}; study "
-            f"seed {spec.seed}."
-        ]
-        if origin["simulated_participants"]:
-            lines.append(f"Simulated participants: not human data ({len(origin['simulated_participants'])} scripted).")
-        codebook = export_trials(data.trials, target, fmt, lines)
+        done = export_study(folder, fmt, out)
+    data = done.data
     for problem in data.problems:
         typer.echo(f"Warning: {problem}", err=True)
     if data.missing:
-        from armcli.study.progress import next_step
-
-        typer.echo(f"Warning: {len(data.missing)} session(s) missing; {next_step(spec, data.missing)}", err=True)
-    typer.echo(f"wrote {len(data.trials)} trials to {target} (codebook: {codebook})")
+        typer.echo(f"Warning: {len(data.missing)} session(s) missing; {next_step(done.spec, data.missing)}", err=True)
+    what = "trials" if fmt in ("csv", "parquet") else "participants (one row each)"
+    typer.echo(f"wrote {done.rows} {what} to {done.target} (codebook: {done.codebook})")

@@ -238,7 +238,7 @@ def _from_v1(data: dict, where: str) -> SessionMeta:
         order=fields.whole("order", 1, low=1),
         practice=(int(before.get("study", 0)), int(before.get("interface", 0))),
         seed=fields.whole("seed", 0, low=0),
-        segments=(Segment(source, device, started_utc=data.get("recorded_utc")),),
+        segments=(Segment(source, device, ended_utc=data.get("recorded_utc")),),  # v1 stamped it when filed
         simulated_s=fields.number("simulated_s", 0.0, low=0),
         armcli_version=str(data.get("armcli_version", "unknown")),
         tick_hz=fields.number("tick_hz", 60.0, low=0, low_open=True),

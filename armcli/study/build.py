@@ -404,7 +404,20 @@ def continue_run(earlier: SessionRun | None, run: SessionRun) -> SessionRun:
     return SessionRun(run.plan, earlier.parts + run.parts, earlier.segments + run.segments)
 
 
-def earlier_segments_plan(path: str | os.PathLike, interface: str, settings: Any = None) -> SessionPlan:
+def earlier_segments_plan(
+    path: str | os.PathLike, interface: str, settings: Any = None, trials: int | None = None
+) -> SessionPlan:
     """The earlier part of a session to be continued, from its recording, its segments' sources kept (these
-    are the same session's trials); ``settings`` for a version-1 recording, which kept none."""
-    return dataclasses.replace(plan_replay(path, interface=interface, settings=settings), same_session=True)
+    are the same session's trials); ``settings`` for a version-1 recording, which kept none, and ``trials``
+    (the session's trials so far) for its one segment, whose end it did not record."""
+    plan = dataclasses.replace(plan_replay(path, interface=interface, settings=settings), same_session=True)
+    assert plan.replayed is not None and plan.recording is not None
+    last, events = plan.replayed[-1]
+    if last.trials is not None or trials is None:
+        return plan
+    done = trials - sum(s.trials or 0 for s, _ in plan.replayed[:-1])
+    ended = dataclasses.replace(last, trials=done)
+    segments = [*plan.recording["segments"][:-1], ended.to_mapping()]
+    return dataclasses.replace(
+        plan, replayed=(*plan.replayed[:-1], (ended, events)), recording={**plan.recording, "segments": segments}
+    )

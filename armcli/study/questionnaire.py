@@ -145,3 +145,31 @@ def run_questionnaire(study, participant: str, interface: str, settings: dict, p
             study, "demographics", [{"participant": participant, "question": q, "answer": a} for q, a in demo.items()]
         )
     return f"{participant}, {interface}: " + (", ".join(parts) or "nothing asked") + "; saved"
+
+
+def import_answers(study, source, kind: str) -> tuple[int, int]:
+    """Add answers from paper forms (a CSV in the study's own format for ``kind``): each participant's (and
+    interface's) answers replace any already stored. Returns (answers, forms) imported."""
+    from pathlib import Path
+
+    from armcli.errors import ArmcliError
+    from armcli.formats.questionnaires import KINDS
+    from armcli.study import load_study
+
+    if kind not in KINDS:
+        raise ArmcliError(f"--kind must be one of {', '.join(KINDS)}, got {kind!r}")
+    spec = load_study(study)
+    source = Path(source)
+    if not source.exists():
+        raise ArmcliError(f"{source}: no such file")
+    rows = read_answers(source, kind)
+    strangers = sorted({r["participant"] for r in rows} - set(spec.participants))
+    if strangers:
+        raise ArmcliError(f"{source}: {strangers[0]!r} is not a participant of {study}")
+    owner = KINDS[kind][2]
+    forms: dict = {}
+    for row in rows:
+        forms.setdefault(tuple(row[c] for c in owner), []).append(row)
+    for form in forms.values():
+        save_answers(study, kind, form)
+    return len(rows), len(forms)

@@ -8,6 +8,7 @@ segment (who made which trials, with which device, when), so it replays alone to
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -97,12 +98,19 @@ def _earlier(spec, target: Path, condition: Condition) -> tuple[SessionRun | Non
     if len(read_trials_csv(target / "trials.csv")) != len(rows):
         raise ArmcliError(f"{target / 'trials.csv'}: cannot be continued (unexpected lines); --redo runs it again")
     settings = load_interface_settings(condition.interface, spec.settings_paths.get(condition.interface))
-    earlier = run_plan(earlier_segments_plan(target / "events.jsonl.gz", condition.interface, settings))
+    recording = target / "events.jsonl.gz"
+    earlier = run_plan(earlier_segments_plan(recording, condition.interface, settings, trials=len(rows)))
     if trials_csv_text(earlier.trials) != text:
         raise ArmcliError(
             f"{target}: its recording does not replay to its trials.csv, so it cannot be continued; --redo runs it "
             "again"
         )
+    assert earlier.plan.recording is not None
+    if earlier.plan.recording["version"] == 1:  # its recording kept no segment: session.json says who it was
+        from armcli.formats.session_meta import read_session_meta
+
+        (said,) = read_session_meta(target).segments
+        earlier.segments = [dataclasses.replace(said, first_trial=1, trials=len(rows))]
     return earlier, rows
 
 

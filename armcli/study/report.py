@@ -8,11 +8,11 @@ import os
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from dataclasses import replace
-from datetime import UTC
 from pathlib import Path
 from typing import TYPE_CHECKING, NamedTuple
 
 from armcli.errors import ArmcliError
+from armcli.study.provenance import provenance
 
 if TYPE_CHECKING:
     from armcli.analysis.analyse import Analysis
@@ -401,24 +401,6 @@ class _Forked:
             data = got.read()
         os.waitpid(self._pid, 0)
         return pickle.loads(data) if data else None
-
-
-def provenance(source: Path, sources: dict[str, list[str]], study_seed: int | None) -> dict:
-    """Where a report's data came from, for its first lines: armcli's version, the date written (UTC), the
-    study seed, and each participant's source (scripted: simulated; recording; live; imported CSV)."""
-    from datetime import datetime
-
-    from armcli import __version__
-
-    simulated = sorted(p for p, kinds in sources.items() if "scripted" in kinds)
-    return {
-        "armcli_version": __version__,
-        "written_utc": datetime.now(UTC).strftime("%Y-%m-%d %H:%M UTC"),
-        "source": str(source),
-        "study_seed": study_seed,
-        "participant_sources": {p: sources[p] for p in sorted(sources)},
-        "simulated_participants": simulated,
-    }
 
 
 def study_questionnaires(study: Path):

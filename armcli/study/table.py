@@ -228,3 +228,42 @@ def _write_sav(table, book: dict, path: Path) -> None:
         if os.path.exists(tmp):
             os.unlink(tmp)
         raise
+
+
+#: Where ``study export`` writes each format when no file is named (inside the study folder).
+DEFAULT_EXPORT_NAMES = {
+    "csv": "trials.csv",
+    "parquet": "trials.parquet",
+    "wide": "trials-wide.csv",
+    "sav": "trials-wide.sav",
+}
+
+
+@dataclass
+class Export:
+    """What ``export_study`` wrote: the table, its codebook, how many rows (trials, or participants for the
+    wide formats), and the study (its spec, its data with what was left out)."""
+
+    target: Path
+    codebook: Path
+    rows: int
+    data: StudyData
+    spec: StudySpec
+
+
+def export_study(folder: str | Path, fmt: str = "csv", out: str | Path | None = None) -> Export:
+    """Export a study's trials (``fmt``: csv, parquet, wide or sav) to ``out`` (default: the study folder's
+    :data:`DEFAULT_EXPORT_NAMES`), with its codebook beside it; every row says who made it (``source``)."""
+    from armcli.study.provenance import export_lines, provenance
+    from armcli.study.spec import load_study
+
+    folder = Path(folder)
+    spec = load_study(folder)
+    if fmt not in EXPORT_FORMATS:
+        raise ArmcliError(f"unknown export format {fmt!r}; choose {', '.join(EXPORT_FORMATS)}")
+    data = load_study_trials(spec)
+    target = Path(out) if out is not None else folder / DEFAULT_EXPORT_NAMES[fmt]
+    lines = export_lines(provenance(folder, data.sources, spec.seed), folder, spec.seed)
+    codebook = export_trials(data.trials, target, fmt, lines)
+    rows = len(data.trials) if fmt in ("csv", "parquet") else data.trials["participant"].nunique()
+    return Export(target, codebook, rows, data, spec)

@@ -5,6 +5,7 @@ honest in session.json, the report and every export."""
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from dataclasses import replace
 from pathlib import Path
@@ -232,3 +233,46 @@ def test_a_redone_session_keeps_the_attempt_it_replaces(tmp_path):
     assert replayed_csv(session / "events.jsonl.gz") == (session / "trials.csv").read_text()
     assert replayed_csv(session / "abandoned-1" / "events.jsonl.gz") == attempt  # the attempt still replays
     assert len(load_study_trials(load_study(folder)).trials) == 3  # the abandoned attempt is not analysed
+
+
+def test_an_older_armclis_partial_session_continues(tmp_path):
+    """A partial session written before the session record (recording and session.json version 1, no
+    settings, no segments) continues, and the merged recording replays to its trials.csv."""
+    import hashlib
+
+    from armcli.formats.recording import write_recording
+    from armcli.formats.trials import write_session
+    from armcli.study.spec import session_seed
+
+    folder = lab(tmp_path, trials=3)
+    spec = load_study(folder)
+    first = spec.orders()["P01"][0]
+    seed = session_seed(spec, "P01", first, 1)
+    plan = build_session(first, trials=3, seed=seed, participant="P01", source="scripted")
+    head = run_plan(dataclasses.replace(plan, config=dataclasses.replace(plan.config, last_trial=2)))
+    session = folder / "sessions" / "P01" / f"{first}-task1"
+    session.mkdir(parents=True)
+    write_session(session, head, compress=True)
+    v1 = {k: v for k, v in head.header().items() if k not in ("armcli_version", "practice", "settings", "segments")}
+    write_recording(session / "events.jsonl.gz", {**v1, "version": 1}, head.parts[0].events, head.parts[0].camera)
+    files = {n: hashlib.sha256((session / n).read_bytes()).hexdigest() for n in ("trials.csv", "events.jsonl.gz")}
+    meta = {
+        "participant": "P01",
+        "interface": first,
+        "task": 1,
+        "order": 1,
+        "seed": seed,
+        "source": "live",
+        "device": "terminal keyboard",
+        "partial": True,
+        "files": files,
+    }
+    (session / "session.json").write_text(json.dumps(meta))
+    summary, _ = record_participant(folder, "P01", source="scripted", resume=True)
+    assert "(from trial 3)" in summary
+    merged = json.loads((session / "session.json").read_text())
+    assert [(s["source"], s["first_trial"], s["trials"]) for s in merged["segments"]] == [
+        ("human", 1, 2),
+        ("scripted", 3, 1),
+    ]
+    assert replayed_csv(session / "events.jsonl.gz") == (session / "trials.csv").read_text()

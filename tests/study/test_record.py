@@ -111,6 +111,19 @@ def test_a_live_session_stopped_with_ctrl_c_is_filed_partial(tmp_path):
     assert meta["segments"][0]["device"] == "terminal keyboard" and meta["segments"][0]["started_utc"].endswith("UTC")
     upcoming = next_condition(load_study(folder), "P01")
     assert (upcoming.interface, upcoming.state) == (first, "partial")
+    # finished by a scripted participant: one recording of both parts, which replays alone to trials.csv
+    session = folder / "sessions" / "P01" / f"{first}-task1"
+    done = len((session / "trials.csv").read_text().splitlines()) - 1
+    args = ["study", "record", str(folder), "--participant", "P01", "--continue", "--input", "scripted"]
+    assert invoke(args) == 0
+    meta = json.loads((session / "session.json").read_text())
+    assert [s["source"] for s in meta["segments"]] == ["human", "scripted"] and meta["segments"][1][
+        "first_trial"
+    ] == done + 1
+    from armcli.study.build import plan_replay, run_plan
+
+    replayed = run_plan(plan_replay(session / "events.jsonl.gz"))
+    assert trials_csv_text(replayed.trials) == (session / "trials.csv").read_text()
 
 
 def test_the_report_says_which_sessions_are_partial(tmp_path):

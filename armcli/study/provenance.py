@@ -1,0 +1,36 @@
+"""Where a report's or an export's data came from: armcli's version, when, the study seed and each
+participant's sources (light to import: a CSV's report reads it without the study room's session code)."""
+
+from __future__ import annotations
+
+from datetime import UTC
+from pathlib import Path
+
+
+def provenance(source: Path, sources: dict[str, list[str]], study_seed: int | None) -> dict:
+    """Where a report's (or an export's) data came from, for its first lines: armcli's version, the date
+    written (UTC), the study seed, and each participant's sources (``human``, ``recorded``, ``scripted``:
+    simulated, or ``imported CSV``); a participant any of whose trials are scripted is simulated."""
+    from datetime import datetime
+
+    from armcli import __version__
+
+    simulated = sorted(p for p, kinds in sources.items() if "scripted" in kinds)
+    return {
+        "armcli_version": __version__,
+        "written_utc": datetime.now(UTC).strftime("%Y-%m-%d %H:%M UTC"),
+        "source": str(source),
+        "study_seed": study_seed,
+        "participant_sources": {p: sources[p] for p in sorted(sources)},
+        "simulated_participants": simulated,
+    }
+
+
+def export_lines(origin: dict, folder: Path, seed: int) -> list[str]:
+    """An export's provenance lines (its codebook's first lines)."""
+    lines = [
+        f"Exported by armcli {origin['armcli_version']} on {origin['written_utc']} from {folder}; study seed {seed}."
+    ]
+    if origin["simulated_participants"]:
+        lines.append(f"Simulated participants: not human data ({len(origin['simulated_participants'])} scripted).")
+    return lines

@@ -6,7 +6,7 @@ BIN := $(VENV)/bin
 PIP := $(BIN)/python -m pip --disable-pip-version-check --quiet
 DEPS := pyproject.toml constraints.txt
 
-.PHONY: demo test test-fast lint bench golden docs speech-model speech-voices clean
+.PHONY: demo test test-fast lint bench golden docs station-three speech-model speech-voices clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -99,6 +99,19 @@ speech-model: $(VENV)/.installed-test
 ## docs: regenerate docs/cli-reference.md from the commands' help (a test fails when it is stale)
 docs: $(VENV)/.installed
 	$(BIN)/python -m armcli.cli.reference docs/cli-reference.md
+
+## station-three: refresh the station's vendored three.js (MIT): its minified module and licence, from the npm
+## package (npm's own configuration picks the source), the tarball's SHA-256 checked; the files are committed
+THREE_JS = three@0.170.0
+THREE_JS_SHA256 = 4a608a355dcaba72e0e5383cdc814303f5b6060b43c238cdf6932dceb699238d
+station-three:
+	rm -rf .three.tmp && mkdir -p .three.tmp
+	cd .three.tmp && npm pack --silent $(THREE_JS) >/dev/null && mv three-*.tgz three.tgz
+	echo "$(THREE_JS_SHA256)  .three.tmp/three.tgz" | sha256sum -c --quiet
+	tar -xzf .three.tmp/three.tgz -C .three.tmp package/build/three.module.min.js package/LICENSE
+	cp .three.tmp/package/build/three.module.min.js armcli/station/static/three.module.min.js
+	cp .three.tmp/package/LICENSE armcli/station/static/three-LICENSE.txt
+	rm -rf .three.tmp
 
 ## golden: rewrite the golden files of exact-output tests (deliberately)
 golden: $(VENV)/.installed-test

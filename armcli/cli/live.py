@@ -9,6 +9,7 @@ typed is the session's recording, replayable like any other.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import signal
 import time
@@ -169,9 +170,29 @@ def play_in_terminal(recording: Path, speed: float, settings: Path | None = None
     return f"{recording}: {len(run.trials)} trial(s) replayed, {done} succeeded, at {speed:g}x"
 
 
-def run_prepared(plan: SessionPlan, live: bool):
-    """Run a prepared plan: live in this terminal (returns the run and the live outcome), or with a progress
-    bar (the run and None)."""
+def run_in_browser(plan: SessionPlan, port: int = 0) -> LiveOutcome:
+    """A live session on the participant's station (a page served on 127.0.0.1): the address is printed for
+    the experimenter, with a one-line status while the session runs."""
+    import sys
+
+    from armcli.station.server import Station, announce, status_printer
+
+    with Station(port=port, status=status_printer(sys.stderr)) as station:
+        announce(station, lambda line: print(line, file=sys.stderr, flush=True))
+        outcome = station.run_block(plan, "timed")
+        print(file=sys.stderr)
+    if outcome.run is None:
+        raise ArmcliError("the participant's page closed before the session started")
+    lost_at = outcome.run.simulated_s if outcome.lost else None
+    return LiveOutcome(outcome.run, lost_at, None, False)
+
+
+def run_prepared(plan: SessionPlan, live: bool, browser: bool = False, port: int = 0):
+    """Run a prepared plan: live in this terminal or on the browser station (returns the run and the live
+    outcome), or with a progress bar (the run and None)."""
+    if live and browser:
+        outcome = run_in_browser(plan, port)
+        return outcome.run, outcome
     if live:
         from armcli.cli.live import run_live
 
@@ -182,3 +203,20 @@ def run_prepared(plan: SessionPlan, live: bool):
 
     with TrialProgress(f"{plan.config.interface} task {plan.config.rules.task}", plan.config.rules.trials) as bar:
         return run_plan(plan, progress=bar.update), None
+
+
+@contextlib.contextmanager
+def station_runner(browser: bool, port: int = 0):
+    """With ``browser``, the station's live runner for ``study record`` (its address printed, the page
+    served while the context lasts); otherwise None."""
+    if not browser:
+        yield None
+        return
+    import sys
+
+    from armcli.station.server import Station, announce, live_runner, status_printer
+
+    with Station(port=port, status=status_printer(sys.stderr)) as station:
+        announce(station, lambda line: print(line, file=sys.stderr, flush=True))
+        yield live_runner(station)
+        print(file=sys.stderr)

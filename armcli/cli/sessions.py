@@ -118,6 +118,17 @@ SessionLiveOption = Annotated[
         "the session.",
     ),
 ]
+SessionBrowserOption = Annotated[
+    bool,
+    typer.Option(
+        "--browser",
+        help="With --live: the participant's station, a page served on 127.0.0.1 (3D view, exact key and "
+        "gamepad timing); its address is printed. Without it the live view is this terminal's.",
+    ),
+]
+SessionPortOption = Annotated[
+    int, typer.Option("--port", help="With --browser: the port on 127.0.0.1 (0: any free one).")
+]
 SessionSpeechAudioOption = Annotated[
     bool,
     typer.Option(
@@ -153,6 +164,8 @@ def session(
     out: SessionOutOption = None,
     as_json: SessionAsJsonOption = False,
     live: SessionLiveOption = False,
+    browser: SessionBrowserOption = False,
+    port: SessionPortOption = 0,
     speech_audio: SessionSpeechAudioOption = False,
     audio_anywhere: SessionAudioAnywhereOption = False,
 ) -> None:
@@ -179,7 +192,9 @@ def session(
             live=live,
             speech_audio=speech_audio,
         )
-        run, outcome = run_prepared(plan, live)
+        if browser and not live:
+            raise ArmcliError("--browser is the live view of --live")
+        run, outcome = run_prepared(plan, live, browser, port)
         finish_session(run, out, save_recording)
     if outcome is not None and (outcome.lost_at is not None or outcome.interrupted):
         saved = [str(p) for p in (out, save_recording) if p is not None]

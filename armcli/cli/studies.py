@@ -136,14 +136,25 @@ def study_record(
     ] = False,
     resume: Annotated[bool, typer.Option("--continue", help="Run a partial session's remaining trials.")] = False,
     mic: Annotated[bool, typer.Option("--mic", help="Depth: spoken commands from the microphone too.")] = False,
+    browser: Annotated[
+        bool,
+        typer.Option(
+            "--browser",
+            help="Run it on the participant's station, a page served on 127.0.0.1 (practice block, pause, 3D "
+            "view); its address is printed. Without it the live view is this terminal's.",
+        ),
+    ] = False,
+    port: Annotated[int, typer.Option("--port", help="With --browser: the port on 127.0.0.1 (0: any).")] = 0,
 ) -> None:
     """Run the participant's next condition live (practice trials first if study.toml asks) with the study's
     arm, world, settings, seed and time limit, and file it into sessions/ (a session stopped early is kept,
     marked partial). --input rehearses it from a recording, with no hardware."""
-    from armcli.cli.live import live_runner
+    from armcli.cli.live import live_runner, station_runner
     from armcli.study.record import record_participant
 
-    with user_errors():
+    if browser and source is not None:
+        raise fail("--browser is for a live session; --input rehearses one without a device")
+    with user_errors(), station_runner(browser, port) as on_station:
         summary, interrupted = record_participant(
             folder,
             participant,
@@ -152,7 +163,7 @@ def study_record(
             redo=redo,
             resume=resume,
             say=lambda text: typer.echo(text, err=True),
-            live=live_runner(mic),
+            live=on_station or live_runner(mic),
             microphone=mic,
         )
     typer.echo(summary)

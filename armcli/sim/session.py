@@ -184,7 +184,8 @@ def run_session(
         Another event source (a live device). Its delivered events become the session's recording.
     observer : callable, optional
         Called as ``observer(t, trial, controller, world)`` after every tick (a live display, pacing); a
-        true return value ends the session there, keeping the trials completed so far.
+        true return value ends the session there, keeping the trials completed so far. An observer with a
+        ``watch_interface`` method is given the session's interface once, before the first tick.
     listener : callable, optional
         A scripted participant's speech goes through this recogniser (see
         :class:`~armcli.sim.participants.ScriptedParticipant`); its ``description()``, if it has one, is
@@ -231,6 +232,8 @@ def run_session(
     tick = 0
     camera = interface.camera
     last_camera = None
+    if observer is not None and hasattr(observer, "watch_interface"):
+        observer.watch_interface(interface)  # a live view shows what the interface holds (the camera's pose)
     wants_observation, events_until = events.wants_observation, events.events_until
     handle, tick_interface, apply, step_world = interface.handle, interface.tick, controller.apply, world.step
     stopped = False

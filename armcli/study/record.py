@@ -154,6 +154,9 @@ def record_participant(
     abandoned = _abandoned(target) if redo and state == PARTIAL else _kept(target) if earlier else ()
     first_trial = len(rows) + 1
     run, lost, interrupted = _run_condition(spec, participant, condition, source, first_trial, live, say)
+    if run is None:  # stopped in the practice block: there is nothing to file
+        what = f"{participant}, {condition.interface} task {condition.task}"
+        return f"{what}: stopped during the practice block; nothing filed", interrupted
     whole = continue_run(earlier, run)
     partial = lost or interrupted or len(whole.trials) < spec.trials
     _file(target, whole, condition, partial, keep_beside=earlier is not None, abandoned=abandoned)
@@ -199,7 +202,9 @@ def _run_condition(spec, participant, condition: Condition, source, first_trial:
             **{**common, "trials": spec.practice_trials, "seed": common["seed"] + 1, "practice": (0, 0)},
             source="human",
         )
-        live(practice, True)
+        warm_up = live(practice, True)
+        if warm_up.interrupted or warm_up.lost or len(warm_up.run.trials) < spec.practice_trials:
+            return None, warm_up.lost, warm_up.interrupted  # Esc Esc in practice ends it, as in the timed block
     outcome = live(plan, False)
     return outcome.run, outcome.lost, outcome.interrupted
 

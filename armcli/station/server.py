@@ -1,0 +1,463 @@
+"""The participant's station: one page in a browser, served by armcli on 127.0.0.1; the simulation stays in
+Python at its fixed tick, paced to the wall clock, and streams its state to the page, which only draws it
+and sends back what the participant does.
+
+Safe by default: it binds 127.0.0.1 only, every path carries a random token made for this station, the
+WebSocket accepts only the page's own origin and one page at a time, and the static route serves the
+bundled files and nothing else. aiohttp is the station's one server library (the ``station`` extra).
+
+A session run here is an ordinary live session: its recording is the format every other session writes,
+and it replays headless to the same trials.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import json
+import queue
+import secrets
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from armcli.errors import ArmcliError, DeviceError
+from armcli.kinematics import joint_positions
+from armcli.station.protocol import ACTIONS, MAX_MESSAGE, PageInput, ProtocolError
+
+STATIC = Path(__file__).resolve().parent / "static"
+#: The files the static route serves (name -> content type); any other path is refused.
+BUNDLE = {
+    "station.js": "text/javascript",
+    "scene.js": "text/javascript",
+    "three.module.min.js": "text/javascript",
+    "station.css": "text/css",
+}
+#: How often the page is sent the state, Hz (a screen's rate; the simulation ticks at its own).
+STATE_HZ = 60.0
+INSTALL_HINT = "the browser station needs the station extra: pip install 'armcli[station]'"
+
+
+def _aiohttp():
+    try:
+        from aiohttp import WSMsgType, web
+    except ImportError:
+        raise DeviceError(INSTALL_HINT) from None
+    return web, WSMsgType
+
+
+class Station:
+    """A loopback server for one participant's page (see the module's docstring).
+
+    Parameters
+    ----------
+    port : int
+        The port on 127.0.0.1 (0: any free one).
+    speed : float
+        Simulated seconds per wall-clock second. 1 for people; a test may run a scripted session faster
+        (test-only: a person cannot act at another speed than their own).
+    status : callable, optional
+        Called with a one-line status (participant, interface, block, trial, clock) for the experimenter.
+    """
+
+    def __init__(self, port: int = 0, speed: float = 1.0, status: Callable[[str], None] | None = None) -> None:
+        if not 0.1 <= speed <= 20.0:
+            raise ArmcliError(f"the station's speed must be from 0.1 to 20, got {speed!r}")
+        self.speed, self.status = speed, status
+        self.token = secrets.token_urlsafe(18)
+        self.inbox: queue.Queue = queue.Queue()
+        self.connected = threading.Event()
+        self._socket: Any = None
+        self._loop: asyncio.AbstractEventLoop | None = None
+        self._runner: Any = None
+        self._requested_port = port
+        self.port = 0
+        self._thread: threading.Thread | None = None
+        self.refused: list[str] = []  # why each refused request was refused (for the experimenter, and tests)
+        #: The wall clock (time.monotonic) at the running block's simulated time 0 (a test drives by it).
+        self.clock_zero: float | None = None
+
+    # -- the server ------------------------------------------------------------------------------------
+    @property
+    def url(self) -> str:
+        """The page's address (with its token)."""
+        return f"http://127.0.0.1:{self.port}/{self.token}/"
+
+    @property
+    def origin(self) -> str:
+        return f"http://127.0.0.1:{self.port}"
+
+    def start(self) -> Station:
+        """Serve on 127.0.0.1 in a thread of its own; returns self once listening."""
+        web, _ = _aiohttp()
+        ready = threading.Event()
+        failure: list[BaseException] = []
+
+        def serve() -> None:
+            loop = asyncio.new_event_loop()
+            self._loop = loop
+            asyncio.set_event_loop(loop)
+            try:
+                loop.run_until_complete(self._listen(web))
+            except BaseException as exc:  # noqa: BLE001 - the caller learns why the station did not start
+                failure.append(exc)
+                ready.set()
+                return
+            ready.set()
+            loop.run_forever()
+            loop.run_until_complete(self._runner.cleanup())
+            loop.close()
+
+        self._thread = threading.Thread(target=serve, name="armcli-station", daemon=True)
+        self._thread.start()
+        ready.wait(10.0)
+        if failure:
+            raise DeviceError(f"the station could not listen on 127.0.0.1:{self._requested_port}: {failure[0]}")
+        return self
+
+    async def _listen(self, web) -> None:
+        app = web.Application()
+        app.router.add_get("/{token}/", self._page)
+        app.router.add_get("/{token}/static/{name}", self._static)
+        app.router.add_get("/{token}/ws", self._websocket)
+        app.router.add_get("/favicon.ico", self._no_icon)
+        self._runner = web.AppRunner(app, access_log=None)
+        await self._runner.setup()
+        site = web.TCPSite(self._runner, "127.0.0.1", self._requested_port)  # loopback only
+        await site.start()
+        self.port = self._runner.addresses[0][1]
+
+    def close(self) -> None:
+        """Stop serving (the page is told the session ended)."""
+        if self._loop is not None and self._loop.is_running():
+            self.send({"type": "closed"})
+            self._loop.call_soon_threadsafe(self._loop.stop)
+        if self._thread is not None:
+            self._thread.join(5.0)
+
+    def __enter__(self) -> Station:
+        return self.start()
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    def _refuse(self, web, status: int, why: str):
+        self.refused.append(why)
+        return web.Response(status=status, text=why + "\n")
+
+    def _token_ok(self, request) -> bool:
+        return secrets.compare_digest(request.match_info["token"], self.token)
+
+    async def _no_icon(self, request):
+        web, _ = _aiohttp()
+        return web.Response(status=204)  # a browser asks for one; the station has none
+
+    async def _page(self, request):
+        web, _ = _aiohttp()
+        if not self._token_ok(request):
+            return self._refuse(web, 404, "wrong token")
+        text = (STATIC / "station.html").read_text(encoding="utf-8")
+        return web.Response(text=text, content_type="text/html", headers=_NO_STORE)
+
+    async def _static(self, request):
+        web, _ = _aiohttp()
+        name = request.match_info["name"]
+        if not self._token_ok(request):
+            return self._refuse(web, 404, "wrong token")
+        if name not in BUNDLE:
+            return self._refuse(web, 404, f"not a file of the station: {name[:80]!r}")
+        return web.Response(body=(STATIC / name).read_bytes(), content_type=BUNDLE[name], headers=_NO_STORE)
+
+    async def _websocket(self, request):
+        web, kinds = _aiohttp()
+        if not self._token_ok(request):
+            return self._refuse(web, 404, "wrong token")
+        if request.headers.get("Origin") != self.origin:
+            return self._refuse(web, 403, f"another origin: {request.headers.get('Origin', '')[:80]!r}")
+        if self._socket is not None:
+            return self._refuse(web, 409, "a page is connected already")
+        socket = web.WebSocketResponse(max_msg_size=MAX_MESSAGE, heartbeat=10.0)
+        await socket.prepare(request)
+        self._socket = socket
+        self.connected.set()
+        try:
+            async for message in socket:
+                if message.type != kinds.TEXT:
+                    break
+                try:
+                    self.inbox.put((time.monotonic(), json.loads(message.data)))
+                except ValueError:
+                    break  # not the page's: the connection ends
+        finally:
+            self.inbox.put((time.monotonic(), {"type": "gone"}))
+        return socket
+
+    def send(self, message: dict) -> None:
+        """Send the page a message (from any thread; dropped when no page is connected)."""
+        if self._loop is None or self._socket is None:
+            return
+        text = json.dumps(message, separators=(",", ":"))
+
+        async def push() -> None:
+            if self._socket is not None and not self._socket.closed:
+                await self._socket.send_str(text)
+
+        asyncio.run_coroutine_threadsafe(push(), self._loop)
+
+    def wait_for_page(self, timeout_s: float = 600.0) -> None:
+        """Block until the participant's page has connected."""
+        if not self.connected.wait(timeout_s):
+            raise DeviceError(f"no page connected to {self.url} in {timeout_s:g} s")
+
+    # -- a session on the page -------------------------------------------------------------------------
+    def run_block(self, plan, block: str, say_first: str = "space") -> BlockOutcome:
+        """Run ``plan`` on the page as one block (``practice`` or ``timed``): the page shows the block's
+        screen and waits for Space (``say_first``), then the session runs at the simulation's tick, paced
+        to the wall clock; Esc pauses it, Esc again ends it (its trials are kept), Space resumes it."""
+        from armcli.study.build import run_plan
+
+        self.wait_for_page()
+        self.send({**_scene(plan, block), "speed": self.speed})
+        if say_first == "space" and not self._wait_for("space"):
+            return BlockOutcome(None, interrupted=True, lost=True)
+        source = PageSource(self, PageInput(plan.settings))
+        pacer = PagePacer(self, plan, block, source)
+        run = run_plan(plan, live=source, observer=pacer)
+        self.send(
+            {
+                "type": "block_done",
+                "block": block,
+                "trials": len(run.trials),
+                "succeeded": sum(r.success for r in run.trials),
+                "ended": pacer.ended,
+            }
+        )
+        return BlockOutcome(run, interrupted=pacer.ended == "escape", lost=pacer.ended == "gone")
+
+    def _wait_for(self, action: str) -> bool:
+        """Drop inputs until the page sends ``action``; False if the page went away first."""
+        while True:
+            _, message = self.inbox.get()
+            kind = message.get("type") if isinstance(message, dict) else None
+            if kind == action:
+                return True
+            if kind == "gone":
+                return False
+
+
+_NO_STORE = {"Cache-Control": "no-store"}
+
+
+@dataclass
+class BlockOutcome:
+    """How a block ended: its run (None if it never started), Esc Esc, or the page gone."""
+
+    run: Any
+    interrupted: bool
+    lost: bool
+
+
+def _scene(plan, block: str) -> dict:
+    """What the page draws that does not move: the bin, obstacles, object and end-effector sizes, the
+    interface, the block, its trial count and the interface's legend."""
+    layout, arm = plan.layout, plan.arm
+    b = layout.bin
+    return {
+        "type": "scene",
+        "block": block,
+        "interface": plan.config.interface,
+        "task": plan.config.rules.task,
+        "trials": plan.config.rules.trials,
+        "participant": plan.config.participant,
+        "bin": [b.x_m, b.z_m, b.inner_half_x_m, b.inner_half_z_m, b.wall_thickness_m, b.wall_height_m],
+        "obstacles": [[o.x_m, o.z_m, o.half_x_m, o.half_z_m, o.height_m] for o in layout.obstacles],
+        "object": [layout.obj.radius_m, layout.obj.height_m, layout.obj.shape],
+        "ee_radius": arm.end_effector_radius_m,
+        "legend": _legend(plan),
+    }
+
+
+def _legend(plan) -> list[str]:
+    interface, settings = plan.config.interface, plan.settings
+    if interface == "keyboard":
+        keys = settings.keys
+        return [
+            f"{keys['up'].upper()}/{keys['down'].upper()} up/down, {keys['left'].upper()}/{keys['right'].upper()} "
+            f"left/right, {keys['near'].upper()}/{keys['far'].upper()} near/far",
+            f"{keys['pick'].upper()} pick, {keys['drop'].upper()} drop; arrows turn the view, PageUp/PageDown zoom",
+        ]
+    if interface == "joystick":
+        return ["stick X turns the base, stick Y the selected joint", "buttons 1-3 select a joint, 4 picks/drops"]
+    return ["move your hand to a cell of the grid to move the ball (centre: stop)", "thumbs up picks, down drops"]
+
+
+class PageSource:
+    """The page's inputs as an event source (:class:`armcli.sim.session.EventSource`): each applied at the
+    first tick at or after the simulation time the page stamped it with, never before the tick it arrives
+    at, in order."""
+
+    def __init__(self, station: Station, reader: PageInput) -> None:
+        self.station, self.reader = station, reader
+        self.pending: list = []
+        self.unread: list = []
+        self.last_t = 0.0
+        self.actions: list[str] = []
+
+    def wants_observation(self, t: float) -> bool:
+        return False
+
+    def poll(self) -> None:
+        """Read what the page sent: screen actions to :attr:`actions`, inputs kept to be read at the next tick."""
+        while True:
+            try:
+                _, message = self.station.inbox.get_nowait()
+            except queue.Empty:
+                return
+            kind = message.get("type") if isinstance(message, dict) else None
+            if kind in ACTIONS or kind == "gone":
+                self.actions.append(kind)
+            else:
+                self.unread.append(message)
+
+    def events_until(self, t: float, observation=None) -> list:
+        self.poll()
+        for message in self.unread:
+            try:
+                events = self.reader.events(message, t)  # never before this tick: it is applied at it or later
+            except ProtocolError:
+                continue  # not an input armcli knows: ignored, as a terminal ignores an unknown key
+            for event in events:
+                self.last_t = max(self.last_t, event.t)  # in order: a recording's time never goes back
+                self.pending.append(event._replace(t=self.last_t))
+        self.unread = []
+        due = [e for e in self.pending if e.t <= t]
+        self.pending = self.pending[len(due) :]
+        return due
+
+
+class PagePacer:
+    """The session's observer: keeps simulation time in step with the wall clock (times ``speed``), sends
+    the page the state at :data:`STATE_HZ`, tells the experimenter where the session is, and pauses or
+    ends the session on the page's Esc."""
+
+    def __init__(self, station: Station, plan, block: str, source: PageSource, clock=time.monotonic) -> None:
+        self.station, self.plan, self.block, self.source, self.clock = station, plan, block, source, clock
+        self.start: float | None = None
+        self.next_state = 0.0
+        self.trial, self.trial_start = 0, 0.0
+        self.camera = None
+        self.ended: str | None = None
+        self.paused = False
+
+    def watch_interface(self, interface) -> None:
+        self.camera = interface.camera
+
+    def __call__(self, t: float, trial: int, controller, world) -> bool:
+        if trial != self.trial:
+            self.trial, self.trial_start = trial, t
+        if self._screen_actions():
+            return True
+        if self.start is None:
+            self.start = self.clock() - t / self.station.speed
+            self.station.clock_zero = self.start
+        ahead = self.start + t / self.station.speed - self.clock()
+        if ahead > 0:
+            time.sleep(ahead)
+        if t >= self.next_state:
+            self.next_state = t + self.station.speed / STATE_HZ
+            self.station.send(self._state(t, trial, controller, world))
+        return False
+
+    def _screen_actions(self) -> bool:
+        """Esc pauses (the clock stops), Esc again ends, Space resumes; the page gone ends. True to end."""
+        while self.source.actions or self.paused:
+            if not self.source.actions:
+                time.sleep(0.01)
+                self.source.poll()  # inputs during the pause wait for the tick after it
+                continue
+            action = self.source.actions.pop(0)
+            if action == "gone":
+                self.ended = "gone"
+                return True
+            if action == "escape" and self.paused:
+                self.ended = "escape"
+                return True
+            if action == "escape":
+                self.paused, paused_at = True, self.clock()
+                self.station.send({"type": "paused"})
+                self._paused_at = paused_at
+            elif action == "space" and self.paused:
+                self.paused = False
+                if self.start is not None:
+                    self.start += self.clock() - self._paused_at  # the pause takes no simulated time
+                    self.station.clock_zero = self.start
+                self.station.send({"type": "resumed"})
+        return False
+
+    def _state(self, t: float, trial: int, controller, world) -> dict:
+        points = joint_positions(self.plan.arm, controller.pose)
+        obj = None
+        if world.object_body is not None:
+            x, z = world.object_body.position
+            obj = [float(x), float(z)]
+        camera = self.camera
+        state = {
+            "type": "state",
+            "t": t,
+            "trial": trial,
+            "clock": t - self.trial_start,
+            "arm": [[round(float(v), 5) for v in p] for p in points],
+            "ball": [round(float(v), 5) for v in controller.ball],
+            "object": obj,
+            "carrying": bool(world.carrying),
+            "camera": None if camera is None else [camera.yaw_rad, camera.pitch_rad, camera.distance_m],
+        }
+        if self.station.status is not None:
+            config = self.plan.config
+            self.station.status(
+                f"{config.participant}  {config.interface} task {config.rules.task}  {self.block}  "
+                f"trial {trial}/{config.final_trial}  {t - self.trial_start:5.1f} s"
+            )
+        return state
+
+
+def announce(station: Station, say: Callable[[str], None], open_page: bool = True) -> None:
+    """Tell the experimenter where the page is, and open it in this machine's browser when there is a screen
+    to show it on (the webbrowser module; otherwise the address is for a browser the experimenter opens)."""
+    import os
+    import webbrowser
+
+    say(f"The participant's page: {station.url}")
+    if open_page and (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
+        webbrowser.open(station.url)
+
+
+def live_runner(station: Station):
+    """The live runner ``study record`` takes (:data:`armcli.study.record.LiveRunner`): each block on the
+    station's page (the practice block labelled as such, then the timed one after Space)."""
+    from armcli.study.record import LiveRun
+
+    def run(plan, practice: bool) -> LiveRun:
+        outcome = station.run_block(plan, "practice" if practice else "timed")
+        if outcome.run is None:
+            raise DeviceError(f"the participant's page closed before the {'practice' if practice else 'timed'} block")
+        # Esc Esc ends a block as it does in the terminal: the trials so far are kept (partial), no Ctrl-C.
+        return LiveRun(outcome.run, lost=outcome.lost, interrupted=False)
+
+    return run
+
+
+def status_printer(stream) -> Callable[[str], None]:
+    """The experimenter's one-line status, rewritten in place at most 4 times a second."""
+    last = [0.0]
+
+    def show(line: str) -> None:
+        now = time.monotonic()
+        if now - last[0] >= 0.25:
+            last[0] = now
+            stream.write("\r" + line.ljust(78)[:78])
+            stream.flush()
+
+    return show

@@ -1,0 +1,131 @@
+// The station's page: it draws the state armcli streams and sends back what the participant does. It runs
+// no simulation of its own. Keys go as keydown/keyup with their events' times (auto-repeats dropped, so a
+// hold is exact), gamepads through the Gamepad API, and Space/Esc as screen actions. Each input is stamped
+// with the simulation time it happened at, estimated from the last state and the event's own time stamp.
+import { Scene } from "./scene.js";
+
+const el = id => document.getElementById(id);
+const scene = new Scene(el("view"));
+const socket = new WebSocket(location.href.replace(/^http/, "ws").replace(/\/?(\?.*)?$/, "/ws"));
+const station = { block: null, interface: null, trials: 0, speed: 1, running: false, paused: false,
+  last: null, received: 0, view: [0, 0.5, 2.0], localView: [0.0, 0.5, 2.0], frames: 0, closed: false };
+window.armcliStation = station;  // for tests and the experimenter's console: read-only in spirit
+
+function simTime(stamp) {
+  if (!station.last) return 0;
+  return station.last.t + Math.max(0, stamp - station.received) / 1000 * station.speed;
+}
+
+function send(message) {
+  if (socket.readyState === WebSocket.OPEN) socket.send(JSON.stringify(message));
+}
+
+function screen(title, message) {
+  el("title").textContent = title;
+  el("message").textContent = message;
+  el("screen").classList.toggle("shown", Boolean(title));
+}
+
+const BLOCK_NAMES = { practice: "Practice", timed: "Timed trials" };
+
+socket.addEventListener("message", event => {
+  const m = JSON.parse(event.data);
+  if (m.type === "scene") {
+    Object.assign(station, { block: m.block, interface: m.interface, trials: m.trials, speed: m.speed || 1,
+      running: false, paused: false, last: null });
+    scene.setScene(m);
+    el("legend").textContent = m.legend.join("\n");
+    el("block").textContent = BLOCK_NAMES[m.block] || m.block;
+    el("trial").textContent = "";
+    el("clock").textContent = "";
+    const what = m.block === "practice"
+      ? `${m.trials} practice trial(s) to learn the ${m.interface} interface: they are not timed for the study.`
+      : `${m.trials} timed trial(s) with the ${m.interface} interface: ` +
+        (m.task === 1 ? "reach each object and grab it." : "grab each object and drop it in the bin.");
+    screen(m.block === "practice" ? "Practice" : "Timed trials", `${what} Press Space to start.`);
+  } else if (m.type === "state") {
+    if (!station.running) { station.running = true; screen("", ""); }
+    station.last = m;
+    station.received = performance.now();
+    if (m.camera) station.view = m.camera;
+    el("trial").textContent = `trial ${m.trial} of ${station.trials}`;
+    el("clock").textContent = `${m.clock.toFixed(1)} s`;
+    scene.setState(m, m.camera || station.localView);
+  } else if (m.type === "paused") {
+    station.paused = true;
+    screen("Paused", "Press Space to go on, or Esc again to end the session (the trials done so far are kept).");
+  } else if (m.type === "resumed") {
+    station.paused = false;
+    screen("", "");
+  } else if (m.type === "block_done") {
+    station.running = false;
+    if (m.ended === "escape") screen("Session ended", `${m.trials} trial(s) kept. Please tell the experimenter.`);
+    else if (m.block === "practice") screen("Practice done", "Press Space to start the timed trials.");
+    else screen("Done", `${m.trials} trial(s). Thank you! Please tell the experimenter.`);
+  } else if (m.type === "closed") {
+    station.closed = true;
+  }
+});
+socket.addEventListener("open", () => screen("Waiting", "The experimenter is about to start the session."));
+socket.addEventListener("close", () => {
+  station.closed = true;
+  if (!el("screen").classList.contains("shown")) screen("Disconnected", "The station has ended.");
+});
+
+// Keys: Space and Esc work the screens; every other key goes to the interface (its settings say which
+// keys do what). Without the keyboard interface's camera, the arrows turn this page's view.
+window.addEventListener("keydown", event => {
+  if (event.key === " " || event.key === "Escape") {
+    event.preventDefault();
+    if (!event.repeat) send({ type: event.key === " " ? "space" : "escape" });
+    return;
+  }
+  if (event.key.startsWith("Arrow") || event.key.startsWith("Page")) event.preventDefault();
+  if (event.repeat) return;
+  if (station.interface !== "keyboard") turnLocalView(event.key);
+  send({ type: "keydown", key: event.key, sim_t: simTime(event.timeStamp) });
+});
+window.addEventListener("keyup", event => {
+  if (event.key === " " || event.key === "Escape") return;
+  send({ type: "keyup", key: event.key, sim_t: simTime(event.timeStamp) });
+});
+
+function turnLocalView(key) {
+  const v = station.localView;
+  if (key === "ArrowLeft") v[0] += 0.15;
+  else if (key === "ArrowRight") v[0] -= 0.15;
+  else if (key === "ArrowUp") v[1] = Math.min(1.4, v[1] + 0.1);
+  else if (key === "ArrowDown") v[1] = Math.max(0.05, v[1] - 0.1);
+  else if (key === "PageUp") v[2] = Math.max(0.6, v[2] - 0.2);
+  else if (key === "PageDown") v[2] = Math.min(5, v[2] + 0.2);
+}
+
+// Gamepads: the first pad's axes and buttons, sent when they change (polled every 8 ms: a frame may be
+// late, and a button's press must not wait for it).
+let lastPad = "";
+function pollPad() {
+  const pads = navigator.getGamepads ? navigator.getGamepads() : [];
+  const pad = pads && Array.from(pads).find(p => p);
+  if (pad) {
+    const axes = Array.from(pad.axes).slice(0, 2).map(a => Math.round(a * 1000) / 1000);
+    const buttons = Array.from(pad.buttons).slice(0, 4).map(b => Boolean(b.pressed));
+    const key = JSON.stringify([axes, buttons]);
+    if (key !== lastPad) {
+      lastPad = key;
+      send({ type: "gamepad", axes, buttons, sim_t: simTime(performance.now()) });
+    }
+  }
+}
+setInterval(pollPad, 8);
+
+// The depth interface's hand positions come from a RealSense on the server, or are given here (the
+// camera frame, m): a webcam adapter or a test calls this.
+station.hand = (x, y, z) => send({ type: "hand", x, y, z, sim_t: simTime(performance.now()) });
+
+function frame() {
+  station.frames += 1;
+  if (!station.last) scene.setView(station.localView);
+  scene.draw();
+  requestAnimationFrame(frame);
+}
+requestAnimationFrame(frame);

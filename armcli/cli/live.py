@@ -207,10 +207,10 @@ def run_prepared(plan: SessionPlan, live: bool, browser: bool = False, port: int
 
 @contextlib.contextmanager
 def station_runner(browser: bool, port: int = 0):
-    """With ``browser``, the station's live runner for ``study record`` (its address printed, the page
-    served while the context lasts); otherwise None."""
+    """With ``browser``, the station for ``study record``: (its live runner, its questionnaires), the page
+    served while the context lasts and its address printed; otherwise (None, None)."""
     if not browser:
-        yield None
+        yield None, None
         return
     import sys
 
@@ -218,5 +218,5 @@ def station_runner(browser: bool, port: int = 0):
 
     with Station(port=port, status=status_printer(sys.stderr)) as station:
         announce(station, lambda line: print(line, file=sys.stderr, flush=True))
-        yield live_runner(station)
+        yield live_runner(station), station.ask
         print(file=sys.stderr)

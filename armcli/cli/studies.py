@@ -154,7 +154,7 @@ def study_record(
 
     if browser and source is not None:
         raise fail("--browser is for a live session; --input rehearses one without a device")
-    with user_errors(), station_runner(browser, port) as on_station:
+    with user_errors(), station_runner(browser, port) as (on_station, ask):
         summary, interrupted = record_participant(
             folder,
             participant,
@@ -165,6 +165,7 @@ def study_record(
             say=lambda text: typer.echo(text, err=True),
             live=on_station or live_runner(mic),
             microphone=mic,
+            ask=ask,
         )
     typer.echo(summary)
     if interrupted:

@@ -236,6 +236,32 @@ class Station:
         )
         return BlockOutcome(run, interrupted=pacer.ended == "escape", lost=pacer.ended == "gone")
 
+    def ask(self, items: list, interface: str) -> dict:
+        """Ask questionnaire ``items`` (:func:`armcli.study.questionnaire.asked`) on the page: NASA-TLX as
+        21-point sliders, its pairwise weights and SUS as choices, the demographics; every answer checked
+        as the terminal checks it, the page asked again for those that do not pass. Returns the values."""
+        from armcli.study.questionnaire import check_answers
+
+        self.wait_for_page()
+        self.send({"type": "questionnaire", "interface": interface, "items": [_form_item(q) for q in items]})
+        while True:
+            _, message = self.inbox.get()
+            kind = message.get("type") if isinstance(message, dict) else None
+            if kind == "gone":
+                raise DeviceError("the participant's page closed during the questionnaires")
+            if kind != "answers" or not isinstance(message.get("answers"), list):
+                continue
+            given = {
+                tuple(pair[0]): pair[1]
+                for pair in message["answers"]
+                if isinstance(pair, list) and len(pair) == 2 and isinstance(pair[0], list)
+            }
+            values, problems = check_answers(items, given)
+            if not problems:
+                self.send({"type": "questionnaire_done"})
+                return values
+            self.send({"type": "questionnaire_problems", "problems": [[list(k), v] for k, v in problems.items()]})
+
     def _wait_for(self, action: str) -> bool:
         """Drop inputs until the page sends ``action``; False if the page went away first."""
         while True:
@@ -277,6 +303,25 @@ def _scene(plan, block: str) -> dict:
         "ee_radius": arm.end_effector_radius_m,
         "legend": _legend(plan),
     }
+
+
+def _form_item(question) -> dict:
+    """One question as the page's form draws it: a slider (TLX), a choice (SUS, a TLX pair, a demographic
+    with its answers) or a line of text."""
+    from armcli.formats.questionnaires import DEMOGRAPHIC_ANSWERS
+
+    key = list(question.key)
+    item: dict[str, Any] = {"key": key, "text": question.text}
+    if key[0] == "tlx":
+        item.update(kind="slider", low=0, high=100, step=5, ends=["very low", "very high"])
+    elif key[0] == "sus":
+        item.update(kind="choice", options=["1", "2", "3", "4", "5"], ends=["strongly disagree", "strongly agree"])
+    elif key[0] == "pair":
+        item.update(kind="choice", options=["1", "2"], labels=[key[1], key[2]])
+    else:
+        options = DEMOGRAPHIC_ANSWERS[key[1]]
+        item.update(kind="choice", options=list(options)) if options else item.update(kind="text")
+    return item
 
 
 def _legend(plan) -> list[str]:

@@ -113,9 +113,9 @@ def ask_all(items: list[Question], prompt: Callable[[str], str], say: Callable[[
                     say(f"  please answer {exc}")
 
 
-def run_questionnaire(study, participant: str, interface: str, settings: dict, prompt, say) -> str:
-    """Ask the study's questionnaires about ``interface`` (and the demographics if not yet given), save
-    them, and return a one-line summary."""
+def asked(study, participant: str, settings: dict) -> list[Question]:
+    """The questions a study asks after an interface (``settings``: its [questionnaires]), the demographics
+    only if the participant has not answered them yet."""
     answered = {r["participant"] for r in read_answers(answers_path(study, "demographics"), "demographics")}
     demographics = [] if participant in answered else list(settings["demographics"])
     items = questions(settings["tlx_weighted"], demographics)
@@ -123,7 +123,18 @@ def run_questionnaire(study, participant: str, interface: str, settings: dict, p
         items = [q for q in items if q.key[0] not in ("tlx", "pair")]
     if not settings["sus"]:
         items = [q for q in items if q.key[0] != "sus"]
-    answers = ask_all(items, prompt, say)
+    return items
+
+
+def run_questionnaire(study, participant: str, interface: str, settings: dict, prompt, say) -> str:
+    """Ask the study's questionnaires about ``interface`` (and the demographics if not yet given) in the
+    terminal, save them, and return a one-line summary."""
+    answers = ask_all(asked(study, participant, settings), prompt, say)
+    return save_all(study, participant, interface, answers)
+
+
+def save_all(study, participant: str, interface: str, answers: dict) -> str:
+    """Store checked answers (question key -> value) as today's questionnaire files; a one-line summary."""
     whose = {"participant": participant, "interface": interface}
     ratings = {k[1]: v for k, v in answers.items() if k[0] == "tlx"}
     items_sus = [answers[("sus", n)] for n in range(1, 11)] if ("sus", 1) in answers else []
@@ -145,6 +156,17 @@ def run_questionnaire(study, participant: str, interface: str, settings: dict, p
             study, "demographics", [{"participant": participant, "question": q, "answer": a} for q, a in demo.items()]
         )
     return f"{participant}, {interface}: " + (", ".join(parts) or "nothing asked") + "; saved"
+
+
+def check_answers(items: list[Question], given: dict) -> tuple[dict, dict]:
+    """Answers given as text (question key -> text), each checked: (the values, the problems by key)."""
+    values, problems = {}, {}
+    for question in items:
+        try:
+            values[question.key] = question.check(str(given.get(question.key, "")).strip())
+        except ValueError as exc:
+            problems[question.key] = f"please answer {exc}"
+    return values, problems
 
 
 def import_answers(study, source, kind: str) -> tuple[int, int]:

@@ -125,6 +125,7 @@ def record_participant(
     say: Callable[[str], None] = lambda text: None,
     live: LiveRunner | None = None,
     microphone: bool = False,
+    ask: Callable[[list, str], dict] | None = None,
 ) -> tuple[str, bool]:
     """Run and file one session; returns a one-line summary and whether it was interrupted (Ctrl-C).
 
@@ -133,6 +134,8 @@ def record_participant(
     was measured: source ``recorded``), or, as ``"scripted"``, with a scripted participant drawn for this id
     (source ``scripted``); otherwise ``live`` runs it on the person's device (source ``human``), after the
     study's practice trials. ``microphone``: the depth interface's spoken commands (the live runner's to use).
+    ``ask(questions, interface)``, when given, asks a person the study's questionnaires once their last
+    session with the interface is filed whole (the station's page does), and saves the answers.
     """
     from armcli.study import load_study
     from armcli.study.progress import PARTIAL, session_state
@@ -161,12 +164,28 @@ def record_participant(
     partial = lost or interrupted or len(whole.trials) < spec.trials
     _file(target, whole, condition, partial, keep_beside=earlier is not None, abandoned=abandoned)
     done = sum(r.success for r in run.trials)
+    asked_about = _questionnaires(spec, participant, condition, ask) if ask is not None and not partial else ""
     status = "partial: " if partial else ""
     trials = f"{len(run.trials)} trial(s), {done} succeeded" + (f" (from trial {first_trial})" if rows else "")
-    return (
-        f"{participant}, {condition.interface} task {condition.task}: {status}{trials}; filed in {target}",
-        interrupted,
-    )
+    filed = f"{participant}, {condition.interface} task {condition.task}: {status}{trials}; filed in {target}"
+    return filed + (f"; questionnaires: {asked_about}" if asked_about else ""), interrupted
+
+
+def _questionnaires(spec, participant: str, condition: Condition, ask) -> str:
+    """Once a person's every session with the interface is filed whole, the study's questionnaires about it
+    (and the demographics the first time), asked by ``ask`` and saved; their summary ("" if none)."""
+    from armcli.study.progress import DONE, session_state
+    from armcli.study.questionnaire import asked, save_all
+
+    if spec.kind_of(participant) != "human":
+        return ""
+    tasks = spec.task_orders()[participant]
+    if any(session_state(spec, participant, condition.interface, t) != DONE for t in tasks):
+        return ""
+    items = asked(spec.folder, participant, spec.questionnaires)
+    if not items:
+        return ""
+    return save_all(spec.folder, participant, condition.interface, ask(items, condition.interface))
 
 
 def _run_condition(spec, participant, condition: Condition, source, first_trial: int, live, say):

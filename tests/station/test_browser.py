@@ -288,3 +288,55 @@ def test_the_cli_serves_a_live_session_on_the_station(tmp_path):
     assert process.returncode == 0, err
     assert "1 trials, 0 succeeded, 1 timed out" in out and errors == [] and outside == []
     assert trials_csv_text(run_plan(plan_replay(rec)).trials).count("\n") == 2
+
+
+def item(key: list) -> str:
+    """The CSS selector of a questionnaire item by its key (the page writes it as JSON.stringify does)."""
+    import json
+
+    return f"[data-key='{json.dumps(key, separators=(',', ':'))}']"
+
+
+def test_the_questionnaires_filled_by_clicks_land_in_the_study(tmp_path):
+    """After a person's last session with an interface, TLX (21-point sliders), SUS (five-point items) and
+    the demographics on the page; an unanswered form is sent back with what to fix; the answers land in
+    questionnaires/ as the terminal's do."""
+    from armcli.formats.questionnaires import answers_path, read_answers
+    from armcli.station.server import live_runner
+    from armcli.study.record import record_participant
+    from armcli.study.template import init_study
+
+    folder = tmp_path / "lab"
+    init_study(folder, interfaces=["keyboard"], tasks=[1], trials=1, participants=1, simulated=False)
+    text = (folder / "study.toml").read_text().replace("time_limit_s = 60.0", "time_limit_s = 1.0")
+    (folder / "study.toml").write_text(text.replace('counterbalance = "latin"', 'counterbalance = "none"'))
+    with Station() as station:
+        work = lambda: record_participant(folder, "P01", live=live_runner(station), ask=station.ask)  # noqa: E731
+        thread, out = in_thread(work)
+        with station_page(station) as (page, errors, outside):
+            wait_title(page, "Timed trials")
+            page.keyboard.press("Space")
+            page.wait_for_selector("#questionnaire:not([hidden])", timeout=20000)
+            page.click("#q-submit")  # nothing chosen yet: sent back
+            page.wait_for_function("document.getElementById('q-problem').textContent !== ''")
+            assert page.locator(".item.wrong").count() == 10 + 2  # the SUS items and two demographics
+            sliders = page.locator("input[type=range]")
+            for i in range(sliders.count()):
+                box = sliders.nth(i).bounding_box()
+                sliders.nth(i).click(position={"x": box["width"] * (0.1 + 0.08 * i), "y": box["height"] / 2})
+            for n in range(1, 11):
+                page.click(f"{item(['sus', n])} input[value='{1 + n % 5}']")
+            page.click(f"{item(['demo', 'age_band'])} input[value='25-34']")
+            page.click(f"{item(['demo', 'handedness'])} input[value='left']")
+            page.click("#q-submit")
+            wait_title(page, "Thank you")
+            thread.join(30)
+    summary, _ = out["value"]
+    assert "questionnaires: P01, keyboard: raw TLX" in summary and "SUS" in summary
+    tlx = read_answers(answers_path(folder, "tlx"), "tlx")
+    sus = read_answers(answers_path(folder, "sus"), "sus")
+    demo = read_answers(answers_path(folder, "demographics"), "demographics")
+    assert len(tlx) == 6 and all(r["rating"] % 5 == 0 for r in tlx) and len({r["rating"] for r in tlx}) > 1
+    assert [r["rating"] for r in sorted(sus, key=lambda r: r["item"])] == [1 + n % 5 for n in range(1, 11)]
+    assert {(r["question"], r["answer"]) for r in demo} == {("age_band", "25-34"), ("handedness", "left")}
+    assert errors == [] and outside == []

@@ -62,6 +62,17 @@ socket.addEventListener("message", event => {
     if (m.ended === "escape") screen("Session ended", `${m.trials} trial(s) kept. Please tell the experimenter.`);
     else if (m.block === "practice") screen("Practice done", "Press Space to start the timed trials.");
     else screen("Done", `${m.trials} trial(s). Thank you! Please tell the experimenter.`);
+  } else if (m.type === "questionnaire") {
+    showQuestionnaire(m);
+  } else if (m.type === "questionnaire_problems") {
+    for (const [key, problem] of m.problems) {
+      const item = document.querySelector(`[data-key='${JSON.stringify(key)}']`);
+      if (item) item.classList.add("wrong");
+    }
+    el("q-problem").textContent = `${m.problems.length} answer(s) to check: ${m.problems[0][1]}.`;
+  } else if (m.type === "questionnaire_done") {
+    el("questionnaire").hidden = true;
+    screen("Thank you", "Your answers are saved. Please tell the experimenter.");
   } else if (m.type === "closed") {
     station.closed = true;
   }
@@ -72,9 +83,70 @@ socket.addEventListener("close", () => {
   if (!el("screen").classList.contains("shown")) screen("Disconnected", "The station has ended.");
 });
 
+// The questionnaires about an interface: NASA-TLX as 21-point sliders (0-100 in steps of 5), SUS and the
+// TLX pairs as choices, the demographics; armcli checks every answer and asks again for any that fail.
+function showQuestionnaire(m) {
+  el("q-title").textContent = `About the ${m.interface} interface`;
+  const holder = el("q-items");
+  holder.textContent = "";
+  el("q-problem").textContent = "";
+  m.items.forEach((item, n) => {
+    const box = document.createElement("div");
+    box.className = "item";
+    box.dataset.key = JSON.stringify(item.key);
+    const text = document.createElement("div");
+    text.className = "text";
+    text.textContent = `${n + 1}. ${item.text}`;
+    box.append(text);
+    const name = `q${n}`;
+    if (item.kind === "slider") {
+      const input = Object.assign(document.createElement("input"),
+        { type: "range", min: item.low, max: item.high, step: item.step, value: 50, name });
+      input.dataset.touched = "";
+      input.addEventListener("input", () => { input.dataset.touched = "1"; });
+      const ends = document.createElement("div");
+      ends.className = "ends";
+      for (const end of item.ends) ends.append(Object.assign(document.createElement("span"), { textContent: end }));
+      box.append(input, ends);
+    } else if (item.kind === "choice") {
+      item.options.forEach((option, i) => {
+        const label = document.createElement("label");
+        const radio = Object.assign(document.createElement("input"), { type: "radio", name, value: option });
+        label.append(radio, " " + (item.labels ? item.labels[i] : option));
+        box.append(label);
+      });
+      if (item.ends) {
+        const ends = document.createElement("div");
+        ends.className = "ends";
+        ends.textContent = `1 = ${item.ends[0]}, 5 = ${item.ends[1]}`;
+        box.append(ends);
+      }
+    } else {
+      box.append(Object.assign(document.createElement("input"), { type: "text", name, maxLength: 100 }));
+    }
+    holder.append(box);
+  });
+  el("questionnaire").hidden = false;
+  screen("", "");
+}
+
+el("questionnaire").addEventListener("submit", event => {
+  event.preventDefault();
+  const answers = [];
+  document.querySelectorAll("#q-items .item").forEach((box, n) => {
+    box.classList.remove("wrong");
+    const key = JSON.parse(box.dataset.key);
+    const field = box.querySelector(`[name=q${n}]:checked`) || box.querySelector(`input[type=range][name=q${n}]`)
+      || box.querySelector(`input[type=text][name=q${n}]`);
+    answers.push([key, field ? field.value : ""]);
+  });
+  send({ type: "answers", answers });
+});
+
 // Keys: Space and Esc work the screens; every other key goes to the interface (its settings say which
 // keys do what). Without the keyboard interface's camera, the arrows turn this page's view.
 window.addEventListener("keydown", event => {
+  if (!el("questionnaire").hidden) return;  // typing in the form is not driving the arm
   if (event.key === " " || event.key === "Escape") {
     event.preventDefault();
     if (!event.repeat) send({ type: event.key === " " ? "space" : "escape" });
@@ -86,7 +158,7 @@ window.addEventListener("keydown", event => {
   send({ type: "keydown", key: event.key, sim_t: simTime(event.timeStamp) });
 });
 window.addEventListener("keyup", event => {
-  if (event.key === " " || event.key === "Escape") return;
+  if (!el("questionnaire").hidden || event.key === " " || event.key === "Escape") return;
   send({ type: "keyup", key: event.key, sim_t: simTime(event.timeStamp) });
 });
 

@@ -53,6 +53,9 @@ class Segment:
         The voice and recogniser a scripted participant spoke through.
     microphone_audio : str or None
         The WAV file of a live segment's microphone, beside the recording.
+    timing : dict or None
+        A station segment's timing: ticks run late (more than one tick behind the wall clock), the
+        page's input-to-state round trip (median and 99th percentile, ms) and its frames per second.
     """
 
     source: str
@@ -64,6 +67,7 @@ class Segment:
     participant_params: dict | None = None
     speech_listener: dict | None = None
     microphone_audio: str | None = None
+    timing: dict | None = None
 
     def __post_init__(self) -> None:
         if self.source not in SOURCES:
@@ -92,6 +96,7 @@ class Segment:
             participant_params=fields.table("participant_params", None, optional=True),
             speech_listener=fields.table("speech_listener", None, optional=True),
             microphone_audio=fields.text("microphone_audio", None, optional=True, longest=1000),
+            timing=fields.table("timing", None, optional=True),
             **optional,
         )
 

@@ -13,6 +13,7 @@ and it replays headless to the same trials.
 from __future__ import annotations
 
 import asyncio
+import dataclasses
 import json
 import queue
 import secrets
@@ -187,9 +188,12 @@ class Station:
                 if message.type != kinds.TEXT:
                     break
                 try:
-                    self.inbox.put((time.monotonic(), json.loads(message.data)))
+                    data = json.loads(message.data)
                 except ValueError:
                     break  # not the page's: the connection ends
+                if isinstance(data, dict) and data.get("type") == "ping":  # the transport alone, answered now
+                    await socket.send_str(json.dumps({"type": "pong", "page_ms": data.get("page_ms")}))
+                self.inbox.put((time.monotonic(), data))
         finally:
             self.inbox.put((time.monotonic(), {"type": "gone"}))
         return socket
@@ -225,6 +229,7 @@ class Station:
         source = PageSource(self, PageInput(plan.settings))
         pacer = PagePacer(self, plan, block, source)
         run = run_plan(plan, live=source, observer=pacer)
+        run.segments[-1] = dataclasses.replace(run.segments[-1], timing=pacer.timing())
         self.send(
             {
                 "type": "block_done",
@@ -347,6 +352,9 @@ class PageSource:
         self.station, self.reader = station, reader
         self.pending: list = []
         self.unread: list = []
+        self.pings: list = []
+        self.measured: list[dict] = []
+        self.pacer: PagePacer | None = None
         self.last_t = 0.0
         self.actions: list[str] = []
 
@@ -363,10 +371,16 @@ class PageSource:
             kind = message.get("type") if isinstance(message, dict) else None
             if kind in ACTIONS or kind == "gone":
                 self.actions.append(kind)
+            elif kind == "ping":  # the page's round-trip probe: echoed with the next state
+                self.pings.append(message.get("page_ms"))
+            elif kind == "measured":  # what the page measured: a round trip or its frame rate
+                self.measured.append(message)
             else:
                 self.unread.append(message)
 
     def events_until(self, t: float, observation=None) -> list:
+        if self.pacer is not None:
+            self.pacer.wait(t)  # the tick is computed when it is due, with the inputs that came by then
         self.poll()
         for message in self.unread:
             try:
@@ -389,27 +403,37 @@ class PagePacer:
 
     def __init__(self, station: Station, plan, block: str, source: PageSource, clock=time.monotonic) -> None:
         self.station, self.plan, self.block, self.source, self.clock = station, plan, block, source, clock
+        source.pacer = self
         self.start: float | None = None
         self.next_state = 0.0
         self.trial, self.trial_start = 0, 0.0
         self.camera = None
         self.ended: str | None = None
         self.paused = False
+        self.late_ticks = 0
+        self.ticks = 0
 
     def watch_interface(self, interface) -> None:
         self.camera = interface.camera
+
+    def wait(self, t: float) -> None:
+        """Wait for the wall clock's time of tick ``t`` (its inputs are then those that came by then, and its
+        state goes out at once: an input waits at most a tick for the state that shows it)."""
+        if self.start is None:
+            self.start = self.clock() - t / self.station.speed
+            self.station.clock_zero = self.start
+        ahead = self.start + t / self.station.speed - self.clock()
+        self.ticks += 1
+        if ahead > 0:
+            time.sleep(ahead)
+        elif -ahead > self.plan.config.dt_s / self.station.speed:
+            self.late_ticks += 1  # more than a tick behind the wall clock
 
     def __call__(self, t: float, trial: int, controller, world) -> bool:
         if trial != self.trial:
             self.trial, self.trial_start = trial, t
         if self._screen_actions():
             return True
-        if self.start is None:
-            self.start = self.clock() - t / self.station.speed
-            self.station.clock_zero = self.start
-        ahead = self.start + t / self.station.speed - self.clock()
-        if ahead > 0:
-            time.sleep(ahead)
         if t >= self.next_state:
             self.next_state = t + self.station.speed / STATE_HZ
             self.station.send(self._state(t, trial, controller, world))
@@ -441,6 +465,25 @@ class PagePacer:
                 self.station.send({"type": "resumed"})
         return False
 
+    def timing(self) -> dict:
+        """The block's timing: ticks, ticks run late, the page's round trips (p50, p99, ms, how many) and
+        frames per second (median of its once-a-second counts)."""
+        import numpy as np
+
+        trips = [m["ms"] for m in self.source.measured if m.get("what") == "round_trip" and _finite(m.get("ms"))]
+        wire = [m["ms"] for m in self.source.measured if m.get("what") == "transport" and _finite(m.get("ms"))]
+        rates = [m["fps"] for m in self.source.measured if m.get("what") == "frames" and _finite(m.get("fps"))]
+        out: dict[str, Any] = {"ticks": self.ticks, "late_ticks": self.late_ticks, "round_trips": len(trips)}
+        if trips:
+            out["round_trip_ms_p50"] = round(float(np.percentile(trips, 50)), 3)
+            out["round_trip_ms_p99"] = round(float(np.percentile(trips, 99)), 3)
+        if wire:
+            out["transport_ms_p50"] = round(float(np.percentile(wire, 50)), 3)
+            out["transport_ms_p99"] = round(float(np.percentile(wire, 99)), 3)
+        if rates:
+            out["frames_per_s"] = round(float(np.median(rates)), 1)
+        return out
+
     def _state(self, t: float, trial: int, controller, world) -> dict:
         points = joint_positions(self.plan.arm, controller.pose)
         obj = None
@@ -459,6 +502,8 @@ class PagePacer:
             "carrying": bool(world.carrying),
             "camera": None if camera is None else [camera.yaw_rad, camera.pitch_rad, camera.distance_m],
         }
+        if self.source.pings:
+            state["echo"] = self.source.pings.pop(0)
         if self.station.status is not None:
             config = self.plan.config
             self.station.status(
@@ -466,6 +511,12 @@ class PagePacer:
                 f"trial {trial}/{config.final_trial}  {t - self.trial_start:5.1f} s"
             )
         return state
+
+
+def _finite(value) -> bool:
+    import math
+
+    return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value) and value >= 0
 
 
 def announce(station: Station, say: Callable[[str], None], open_page: bool = True) -> None:

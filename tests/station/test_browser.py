@@ -134,6 +134,8 @@ def test_a_keyboard_session_driven_by_key_events(tmp_path):
     run = out["value"].run
     assert errors == [] and outside == []
     assert len(run.trials) == 2 and replays_alone(run, tmp_path)
+    timing = run.segments[-1].timing  # what the station measured, kept in the recording's segment
+    assert timing["ticks"] > 100 and timing["round_trips"] >= 4 and timing["frames_per_s"] > 0
     measured, wanted = holds(run.parts[0].events), holds(scripted.parts[0].events)
     assert [k for k, _ in measured] == [k for k, _ in wanted]  # every press arrived, in order
     # Holds are exact to the page's stamping: within two ticks (33 ms), whatever the latency.

@@ -47,10 +47,14 @@ socket.addEventListener("message", event => {
     if (!station.running) { station.running = true; screen("", ""); }
     station.last = m;
     station.received = performance.now();
+    if (m.echo !== undefined) send({ type: "measured", what: "round_trip", ms: station.received - m.echo });
     if (m.camera) station.view = m.camera;
     el("trial").textContent = `trial ${m.trial} of ${station.trials}`;
     el("clock").textContent = `${m.clock.toFixed(1)} s`;
     scene.setState(m, m.camera || station.localView);
+    station.dirty = true;
+  } else if (m.type === "pong") {
+    send({ type: "measured", what: "transport", ms: performance.now() - m.page_ms });
   } else if (m.type === "paused") {
     station.paused = true;
     screen("Paused", "Press Space to go on, or Esc again to end the session (the trials done so far are kept).");
@@ -190,14 +194,28 @@ function pollPad() {
 }
 setInterval(pollPad, 8);
 
+// Timing the station can report: a round-trip probe (page -> server -> page with the next state) four times a
+// second, and the frames drawn each second, while a block runs.
+setInterval(() => { if (station.running) send({ type: "ping", page_ms: performance.now() }); }, 250);
+let counted = 0;
+setInterval(() => {
+  if (station.running) send({ type: "measured", what: "frames", fps: station.frames - counted });
+  counted = station.frames;
+}, 1000);
+
 // The depth interface's hand positions come from a RealSense on the server, or are given here (the
 // camera frame, m): a webcam adapter or a test calls this.
 station.hand = (x, y, z) => send({ type: "hand", x, y, z, sim_t: simTime(performance.now()) });
 
+// A frame is drawn only when there is something new to show: software rendering takes a core, and a page
+// busy drawing the same picture again answers its inputs late.
 function frame() {
-  station.frames += 1;
-  if (!station.last) scene.setView(station.localView);
-  scene.draw();
+  if (station.dirty || !station.last) {
+    station.dirty = false;
+    station.frames += 1;
+    if (!station.last) scene.setView(station.localView);
+    scene.draw();
+  }
   requestAnimationFrame(frame);
 }
 requestAnimationFrame(frame);

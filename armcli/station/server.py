@@ -71,6 +71,7 @@ class Station:
         self.inbox: queue.Queue = queue.Queue()
         self.connected = threading.Event()
         self._socket: Any = None
+        self._observers: list = []
         self._loop: asyncio.AbstractEventLoop | None = None
         self._runner: Any = None
         self._requested_port = port
@@ -85,6 +86,11 @@ class Station:
     def url(self) -> str:
         """The page's address (with its token)."""
         return f"http://127.0.0.1:{self.port}/{self.token}/"
+
+    @property
+    def observer_url(self) -> str:
+        """The experimenter's read-only page (the same token; any number may watch)."""
+        return f"{self.url}observe/"
 
     @property
     def origin(self) -> str:
@@ -123,6 +129,9 @@ class Station:
         app.router.add_get("/{token}/", self._page)
         app.router.add_get("/{token}/static/{name}", self._static)
         app.router.add_get("/{token}/ws", self._websocket)
+        app.router.add_get("/{token}/observe/", self._page)
+        app.router.add_get("/{token}/observe/static/{name}", self._static)
+        app.router.add_get("/{token}/observe/ws", self._observer_socket)
         app.router.add_get("/favicon.ico", self._no_icon)
         self._runner = web.AppRunner(app, access_log=None)
         await self._runner.setup()
@@ -198,15 +207,33 @@ class Station:
             self.inbox.put((time.monotonic(), {"type": "gone"}))
         return socket
 
+    async def _observer_socket(self, request):
+        """A read-only copy of what the page is sent, for the experimenter's second screen."""
+        web, _ = _aiohttp()
+        if not self._token_ok(request):
+            return self._refuse(web, 404, "wrong token")
+        if request.headers.get("Origin") != self.origin:
+            return self._refuse(web, 403, f"another origin: {request.headers.get('Origin', '')[:80]!r}")
+        socket = web.WebSocketResponse(max_msg_size=MAX_MESSAGE, heartbeat=10.0)
+        await socket.prepare(request)
+        self._observers.append(socket)
+        try:
+            async for _ in socket:  # what an observer sends is ignored: it only watches
+                pass
+        finally:
+            self._observers.remove(socket)
+        return socket
+
     def send(self, message: dict) -> None:
-        """Send the page a message (from any thread; dropped when no page is connected)."""
-        if self._loop is None or self._socket is None:
+        """Send the page (and every observer) a message (from any thread; dropped when none is connected)."""
+        if self._loop is None or (self._socket is None and not self._observers):
             return
         text = json.dumps(message, separators=(",", ":"))
 
         async def push() -> None:
-            if self._socket is not None and not self._socket.closed:
-                await self._socket.send_str(text)
+            for socket in [self._socket, *self._observers]:
+                if socket is not None and not socket.closed:
+                    await socket.send_str(text)
 
         asyncio.run_coroutine_threadsafe(push(), self._loop)
 
@@ -526,6 +553,7 @@ def announce(station: Station, say: Callable[[str], None], open_page: bool = Tru
     import webbrowser
 
     say(f"The participant's page: {station.url}")
+    say(f"Watch it (read-only): {station.observer_url}")
     if open_page and (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
         webbrowser.open(station.url)
 

@@ -110,3 +110,25 @@ def test_an_input_during_a_pause_is_applied_at_the_tick_after_it():
     source.poll()  # during the pause: read, not yet an event
     assert source.pending == [] and len(source.unread) == 1
     assert source.events_until(3.5) == [KeyDown(3.5, "w")]
+
+
+def test_an_observer_watches_what_the_page_is_sent_and_cannot_drive_it():
+    async def watch(station: Station) -> tuple:
+        page_session, page = await _socket(station.url + "ws", station.origin)
+        seen_session, seen = await _socket(station.observer_url + "ws", station.origin)
+        _, stranger = await _socket(station.observer_url + "ws", "http://evil.example")
+        await seen.send_str('{"type": "keydown", "key": "w", "sim_t": 0}')  # ignored: it only watches
+        await asyncio.sleep(0.2)
+        station.send({"type": "state", "t": 1.0})
+        got = (await page.receive_json(timeout=5), await seen.receive_json(timeout=5))
+        for socket, session in ((page, page_session), (seen, seen_session)):
+            await socket.close()
+            await session.close()
+        return got, stranger, await _get(station.observer_url)
+
+    with Station() as station:
+        (to_page, to_observer), stranger, page_status = asyncio.run(watch(station))
+        inbox = [station.inbox.get_nowait()[1]["type"] for _ in range(station.inbox.qsize())]
+    assert to_page == to_observer == {"type": "state", "t": 1.0}
+    assert stranger == 403 and page_status == 200
+    assert "keydown" not in inbox

@@ -6,6 +6,7 @@ import { Scene } from "./scene.js";
 
 const el = id => document.getElementById(id);
 const scene = new Scene(el("view"));
+const observer = location.pathname.endsWith("/observe/");  // the experimenter's read-only copy
 const socket = new WebSocket(location.href.replace(/^http/, "ws").replace(/\/?(\?.*)?$/, "/ws"));
 const station = { block: null, interface: null, trials: 0, speed: 1, running: false, paused: false,
   last: null, received: 0, view: [0, 0.5, 2.0], localView: [0.0, 0.5, 2.0], frames: 0, closed: false };
@@ -17,7 +18,7 @@ function simTime(stamp) {
 }
 
 function send(message) {
-  if (socket.readyState === WebSocket.OPEN) socket.send(JSON.stringify(message));
+  if (!observer && socket.readyState === WebSocket.OPEN) socket.send(JSON.stringify(message));
 }
 
 function screen(title, message) {
@@ -35,7 +36,7 @@ socket.addEventListener("message", event => {
       running: false, paused: false, last: null });
     scene.setScene(m);
     el("legend").textContent = m.legend.join("\n");
-    el("block").textContent = BLOCK_NAMES[m.block] || m.block;
+    el("block").textContent = (observer ? "Observing: " : "") + (BLOCK_NAMES[m.block] || m.block);
     el("trial").textContent = "";
     el("clock").textContent = "";
     const what = m.block === "practice"

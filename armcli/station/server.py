@@ -180,12 +180,19 @@ class Station:
             return self._refuse(web, 404, f"not a file of the station: {name[:80]!r}")
         return web.Response(body=(STATIC / name).read_bytes(), content_type=BUNDLE[name], headers=_NO_STORE)
 
-    async def _websocket(self, request):
-        web, kinds = _aiohttp()
+    def _socket_refused(self, web, request):
+        """Why a WebSocket is refused (a response), or None: the token, then the page's own origin."""
         if not self._token_ok(request):
             return self._refuse(web, 404, "wrong token")
         if request.headers.get("Origin") != self.origin:
             return self._refuse(web, 403, f"another origin: {request.headers.get('Origin', '')[:80]!r}")
+        return None
+
+    async def _websocket(self, request):
+        web, kinds = _aiohttp()
+        refused = self._socket_refused(web, request)
+        if refused is not None:
+            return refused
         if self._socket is not None:
             return self._refuse(web, 409, "a page is connected already")
         socket = web.WebSocketResponse(max_msg_size=MAX_MESSAGE, heartbeat=10.0)
@@ -210,10 +217,9 @@ class Station:
     async def _observer_socket(self, request):
         """A read-only copy of what the page is sent, for the experimenter's second screen."""
         web, _ = _aiohttp()
-        if not self._token_ok(request):
-            return self._refuse(web, 404, "wrong token")
-        if request.headers.get("Origin") != self.origin:
-            return self._refuse(web, 403, f"another origin: {request.headers.get('Origin', '')[:80]!r}")
+        refused = self._socket_refused(web, request)
+        if refused is not None:
+            return refused
         socket = web.WebSocketResponse(max_msg_size=MAX_MESSAGE, heartbeat=10.0)
         await socket.prepare(request)
         self._observers.append(socket)

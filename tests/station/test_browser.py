@@ -90,6 +90,14 @@ def wait_title(page, title: str, timeout_ms: int = 20000) -> None:
     page.wait_for_function(f"document.getElementById('title').textContent === {title!r}", timeout=timeout_ms)
 
 
+def start(station: Station, page) -> None:
+    """Press Space on the block's screen and wait for its simulated time 0."""
+    wait_title(page, "Timed trials")
+    page.keyboard.press("Space")
+    while station.clock_zero is None:
+        time.sleep(0.001)
+
+
 def replays_alone(run, tmp_path) -> bool:
     path = tmp_path / "station.jsonl"
     run.write_recording(path)
@@ -114,10 +122,7 @@ def test_a_keyboard_session_driven_by_key_events(tmp_path):
     with Station() as station:
         thread, out = in_thread(lambda: station.run_block(human, "timed"))
         with station_page(station) as (page, errors, outside):
-            wait_title(page, "Timed trials")
-            page.keyboard.press("Space")
-            while station.clock_zero is None:
-                time.sleep(0.001)
+            start(station, page)
             for event in scripted.parts[0].events:  # at the scripted participant's times
                 target = station.clock_zero + event.t
                 while time.monotonic() < target:
@@ -154,10 +159,7 @@ def test_a_joystick_session_through_an_injected_gamepad(tmp_path):
     with Station() as station:
         thread, out = in_thread(lambda: station.run_block(human, "timed"))
         with station_page(station, PAD) as (page, errors, outside):
-            wait_title(page, "Timed trials")
-            page.keyboard.press("Space")
-            while station.clock_zero is None:
-                time.sleep(0.001)
+            start(station, page)
             for at, script in [
                 (0.3, "__pad.axes = [0.8, 0]"),
                 (0.8, "__pad.buttons = [false, true, false, false]"),
@@ -181,10 +183,7 @@ def test_a_depth_session_through_injected_hand_positions(tmp_path):
     with Station() as station:
         thread, out = in_thread(lambda: station.run_block(human, "timed"))
         with station_page(station) as (page, errors, outside):
-            wait_title(page, "Timed trials")
-            page.keyboard.press("Space")
-            while station.clock_zero is None:
-                time.sleep(0.001)
+            start(station, page)
             for i in range(12):
                 while time.monotonic() < station.clock_zero + 0.1 * i:
                     time.sleep(0.001)

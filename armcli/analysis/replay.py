@@ -137,6 +137,9 @@ def _scene(arm, layout) -> dict:
         "object_radius": round(1000 * layout.obj.radius_m),
         "object_height": round(1000 * layout.obj.height_m),
         "ee_radius": round(1000 * arm.end_effector_radius_m),
+        "obstacles": [
+            [round(1000 * v) for v in (o.x_m, o.z_m, o.half_x_m, o.half_z_m, o.height_m)] for o in layout.obstacles
+        ],
         "shoulder": [round(1000 * v) for v in joint_positions(arm, [0.0, 0.0, 0.0, 0.0])[1]],
     }
 

@@ -85,6 +85,12 @@ function ring(cx, y, cz, r, n) {
   }
   return out;
 }
+function box(ctx, P, x, z, hx, hz, height, color) {
+  const corners = [[x - hx, z - hz], [x + hx, z - hz], [x + hx, z + hz], [x - hx, z + hz]];
+  const base = corners.map(q => P([q[0], 0, q[1]])), top = corners.map(q => P([q[0], height, q[1]]));
+  line(ctx, base.concat([base[0]]), color, 1.5); line(ctx, top.concat([top[0]]), color, 1.5);
+  base.forEach((q, k) => line(ctx, [q, top[k]], color, 1.5));
+}
 function trialPath(i) {
   const out = [], trial = F[i].trial;
   for (let j = i; j >= 0 && F[j].trial === trial; j--) out.push(F[j].arm[4]);
@@ -98,11 +104,8 @@ function drawMain(f, i) {
     line(ctx, [P([-1000, 0, g]), P([1000, 0, g])], "#e2e2e2", 1);
   }
   const b = D.scene.bin;
-  const corners = [[b[0] - b[2], b[1] - b[3]], [b[0] + b[2], b[1] - b[3]],
-    [b[0] + b[2], b[1] + b[3]], [b[0] - b[2], b[1] + b[3]]];
-  const base = corners.map(q => P([q[0], 0, q[1]])), rim = corners.map(q => P([q[0], b[4], q[1]]));
-  line(ctx, base.concat([base[0]]), "#a86", 1.5); line(ctx, rim.concat([rim[0]]), "#a86", 1.5);
-  base.forEach((q, k) => line(ctx, [q, rim[k]], "#a86", 1.5));
+  box(ctx, P, b[0], b[1], b[2], b[3], b[4], "#a86");
+  (D.scene.obstacles || []).forEach(o => box(ctx, P, o[0], o[1], o[2], o[3], o[4], "#777"));
   const r = D.scene.object_radius, oh = D.scene.object_height;
   const obj = f.object || (f.carrying ? [f.arm[4][0], f.arm[4][1] - D.scene.ee_radius - oh / 2, f.arm[4][2]] : null);
   if (obj) {
@@ -124,9 +127,11 @@ function drawPlane(id, f, i, axes, label) {
   const s = w / 2400, P = p => [w / 2 + s * p[axes[0]], axes[1] === 1 ? h - 12 - s * p[1] : h / 2 - s * p[axes[1]]];
   ctx.fillStyle = "#666"; ctx.fillText(label, 6, 14);
   const b = D.scene.bin;
+  const outline = (x, z, hx, hz, color) => line(ctx, [P([x - hx, 0, z - hz]), P([x + hx, 0, z - hz]),
+    P([x + hx, 0, z + hz]), P([x - hx, 0, z + hz]), P([x - hx, 0, z - hz])], color, 1.5);
   if (axes[1] === 2) {
-    line(ctx, [P([b[0] - b[2], 0, b[1] - b[3]]), P([b[0] + b[2], 0, b[1] - b[3]]), P([b[0] + b[2], 0, b[1] + b[3]]),
-      P([b[0] - b[2], 0, b[1] + b[3]]), P([b[0] - b[2], 0, b[1] - b[3]])], "#a86", 1.5);
+    outline(b[0], b[1], b[2], b[3], "#a86");
+    (D.scene.obstacles || []).forEach(o => outline(o[0], o[1], o[2], o[3], "#777"));
   } else {
     line(ctx, [P([-1200, 0, 0]), P([1200, 0, 0])], "#ccc", 1);
   }

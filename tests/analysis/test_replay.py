@@ -184,3 +184,13 @@ def test_the_report_links_a_replay_page_per_session_and_draws_the_trajectories(t
     assert (report / "trajectories.png").stat().st_size > 10_000
     assert "End-effector paths from the top" in page
     assert "](replays/P01-depth-task1.html)" in (report / "report.md").read_text()
+
+
+def test_the_replay_shows_the_worlds_obstacles():
+    """The page's scene holds every obstacle of the world the session ran in (mm), as the station draws them."""
+    from armcli.formats.toml_files import load_world
+
+    obstacles = [
+        [round(1000 * v) for v in (o.x_m, o.z_m, o.half_x_m, o.half_z_m, o.height_m)] for o in load_world().obstacles
+    ]
+    assert obstacles and frames_of(fps=5.0)["scene"]["obstacles"] == obstacles

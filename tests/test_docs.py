@@ -49,10 +49,21 @@ def test_the_readme_is_an_entry_page():
     assert readme.splitlines()[3].startswith("make demo") and readme.splitlines()[4].startswith("make test")
 
 
-@pytest.mark.parametrize("page", ["README.md", "CONTRIBUTING.md", *sorted(os.listdir(ROOT / "docs"))])
+def broken_links(path) -> list[str]:
+    """The local links of a markdown page whose target does not exist."""
+    targets = re.findall(r"\]\(([^)#:]+)(?:#[^)]*)?\)", path.read_text(encoding="utf-8"))
+    return [target for target in targets if not (path.parent / target).exists()]
+
+
+@pytest.mark.parametrize(
+    "page", ["README.md", "CONTRIBUTING.md", *sorted(p for p in os.listdir(DOCS) if p.endswith(".md"))]
+)
 def test_every_link_to_a_page_resolves(page):
     path = ROOT / page if (ROOT / page).exists() else DOCS / page
-    if path.suffix != ".md":
-        return
-    for target in re.findall(r"\]\(([^)#:]+)(?:#[^)]*)?\)", path.read_text(encoding="utf-8")):
-        assert (path.parent / target).exists(), f"{page} links to {target}, which does not exist"
+    assert broken_links(path) == []
+
+
+def test_the_link_check_can_fail(tmp_path):
+    page = tmp_path / "page.md"
+    page.write_text("[there](there.md) and [here](page.md#top) and [web](https://example.org)\n")
+    assert broken_links(page) == ["there.md"]

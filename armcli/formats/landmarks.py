@@ -10,7 +10,7 @@ import json
 from pathlib import Path
 
 from armcli.errors import FormatError
-from armcli.formats.toml_files import is_number
+from armcli.formats.fields import is_number
 
 
 def _no_constant(name: str):

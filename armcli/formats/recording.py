@@ -140,22 +140,21 @@ def config_from_header(header: dict, segment: int = 0, **changes) -> SessionConf
     return dataclasses.replace(config, **changes) if changes else config
 
 
-def session_header(result: SessionResult, segment: Segment | None = None) -> dict:
-    """The recording header of a session that ran, as one segment (default: scripted if it had a scripted
-    participant, else a recording's replay)."""
-    if segment is None:
-        config = result.config
-        if result.params is not None:
-            segment = Segment(
-                "scripted",
-                "scripted participant",
-                config.first_trial,
-                len(result.trials),
-                participant_params=result.params.as_dict(),
-                speech_listener=result.listener,
-            )
-        else:
-            segment = Segment("recorded", "recording", config.first_trial, len(result.trials))
+def session_header(result: SessionResult) -> dict:
+    """The recording header of a session that ran, as one segment: scripted if it had a scripted
+    participant, else a recording's replay."""
+    config = result.config
+    if result.params is not None:
+        segment = Segment(
+            "scripted",
+            "scripted participant",
+            config.first_trial,
+            len(result.trials),
+            participant_params=result.params.as_dict(),
+            speech_listener=result.listener,
+        )
+    else:
+        segment = Segment("recorded", "recording", config.first_trial, len(result.trials))
     return recording_header(result.arm, result.layout, result.config, result.settings, [segment])
 
 

@@ -16,8 +16,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from armcli.errors import ArmSpecError, FormatError
-from armcli.formats.fields import Fields, is_whole
-from armcli.formats.fields import is_number as is_number
+from armcli.formats.fields import Fields, is_number, is_whole
 from armcli.kinematics import ArmSpec
 
 if TYPE_CHECKING:
@@ -161,7 +160,7 @@ def check_type(value: Any, kind: type) -> bool:
     if kind is float:
         return is_number(value)
     if kind is int:
-        return type(value) is int and -(2**63) <= value < 2**63
+        return is_whole(value)
     return isinstance(value, kind)
 
 

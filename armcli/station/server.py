@@ -442,7 +442,7 @@ class PagePacer:
         self.trial, self.trial_start = 0, 0.0
         self.camera = None
         self.ended: str | None = None
-        self.paused = False
+        self.paused, self.paused_at = False, 0.0
         self.late_ticks = 0
         self.ticks = 0
 
@@ -487,13 +487,12 @@ class PagePacer:
                 self.ended = "escape"
                 return True
             if action == "escape":
-                self.paused, paused_at = True, self.clock()
+                self.paused, self.paused_at = True, self.clock()
                 self.station.send({"type": "paused"})
-                self._paused_at = paused_at
             elif action == "space" and self.paused:
                 self.paused = False
                 if self.start is not None:
-                    self.start += self.clock() - self._paused_at  # the pause takes no simulated time
+                    self.start += self.clock() - self.paused_at  # the pause takes no simulated time
                     self.station.clock_zero = self.start
                 self.station.send({"type": "resumed"})
         return False

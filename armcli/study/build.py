@@ -147,11 +147,10 @@ class SessionRun:
             **more,
         )
 
-    def write_recording(self, path: str | os.PathLike, extra: dict | None = None) -> None:
-        """Write the session's recording (every segment) atomically; ``extra`` adds header fields."""
-        header = {**self.header(), **(extra or {})}
+    def write_recording(self, path: str | os.PathLike) -> None:
+        """Write the session's recording (every segment) atomically."""
         pairs = [(part.events, part.camera) for part in self.parts]
-        write_recording(path, header, pairs[-1][0], pairs[-1][1], earlier=pairs[:-1])
+        write_recording(path, self.header(), pairs[-1][0], pairs[-1][1], earlier=pairs[:-1])
 
 
 def _resolve(value, loader, kind: type):

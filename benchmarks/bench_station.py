@@ -4,9 +4,11 @@ headless Chromium (software WebGL, loopback only, 1x real time), and the timing 
 Run with ``make bench`` (it needs Debian's chromium; without it the script says so and passes nothing).
 Printed: ticks, ticks run late (more than a tick behind the wall clock), the page's input-to-state round
 trip (a probe sent by the page, answered with the next state: at most a tick's wait plus the transport)
-as median and 99th percentile, and the page's frames per second. Targets, as ratios to the run's own tick
-period so that a busy host does not decide them: no tick run late, and the round trip's 99th percentile
-within 1.5 tick periods (an input reaches the state the next tick draws).
+as median and 99th percentile, each input's way from the page to armcli (its own time stamp to its arrival)
+and how many came later than the input lag (applied a tick or more after they happened), and the page's
+frames per second. Targets, as ratios to the run's own tick period or counts, so that a busy host does not
+decide them: no tick run late, no input later than the default input lag, and the round trip's 99th
+percentile within 1.5 tick periods (an input reaches the state the next tick draws).
 """
 
 from __future__ import annotations
@@ -83,10 +85,20 @@ def main() -> int:
         f"{timing.get('transport_ms_p50', nan):>11.2f} {timing.get('transport_ms_p99', nan):>9.2f} "
         f"{timing.get('frames_per_s', nan):>9.1f}"
     )
+    print(
+        f"inputs {timing['inputs']}, page to armcli p50/p99 {timing.get('input_delay_ms_p50', nan):.2f}/"
+        f"{timing.get('input_delay_ms_p99', nan):.2f} ms, {timing['late_inputs']} later than the input lag "
+        f"({timing['input_lag_ms']:g} ms)"
+    )
     p99 = timing.get("round_trip_ms_p99", float("inf"))
     return print_checks(
         [
             (f"ticks run late: {timing['late_ticks']} of {timing['ticks']} (target 0)", timing["late_ticks"] == 0),
+            (
+                f"inputs later than the input lag: {timing['late_inputs']} of {timing['inputs']} (target 0: each "
+                "applied at the tick it happened at)",
+                timing["late_inputs"] == 0,
+            ),
             (
                 f"input-to-state round trip p99 {p99:.2f} ms = {p99 / tick_ms:.2f} tick periods (target <= 1.5)",
                 p99 <= 1.5 * tick_ms,

@@ -339,7 +339,7 @@ def cases() -> list[Case]:
         "array": ("[1, 2]\n", "expected a JSON object"),
         "deep-json": ("[" * 100000 + "]" * 100000 + "\n", "JSON nested too deep"),
         "format": (recording(head=header(format="other")), "not an armcli recording"),
-        "version": (recording(head=header(version=3)), "schema version"),
+        "version": (recording(head=header(version=4)), "schema version"),
         "settings-broken": (recording(head=header(settings={"step_m": -1})), "header 'settings'"),
         "settings-missing": (recording(head={k: v for k, v in header().items() if k != "settings"}), "'settings'"),
         "segments-empty": (recording(head=header(segments=[])), "lists no segment"),

@@ -170,14 +170,14 @@ def play_in_terminal(recording: Path, speed: float, settings: Path | None = None
     return f"{recording}: {len(run.trials)} trial(s) replayed, {done} succeeded, at {speed:g}x"
 
 
-def run_in_browser(plan: SessionPlan, port: int = 0) -> LiveOutcome:
+def run_in_browser(plan: SessionPlan, port: int = 0, input_lag_ms: float | None = None) -> LiveOutcome:
     """A live session on the participant's station (a page served on 127.0.0.1): the address is printed for
     the experimenter, with a one-line status while the session runs."""
     import sys
 
     from armcli.station.server import Station, announce, status_printer
 
-    with Station(port=port, status=status_printer(sys.stderr)) as station:
+    with Station(port=port, status=status_printer(sys.stderr), **_lag(input_lag_ms)) as station:
         announce(station, lambda line: print(line, file=sys.stderr, flush=True))
         outcome = station.run_block(plan, "timed")
         print(file=sys.stderr)
@@ -187,11 +187,17 @@ def run_in_browser(plan: SessionPlan, port: int = 0) -> LiveOutcome:
     return LiveOutcome(outcome.run, lost_at, None, False)
 
 
-def run_prepared(plan: SessionPlan, live: bool, browser: bool = False, port: int = 0):
+def _lag(input_lag_ms: float | None) -> dict:
+    return {} if input_lag_ms is None else {"input_lag_ms": input_lag_ms}
+
+
+def run_prepared(
+    plan: SessionPlan, live: bool, browser: bool = False, port: int = 0, input_lag_ms: float | None = None
+):
     """Run a prepared plan: live in this terminal or on the browser station (returns the run and the live
     outcome), or with a progress bar (the run and None)."""
     if live and browser:
-        outcome = run_in_browser(plan, port)
+        outcome = run_in_browser(plan, port, input_lag_ms)
         return outcome.run, outcome
     if live:
         from armcli.cli.live import run_live
@@ -206,7 +212,7 @@ def run_prepared(plan: SessionPlan, live: bool, browser: bool = False, port: int
 
 
 @contextlib.contextmanager
-def station_runner(browser: bool, port: int = 0):
+def station_runner(browser: bool, port: int = 0, input_lag_ms: float | None = None):
     """With ``browser``, the station for ``study record``: (its live runner, its questionnaires), the page
     served while the context lasts and its address printed; otherwise (None, None)."""
     if not browser:
@@ -216,7 +222,7 @@ def station_runner(browser: bool, port: int = 0):
 
     from armcli.station.server import Station, announce, live_runner, status_printer
 
-    with Station(port=port, status=status_printer(sys.stderr)) as station:
+    with Station(port=port, status=status_printer(sys.stderr), **_lag(input_lag_ms)) as station:
         announce(station, lambda line: print(line, file=sys.stderr, flush=True))
         yield live_runner(station), station.ask
         print(file=sys.stderr)

@@ -63,6 +63,14 @@ WorldOption = Annotated[
         "--world", help="World file (TOML). Default: the shipped data/worlds/default.toml.", show_default=False
     ),
 ]
+InputLagOption = Annotated[
+    float,
+    typer.Option(
+        "--input-lag-ms",
+        help="With --browser: how long after its time a tick is computed, ms; an input that reaches armcli "
+        "within it is applied at the very tick it happened at (the session's timing counts the late ones).",
+    ),
+]
 JsonOption = Annotated[bool, typer.Option("--json", help="Print one JSON object instead of a table.")]
 InterfaceOption = Annotated[str, typer.Option("--interface", "-i", help="keyboard, joystick or depth.")]
 TaskOption = Annotated[int, typer.Option("--task", help="1: reach and grab; 2: pick and drop.")]

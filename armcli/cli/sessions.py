@@ -11,6 +11,7 @@ import typer
 
 from armcli.cli.options import (
     ArmOption,
+    InputLagOption,
     InterfaceOption,
     JsonOption,
     ParticipantOption,
@@ -24,6 +25,7 @@ from armcli.cli.options import (
     user_errors,
 )
 from armcli.errors import ArmcliError
+from armcli.station.protocol import DEFAULT_INPUT_LAG_MS
 
 SOLVE_SETTINGS = {"ignore_unknown_options": True}
 
@@ -166,6 +168,7 @@ def session(
     live: SessionLiveOption = False,
     browser: SessionBrowserOption = False,
     port: SessionPortOption = 0,
+    input_lag_ms: InputLagOption = DEFAULT_INPUT_LAG_MS,
     speech_audio: SessionSpeechAudioOption = False,
     audio_anywhere: SessionAudioAnywhereOption = False,
 ) -> None:
@@ -194,7 +197,7 @@ def session(
         )
         if browser and not live:
             raise ArmcliError("--browser is the live view of --live")
-        run, outcome = run_prepared(plan, live, browser, port)
+        run, outcome = run_prepared(plan, live, browser, port, input_lag_ms)
         finish_session(run, out, save_recording)
     if outcome is not None and (outcome.lost_at is not None or outcome.interrupted):
         saved = [str(p) for p in (out, save_recording) if p is not None]

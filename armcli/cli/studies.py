@@ -9,6 +9,7 @@ import typer
 
 from armcli.cli.options import (
     EngineOption,
+    InputLagOption,
     SchedulerOption,
     StudyDir,
     fail,
@@ -16,6 +17,7 @@ from armcli.cli.options import (
     user_errors,
     whole_numbers,
 )
+from armcli.station.protocol import DEFAULT_INPUT_LAG_MS
 
 
 @study_app.command("run")
@@ -145,6 +147,7 @@ def study_record(
         ),
     ] = False,
     port: Annotated[int, typer.Option("--port", help="With --browser: the port on 127.0.0.1 (0: any).")] = 0,
+    input_lag_ms: InputLagOption = DEFAULT_INPUT_LAG_MS,
 ) -> None:
     """Run the participant's next condition live (practice trials first if study.toml asks) with the study's
     arm, world, settings, seed and time limit, and file it into sessions/ (a session stopped early is kept,
@@ -154,7 +157,7 @@ def study_record(
 
     if browser and source is not None:
         raise fail("--browser is for a live session; --input rehearses one without a device")
-    with user_errors(), station_runner(browser, port) as (on_station, ask):
+    with user_errors(), station_runner(browser, port, input_lag_ms) as (on_station, ask):
         summary, interrupted = record_participant(
             folder,
             participant,

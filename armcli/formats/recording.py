@@ -29,8 +29,13 @@ from armcli.vision.gestures import GESTURES
 RECORDING_FORMAT = "armcli.recording"
 #: Version 2 keeps the interface settings, the practice counts, armcli's version and the segments (who made
 #: which trials) in the header; a continued session's later segments follow a ``segment`` line.
-RECORDING_VERSION = 2
-READABLE_VERSIONS = (1, 2)
+#: Version 3 adds, on the input events of a live device that stamps its own (the station's page), when the
+#: input happened (``happened_t``) and when it reached armcli (``arrived_t``) beside ``t``, the tick it was
+#: applied at. A recording is written as version 2 unless it holds such times.
+RECORDING_VERSION = 3
+READABLE_VERSIONS = (1, 2, 3)
+#: The optional fields of a version-3 input event: its device's times, s.
+INPUT_TIME_FIELDS = ("happened_t", "arrived_t")
 #: Event fields and their types, by event type. ``camera`` lines are logged state, skipped on replay.
 _EVENT_FIELDS: dict[str, dict[str, type]] = {
     "key_down": {"key": str},
@@ -158,33 +163,48 @@ def session_header(result: SessionResult) -> dict:
     return recording_header(result.arm, result.layout, result.config, result.settings, [segment])
 
 
-def event_to_json(event) -> str:
-    """One input event as a JSON line (without the newline)."""
+def event_to_json(event, times: tuple | None = None) -> str:
+    """One input event as a JSON line (without the newline); ``times``: its device's (happened_t, arrived_t)."""
     data: dict[str, Any] = {"t": event.t, "type": event.type}
     for name in _EVENT_FIELDS[event.type]:
         value = getattr(event, name)
         data[name] = [list(p) for p in value] if name == "landmarks" else value
+    if times is not None:
+        data.update(zip(INPUT_TIME_FIELDS, (round(float(v), 6) for v in times)))
     return json.dumps(data, allow_nan=False, separators=(",", ":"))
 
 
 def write_recording(
-    path: str | os.PathLike, header: dict, events: list, camera: list | tuple = (), earlier: list | tuple = ()
+    path: str | os.PathLike,
+    header: dict,
+    events: list,
+    camera: list | tuple = (),
+    earlier: list | tuple = (),
+    input_times: list | None = None,
 ) -> None:
     """Write a recording atomically: the header line, then the events (and camera poses) in time order.
 
     ``earlier`` holds the events and camera poses of a continued session's earlier segments, as
-    ``(events, camera)`` pairs: each segment's lines come in turn, every later one after a ``segment`` line
-    (its times start again from 0). A path ending in ``.gz`` is written gzip-compressed (with no time stamp,
-    so equal recordings give equal bytes).
+    ``(events, camera)`` or ``(events, camera, input_times)``: each segment's lines come in turn, every
+    later one after a ``segment`` line (its times start again from 0). ``input_times``: the device's
+    (happened_t, arrived_t) of each event, in step with ``events``, or None. A path ending in ``.gz`` is
+    written gzip-compressed (with no time stamp, so equal recordings give equal bytes).
     """
-    parts = [*earlier, (events, camera)]
+    parts = [(*part, None)[:3] for part in earlier] + [(events, camera, input_times)]
     if len(parts) != len(header.get("segments", [None])):
         raise ValueError(f"{len(parts)} segments of events for a header that lists {len(header['segments'])}")
+    for part_events, _, times in parts:
+        if times is not None and len(times) != len(part_events):
+            raise ValueError(f"{len(times)} input times for {len(part_events)} events")
+    if any(times is not None for _, _, times in parts):
+        header = {**header, "version": 3}
+    elif header.get("version") == 3:
+        header = {**header, "version": 2}  # nothing of version 3's: readable by an armcli that reads 2
     lines = [json.dumps(header, allow_nan=False, sort_keys=False)]
-    for index, (part_events, part_camera) in enumerate(parts):
+    for index, (part_events, part_camera, times) in enumerate(parts):
         if index:
             lines.append(json.dumps({"t": 0.0, "type": "segment", "segment": index + 1}))
-        lines += _segment_lines(part_events, part_camera)
+        lines += _segment_lines(part_events, part_camera, times)
     text = "\n".join(lines) + "\n"
     if str(path).endswith(".gz"):
         with atomic_write(path, "wb") as handle:
@@ -195,10 +215,14 @@ def write_recording(
             handle.write(text)
 
 
-def _segment_lines(events: list, camera: list | tuple) -> list[str]:
+def _segment_lines(events: list, camera: list | tuple, times: list | None = None) -> list[str]:
     cam = [{"t": c[0], "type": "camera", "yaw_rad": c[1], "pitch_rad": c[2], "distance_m": c[3]} for c in camera]
     merged = sorted([(e.t, 0, i) for i, e in enumerate(events)] + [(c["t"], 1, i) for i, c in enumerate(cam)])
-    return [event_to_json(events[i]) if kind == 0 else json.dumps(cam[i], allow_nan=False) for _, kind, i in merged]
+    stamps = times if times is not None else [None] * len(events)
+    return [
+        event_to_json(events[i], stamps[i]) if kind == 0 else json.dumps(cam[i], allow_nan=False)
+        for _, kind, i in merged
+    ]
 
 
 #: The most a recording may hold once decompressed, and the longest line, in bytes (a 15-trial session is
@@ -333,7 +357,7 @@ def check_header(header: dict, path: Path | str, interface: str | None = None) -
             f"{path}:1: schema version {header.get('version')!r}; armcli reads versions "
             f"{', '.join(map(str, READABLE_VERSIONS))}"
         )
-    for name, expected in {**_HEADER_FIELDS, **(_HEADER_FIELDS_V2 if header["version"] == 2 else {})}.items():
+    for name, expected in {**_HEADER_FIELDS, **(_HEADER_FIELDS_V2 if header["version"] >= 2 else {})}.items():
         if not check_type(header.get(name), expected):
             raise RecordingError(f"{path}:1: header field '{name}' missing or not a {expected.__name__}")
     if header["interface"] not in INTERFACE_EVENTS:
@@ -379,11 +403,22 @@ def header_settings(header: dict, source: str):
 def read_recording_segments(path: str | os.PathLike, interface: str | None = None) -> tuple[dict, list[list]]:
     """Read and validate a recording of one or more segments; returns (header, each segment's input events
     in order). The errors are :func:`read_recording`'s; a version-1 header comes in version 2's shape."""
+    header, parts, _ = read_recording_timed(path, interface)
+    return header, parts
+
+
+def read_recording_timed(
+    path: str | os.PathLike, interface: str | None = None
+) -> tuple[dict, list[list], list[list | None]]:
+    """:func:`read_recording_segments`, with each segment's input times: a list of (happened_t, arrived_t)
+    in step with its events, or None for a segment whose events carry none (every version before 3)."""
     path = Path(path)
     lines = _lines(path)
     header = check_header(_parse(path, 1, lines[0]), path, interface)
     allowed = INTERFACE_EVENTS[header["interface"]]
+    timed = header["version"] >= 3
     parts: list[list] = [[]]
+    times: list[list] = [[]]
     last_t = 0.0
     for number, line in enumerate(lines[1:], start=2):
         data = _parse(path, number, line)
@@ -391,17 +426,38 @@ def read_recording_segments(path: str | os.PathLike, interface: str | None = Non
             if data != {"t": 0.0, "type": "segment", "segment": len(parts) + 1}:
                 raise RecordingError(f"{path}:{number}: expected segment {len(parts) + 1}'s line, got {line[:80]}")
             parts.append([])
+            times.append([])
             last_t = 0.0
             continue
+        stamps = _input_times(path, number, data) if timed else None
         event = _event(path, number, data, allowed, header["interface"], last_t)
         last_t = data["t"]
         if event is not None:
             parts[-1].append(event)
+            times[-1].append(stamps)
     if len(parts) != len(header["segments"]):
         raise RecordingError(
             f"{path}: holds {len(parts)} segment(s) of events; its header lists {len(header['segments'])}"
         )
-    return header, parts
+    return header, parts, [None if any(s is None for s in part) or not part else part for part in times]
+
+
+def _input_times(path: Path, number: int, data: dict) -> tuple[float, float] | None:
+    """A version-3 event's (happened_t, arrived_t), taken off ``data``; None when it has neither."""
+    given = [name in data for name in INPUT_TIME_FIELDS]
+    if not any(given):
+        return None
+    if not all(given):
+        missing = INPUT_TIME_FIELDS[given.index(False)]
+        raise RecordingError(f"{path}:{number}: an event with input times needs both; '{missing}' is missing")
+    values = [data.pop(name) for name in INPUT_TIME_FIELDS]
+    for name, value in zip(INPUT_TIME_FIELDS, values):
+        if not check_type(value, float) or value < 0:
+            raise RecordingError(f"{path}:{number}: '{name}' must be a finite time >= 0, got {value!r}")
+    happened, arrived = (float(v) for v in values)
+    if happened > arrived:
+        raise RecordingError(f"{path}:{number}: happened_t {happened} is after arrived_t {arrived}")
+    return happened, arrived
 
 
 def _event(path: Path, number: int, data: dict, allowed: set, interface: str, last_t: float):

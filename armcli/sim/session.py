@@ -105,6 +105,9 @@ class SessionResult:
         (a pick that touched nothing), collisions and landings, s.
     settings : interface settings
         The interface's settings the session ran with (a recording's header keeps them by value).
+    input_times : list of (happened_t, arrived_t), or None
+        A live device's own times for each of ``events`` (in step with it), s: when the input happened by the
+        device's clock and when it reached armcli; each event's ``t`` is the tick it was applied at.
     """
 
     config: SessionConfig
@@ -118,6 +121,7 @@ class SessionResult:
     listener: dict | None = None
     moments: list = field(default_factory=list)
     settings: Any = None
+    input_times: list | None = None
 
 
 class EventSource(Protocol):

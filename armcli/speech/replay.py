@@ -7,7 +7,7 @@ from pathlib import Path
 
 from armcli.errors import SpeechError
 from armcli.events import Speech, SpeechAudio
-from armcli.formats.recording import read_recording, read_recording_segments
+from armcli.formats.recording import read_recording, read_recording_timed
 from armcli.speech.audio import read_wav
 from armcli.speech.recognizer import Recognizer
 
@@ -70,8 +70,12 @@ def read_replay(
 
 def read_replay_segments(
     path: str | os.PathLike, interface: str | None = None, audio_anywhere: bool = False
-) -> tuple[dict, list[list]]:
-    """:func:`read_replay` for a recording of one or more segments: (header, each segment's events)."""
-    header, parts = read_recording_segments(path, interface)
+) -> tuple[dict, list[list], list[list | None]]:
+    """:func:`read_replay` for a recording of one or more segments: (header, each segment's events, each
+    segment's input times as :func:`~armcli.formats.recording.read_recording_timed` gives them; None where
+    recognising its audio changed its events)."""
+    header, parts, times = read_recording_timed(path, interface)
     folder, name = Path(path).parent, str(path)
-    return header, [resolve_speech_audio(events, folder, name, audio_anywhere=audio_anywhere) for events in parts]
+    resolved = [resolve_speech_audio(events, folder, name, audio_anywhere=audio_anywhere) for events in parts]
+    times = [None if t is None or len(r) != len(t) else t for r, t in zip(resolved, times)]
+    return header, resolved, times

@@ -2,20 +2,27 @@
 
 The page sends one JSON object per input: a key's ``keydown``/``keyup`` (its ``key`` as the browser names
 it; auto-repeats are dropped by the page), a gamepad's state (``axes`` and ``buttons``, as the Gamepad API
-gives them), a hand position (``hand``: x, y, z in the camera frame, m), or a screen action (``space``,
-``escape``). Each input carries ``sim_t``: the simulation time at which it happened, which the page
-estimates from the last state it was sent and the event's own time stamp, so that a key held for 0.4 s
-is held for 0.4 s of simulation whatever the network's delay.
+gives them), a hand position (``hand``: x, y, z in the camera frame, m), a hand's gesture (``gesture``:
+one of :data:`~armcli.vision.gestures.GESTURES`), or a screen action (``space``, ``escape``). Each input
+carries ``page_ms``: when it happened on the page's own clock (the event's ``timeStamp``, the gamepad's
+``timestamp``, a camera frame's capture time; ``performance.now()`` time, ms). :class:`PageClock` turns
+that into the server's clock, from the messages' arrival times alone, so a key held for 0.4 s is held for
+0.4 s of simulation whatever the network's or the page's delay.
 
 Examples
 --------
 >>> from armcli.interfaces import JoystickSettings
 >>> reader = PageInput(JoystickSettings())
->>> reader.events({"type": "keydown", "key": "ArrowUp", "sim_t": 1.0}, now_s=1.0)
+>>> reader.events({"type": "keydown", "key": "ArrowUp", "page_ms": 1000.0}, 1.0)
 [KeyDown(t=1.0, key='up')]
->>> reader.events({"type": "gamepad", "axes": [0.5, -1.0], "buttons": [False, True, False, False], "sim_t": 2.0},
-...               now_s=2.0)
+>>> reader.events({"type": "gamepad", "axes": [0.5, -1.0], "buttons": [False, True, False, False],
+...                "page_ms": 2000.0}, 2.0)
 [JoyAxis(t=2.0, axis='x', value=0.5), JoyAxis(t=2.0, axis='y', value=1.0), JoyButton(t=2.0, button=2, pressed=True)]
+>>> clock = PageClock()
+>>> clock.heard(page_ms=5000.0, arrived_s=105.0004)  # the page's clock runs 100 s behind, plus the wire
+>>> clock.heard(page_ms=5250.0, arrived_s=105.2502)
+>>> round(clock.server_s(5100.0), 4)
+105.1002
 """
 
 from __future__ import annotations
@@ -24,7 +31,8 @@ import math
 from typing import Any
 
 from armcli.errors import ArmcliError
-from armcli.events import HandSample, JoyAxis, JoyButton, KeyDown, KeyUp
+from armcli.events import Gesture, HandSample, JoyAxis, JoyButton, KeyDown, KeyUp
+from armcli.vision.gestures import GESTURES
 
 #: Browser key names (``KeyboardEvent.key``) of the named keys armcli's interfaces use.
 BROWSER_KEYS = {
@@ -37,6 +45,12 @@ BROWSER_KEYS = {
 }
 #: The screen actions the page may send.
 ACTIONS = ("space", "escape", "ready")
+#: How long after its time a tick is computed by default, ms (the station's ``input_lag_ms``). Every frame the
+#: participant sees is that much later, so it is kept small: a page drawn by a GPU gets its inputs to armcli
+#: in a few ms; one drawn in software at 640x400 took 10 ms (median) and 34 ms (p99) in
+#: ``benchmarks/bench_station``, 4 of 98 inputs later than 25 ms. A late input is applied at the next tick,
+#: and the recording keeps when it happened, so nothing is lost; a lab whose timing shows late inputs raises it.
+DEFAULT_INPUT_LAG_MS = 25.0
 #: The most a message may hold, in characters: an input is a few dozen.
 MAX_MESSAGE = 4096
 
@@ -55,13 +69,35 @@ def key_name(key: Any) -> str | None:
     return key.lower() if len(key) == 1 and key.isprintable() and key != " " else None
 
 
-def _time(message: dict, now_s: float) -> float:
-    """When the input happened, in simulation time: the page's estimate, never before ``now_s`` (an input
-    cannot be applied in the past) nor later than a second ahead (a page whose clock ran away)."""
-    stamp = message.get("sim_t")
+def page_ms(message: dict) -> float:
+    """When an input happened on the page's clock (``page_ms``, ms), checked finite."""
+    stamp = message.get("page_ms")
     if isinstance(stamp, bool) or not isinstance(stamp, (int, float)) or not math.isfinite(stamp):
-        raise ProtocolError(f"an input needs a finite sim_t, got {stamp!r}")
-    return min(max(float(stamp), now_s), now_s + 1.0)
+        raise ProtocolError(f"an input needs a finite page_ms, got {stamp!r}")
+    return float(stamp)
+
+
+class PageClock:
+    """The page's clock (``performance.now()``, ms) on the server's (s), from messages stamped on the page
+    and the times they arrived: each arrival minus its stamp is the clocks' offset plus that message's
+    delay, so the least of them is the offset plus the least delay (on loopback, well under a
+    millisecond). It only gets better with every message, and needs no message of its own.
+    """
+
+    def __init__(self) -> None:
+        self.offset_s: float | None = None
+
+    def heard(self, page_ms: float, arrived_s: float) -> None:
+        """A message stamped ``page_ms`` on the page arrived at ``arrived_s`` on the server's clock."""
+        sample = arrived_s - page_ms / 1000.0
+        if self.offset_s is None or sample < self.offset_s:
+            self.offset_s = sample
+
+    def server_s(self, page_ms: float) -> float:
+        """The server's time of a page time (no message heard yet: a ValueError)."""
+        if self.offset_s is None:
+            raise ValueError("the page's clock is not known before its first message")
+        return page_ms / 1000.0 + self.offset_s
 
 
 class PageInput:
@@ -73,8 +109,11 @@ class PageInput:
         self.buttons: list[bool] = [False] * 4
         self.axes = [0.0, 0.0]
 
-    def events(self, message: Any, now_s: float) -> list:
-        """The input events of one message (``now_s``: the simulation's time when it arrived)."""
+    def events(self, message: Any, t: float) -> list:
+        """The input events of one message, stamped ``t`` (the caller's simulation time of the message:
+        :meth:`PageSource.events_until <armcli.station.server.PageSource.events_until>` gives it from
+        ``page_ms``). A message of an unknown type, or with values no device gives, raises
+        :class:`ProtocolError`."""
         if not isinstance(message, dict):
             raise ProtocolError("a message must be a JSON object")
         kind = message.get("type")
@@ -82,16 +121,19 @@ class PageInput:
             name = key_name(message.get("key"))
             if name is None:
                 return []
-            return [(KeyDown if kind == "keydown" else KeyUp)(_time(message, now_s), name)]
+            return [(KeyDown if kind == "keydown" else KeyUp)(t, name)]
         if kind == "gamepad":
-            return self._gamepad(message, _time(message, now_s))
+            return self._gamepad(message, t)
         if kind == "hand":
-            t = _time(message, now_s)
             values: list[Any] = [message.get(a) for a in ("x", "y", "z")]
             if not all(isinstance(v, (int, float)) and not isinstance(v, bool) and abs(v) <= 10 for v in values):
                 raise ProtocolError("a hand position needs x, y and z within 10 m of the camera")
             x, y, z = (float(v) for v in values)
             return [HandSample(t, x, y, z)]
+        if kind == "gesture":
+            if message.get("name") not in GESTURES:
+                raise ProtocolError(f"a gesture is one of {', '.join(GESTURES)}")
+            return [Gesture(t, message["name"])]
         raise ProtocolError(f"unknown message type {kind!r}")
 
     def _gamepad(self, message: dict, t: float) -> list:

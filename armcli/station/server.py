@@ -26,7 +26,15 @@ from typing import Any
 
 from armcli.errors import ArmcliError, DeviceError
 from armcli.kinematics import joint_positions
-from armcli.station.protocol import ACTIONS, MAX_MESSAGE, PageInput, ProtocolError
+from armcli.station.protocol import (
+    ACTIONS,
+    DEFAULT_INPUT_LAG_MS,
+    MAX_MESSAGE,
+    PageClock,
+    PageInput,
+    ProtocolError,
+    page_ms,
+)
 
 STATIC = Path(__file__).resolve().parent / "static"
 #: The files the static route serves (name -> content type); any other path is refused.
@@ -61,12 +69,26 @@ class Station:
         (test-only: a person cannot act at another speed than their own).
     status : callable, optional
         Called with a one-line status (participant, interface, block, trial, clock) for the experimenter.
+    input_lag_ms : float
+        How long after its wall-clock time a tick is computed, ms: an input that reaches armcli within it is
+        applied at the very tick it happened at, a later one at the tick being computed (counted in the
+        timing as a late input). It delays what the page shows by as much. The default covers loopback with
+        a page that renders in software; a lab whose timing shows late inputs raises it.
     """
 
-    def __init__(self, port: int = 0, speed: float = 1.0, status: Callable[[str], None] | None = None) -> None:
+    def __init__(
+        self,
+        port: int = 0,
+        speed: float = 1.0,
+        status: Callable[[str], None] | None = None,
+        input_lag_ms: float = DEFAULT_INPUT_LAG_MS,
+    ) -> None:
         if not 0.1 <= speed <= 20.0:
             raise ArmcliError(f"the station's speed must be from 0.1 to 20, got {speed!r}")
+        if not (isinstance(input_lag_ms, (int, float)) and 0.0 <= input_lag_ms <= 500.0):
+            raise ArmcliError(f"the station's input lag must be from 0 to 500 ms, got {input_lag_ms!r}")
         self.speed, self.status = speed, status
+        self.input_lag_s = float(input_lag_ms) / 1000.0
         self.token = secrets.token_urlsafe(18)
         self.inbox: queue.Queue = queue.Queue()
         self.connected = threading.Event()
@@ -80,6 +102,10 @@ class Station:
         self.refused: list[str] = []  # why each refused request was refused (for the experimenter, and tests)
         #: The wall clock (time.monotonic) at the running block's simulated time 0 (a test drives by it).
         self.clock_zero: float | None = None
+        #: Each trial's first tick in the running block, simulated s (a test drives each trial from it).
+        self.trial_ticks: dict[int, float] = {}
+        #: The page's clock on this one, learnt from its messages (one page per station).
+        self.page_clock = PageClock()
 
     # -- the server ------------------------------------------------------------------------------------
     @property
@@ -198,6 +224,7 @@ class Station:
         socket = web.WebSocketResponse(max_msg_size=MAX_MESSAGE, heartbeat=10.0)
         await socket.prepare(request)
         self._socket = socket
+        self.page_clock = PageClock()  # a new page, a new clock
         self.connected.set()
         try:
             async for message in socket:
@@ -207,9 +234,12 @@ class Station:
                     data = json.loads(message.data)
                 except ValueError:
                     break  # not the page's: the connection ends
+                arrived = time.monotonic()
+                if isinstance(data, dict) and _finite(data.get("page_ms")):
+                    self.page_clock.heard(float(data["page_ms"]), arrived)  # every message tells the page's clock
                 if isinstance(data, dict) and data.get("type") == "ping":  # the transport alone, answered now
                     await socket.send_str(json.dumps({"type": "pong", "page_ms": data.get("page_ms")}))
-                self.inbox.put((time.monotonic(), data))
+                self.inbox.put((arrived, data))
         finally:
             self.inbox.put((time.monotonic(), {"type": "gone"}))
         return socket
@@ -259,9 +289,11 @@ class Station:
         self.send({**_scene(plan, block), "speed": self.speed})
         if say_first == "space" and not self._wait_for("space"):
             return BlockOutcome(None, interrupted=True, lost=True)
-        source = PageSource(self, PageInput(plan.settings))
+        self.trial_ticks = {}
+        source = PageSource(self, PageInput(plan.settings), plan.config.dt_s)
         pacer = PagePacer(self, plan, block, source)
         run = run_plan(plan, live=source, observer=pacer)
+        run.parts[-1] = dataclasses.replace(run.parts[-1], input_times=source.input_times)
         run.segments[-1] = dataclasses.replace(run.segments[-1], timing=pacer.timing())
         self.send(
             {
@@ -377,19 +409,29 @@ def _legend(plan) -> list[str]:
 
 
 class PageSource:
-    """The page's inputs as an event source (:class:`armcli.sim.session.EventSource`): each applied at the
-    first tick at or after the simulation time the page stamped it with, never before the tick it arrives
-    at, in order."""
+    """The page's inputs as an event source (:class:`armcli.sim.session.EventSource`).
 
-    def __init__(self, station: Station, reader: PageInput) -> None:
-        self.station, self.reader = station, reader
-        self.pending: list = []
-        self.unread: list = []
+    Each input is stamped on the page when it happened (``page_ms``); :class:`PageClock` puts that on the
+    server's clock and the block's clock turns it into simulation time. A tick is computed
+    ``station.input_lag_s`` after its wall-clock time, so an input that happened before the tick and
+    arrived within that lag is applied at the first tick at or after it happened: the session is what the
+    participant did, to the tick, whatever the wire's delay. An input that arrives later still is applied at
+    the tick being computed (and counted as late). Inputs keep their order. For each input applied,
+    :attr:`input_times` keeps when it happened and when it arrived, in simulation time.
+    """
+
+    def __init__(self, station: Station, reader: PageInput, dt_s: float) -> None:
+        self.station, self.reader, self.dt_s = station, reader, dt_s
+        self.clock = station.page_clock
+        self.pending: list = []  # (event, happened_t, arrived_t), in arrival order
+        self.unread: list = []  # (arrived on the server's clock, message)
         self.pings: list = []
         self.measured: list[dict] = []
         self.pacer: PagePacer | None = None
         self.last_t = 0.0
         self.actions: list[str] = []
+        self.input_times: list[tuple[float, float]] = []  # in step with the events delivered
+        self.late_inputs = 0
 
     def wants_observation(self, t: float) -> bool:
         return False
@@ -398,7 +440,7 @@ class PageSource:
         """Read what the page sent: screen actions to :attr:`actions`, inputs kept to be read at the next tick."""
         while True:
             try:
-                _, message = self.station.inbox.get_nowait()
+                arrived, message = self.station.inbox.get_nowait()
             except queue.Empty:
                 return
             kind = message.get("type") if isinstance(message, dict) else None
@@ -409,24 +451,39 @@ class PageSource:
             elif kind == "measured":  # what the page measured: a round trip or its frame rate
                 self.measured.append(message)
             else:
-                self.unread.append(message)
+                self.unread.append((arrived, message))
+
+    def sim_time(self, server_s: float) -> float:
+        """The block's simulation time of a time on the server's clock (the pauses taken out)."""
+        zero = self.station.clock_zero
+        return 0.0 if zero is None else max(0.0, (server_s - zero) * self.station.speed)
 
     def events_until(self, t: float, observation=None) -> list:
         if self.pacer is not None:
-            self.pacer.wait(t)  # the tick is computed when it is due, with the inputs that came by then
+            self.pacer.wait(t)  # the tick is computed input_lag_s after it is due, with the inputs come by then
         self.poll()
-        for message in self.unread:
+        for arrived, message in self.unread:
             try:
-                events = self.reader.events(message, t)  # never before this tick: it is applied at it or later
-            except ProtocolError:
+                arrived_t = self.sim_time(arrived)
+                happened_t = min(self.sim_time(self.clock.server_s(page_ms(message))), arrived_t)
+                events = self.reader.events(message, max(happened_t, self.last_t))  # in order
+            except (ProtocolError, ValueError):
                 continue  # not an input armcli knows: ignored, as a terminal ignores an unknown key
             for event in events:
-                self.last_t = max(self.last_t, event.t)  # in order: a recording's time never goes back
-                self.pending.append(event._replace(t=self.last_t))
+                self.last_t = event.t
+                self.pending.append((event, happened_t, arrived_t))
         self.unread = []
-        due = [e for e in self.pending if e.t <= t]
-        self.pending = self.pending[len(due) :]
-        return due
+        due = 0
+        while due < len(self.pending) and self.pending[due][0].t <= t:
+            due += 1
+        delivered = []
+        for event, happened_t, arrived_t in self.pending[:due]:
+            if event.t < t - self.dt_s - 1e-9:
+                self.late_inputs += 1  # it happened before the last tick but arrived after it was computed
+            delivered.append(event._replace(t=t))  # t: the tick it is applied at, as a replay applies it
+            self.input_times.append((happened_t, arrived_t))
+        self.pending = self.pending[due:]
+        return delivered
 
 
 class PagePacer:
@@ -450,12 +507,12 @@ class PagePacer:
         self.camera = interface.camera
 
     def wait(self, t: float) -> None:
-        """Wait for the wall clock's time of tick ``t`` (its inputs are then those that came by then, and its
-        state goes out at once: an input waits at most a tick for the state that shows it)."""
+        """Wait for the wall clock's time of tick ``t`` plus the input lag (its inputs are then those that
+        came by then, and its state goes out at once)."""
         if self.start is None:
             self.start = self.clock() - t / self.station.speed
             self.station.clock_zero = self.start
-        ahead = self.start + t / self.station.speed - self.clock()
+        ahead = self.start + t / self.station.speed + self.station.input_lag_s - self.clock()
         self.ticks += 1
         if ahead > 0:
             time.sleep(ahead)
@@ -465,6 +522,7 @@ class PagePacer:
     def __call__(self, t: float, trial: int, controller, world) -> bool:
         if trial != self.trial:
             self.trial, self.trial_start = trial, t
+            self.station.trial_ticks[trial] = t
         if self._screen_actions():
             return True
         if t >= self.next_state:
@@ -506,6 +564,12 @@ class PagePacer:
         wire = [m["ms"] for m in self.source.measured if m.get("what") == "transport" and _finite(m.get("ms"))]
         rates = [m["fps"] for m in self.source.measured if m.get("what") == "frames" and _finite(m.get("fps"))]
         out: dict[str, Any] = {"ticks": self.ticks, "late_ticks": self.late_ticks, "round_trips": len(trips)}
+        speed, times = self.station.speed, self.source.input_times
+        out.update(inputs=len(times), late_inputs=self.source.late_inputs, input_lag_ms=self.station.input_lag_s * 1e3)
+        if times:  # each input's way from the page to armcli, wall-clock ms
+            delays = [(arrived - happened) / speed * 1e3 for happened, arrived in times]
+            out["input_delay_ms_p50"] = round(float(np.percentile(delays, 50)), 3)
+            out["input_delay_ms_p99"] = round(float(np.percentile(delays, 99)), 3)
         if trips:
             out["round_trip_ms_p50"] = round(float(np.percentile(trips, 50)), 3)
             out["round_trip_ms_p99"] = round(float(np.percentile(trips, 99)), 3)

@@ -78,6 +78,9 @@ class SessionPlan:
         A recording's segments and their events, replayed in turn.
     recording : dict or None
         The replayed recording's header.
+    replayed_times : tuple of (list or None), or None
+        Each replayed segment's input times (a live device's, see
+        :attr:`~armcli.sim.session.SessionResult.input_times`), kept when the recording is written again.
     """
 
     arm: ArmSpec
@@ -90,6 +93,7 @@ class SessionPlan:
     voice_seed: int | None = None
     replayed: tuple[tuple[Segment, list], ...] | None = None
     recording: dict | None = None
+    replayed_times: tuple | None = None
     #: A replay of this same session's earlier segments (to continue it): their sources are kept as they
     #: were, where a recording made elsewhere turns a person's segment into ``recorded``.
     same_session: bool = False
@@ -149,8 +153,9 @@ class SessionRun:
 
     def write_recording(self, path: str | os.PathLike) -> None:
         """Write the session's recording (every segment) atomically."""
-        pairs = [(part.events, part.camera) for part in self.parts]
-        write_recording(path, self.header(), pairs[-1][0], pairs[-1][1], earlier=pairs[:-1])
+        parts = [(part.events, part.camera, part.input_times) for part in self.parts]
+        events, camera, times = parts[-1]
+        write_recording(path, self.header(), events, camera, earlier=parts[:-1], input_times=times)
 
 
 def _resolve(value, loader, kind: type):
@@ -262,7 +267,7 @@ def plan_replay(
     """
     from armcli.speech.replay import read_replay_segments
 
-    header, parts = read_replay_segments(path, interface, audio_anywhere)
+    header, parts, times = read_replay_segments(path, interface, audio_anywhere)
     recorded_arm = arm_from_mapping(header["arm"], f"{path}:1: header 'arm'")
     recorded_world = layout_from_mapping(header["world"], f"{path}:1: header 'world'")
     _agree(path, "another arm:", _given_mapping(arm, load_arm, ArmSpec, arm_to_mapping), arm_to_mapping(recorded_arm))
@@ -305,6 +310,7 @@ def plan_replay(
         f"recording {Path(path).name}",
         replayed=replayed,
         recording=header,
+        replayed_times=tuple(times),
     )
 
 
@@ -382,6 +388,9 @@ def _run_replay(plan: SessionPlan, progress, observer) -> SessionRun:
                 progress=progress,
                 observer=observer,
             )
+        recorded_times = plan.replayed_times[index] if plan.replayed_times else None
+        if recorded_times is not None:  # the device's times of the events this replay delivered
+            result = dataclasses.replace(result, input_times=recorded_times[: len(result.events)])
         parts.append(result)
         # A person's segment replayed from a recording made elsewhere is recorded data, no longer live.
         source = "recorded" if segment.source == "human" and not plan.same_session else segment.source

@@ -6,6 +6,8 @@ trials.csv byte for byte."""
 
 from __future__ import annotations
 
+import bisect
+import math
 import os
 import shutil
 import threading
@@ -104,6 +106,159 @@ def replays_alone(run, tmp_path) -> bool:
     return trials_csv_text(run_plan(plan_replay(path)).trials) == trials_csv_text(run.trials)
 
 
+#: How much later than playwright's call the page stamps its event, s (measured: 1.9-2.4 ms on loopback).
+DISPATCH_S = 0.002
+#: Simulated seconds per wall-clock second in these tests (test-only; see Station's speed): at 4x a tick is
+#: 4.2 ms of wall clock, which playwright's dispatch (1-3 ms) still hits most of the time. At 8x it does not.
+SPEED = 4.0
+
+
+def drive(station: Station, page, scripted, dt_s: float, act, quiet=None) -> None:
+    """Send a scripted session's events to the page at the times they were applied at, each trial's from
+    when that trial began on the station (as a person acts on what appears), aimed at the middle of the
+    tick before the one they were applied at (an input is applied at the first tick at or after it
+    happened). ``act(page, batch)`` sends a batch of (event, page_ms): the events due by now, each with
+    the time it is meant to happen at on the page's clock (a device that stamps its own inputs, as a
+    gamepad or a camera does, gives that time; a key gets the time it is pressed). A trial's first events,
+    sent before the station's start of it is known (the input lag), keep the previous trial's shift.
+    ``quiet(page)`` is called once, in the first pause of more than 2.5 s between events after 20 s."""
+    spawns = [r.spawn_time_s for r in scripted.trials]
+    events = scripted.parts[0].events
+    shift, known, index = 0.0, 0, 0
+    while index < len(events):
+        batch: list = []
+        while index < len(events):
+            event = events[index]
+            tick = math.ceil(event.t / dt_s - 1e-9)
+            trial = bisect.bisect_right(spawns, event.t - 1e-9) or 1  # the trial running when it was applied
+            while known < trial and known + 1 in station.trial_ticks:
+                known += 1
+                shift = station.trial_ticks[known] - (spawns[known - 1] + dt_s)
+            at = station.clock_zero + (tick - 0.5 + shift / dt_s) * dt_s / station.speed
+            if time.monotonic() < at - DISPATCH_S * (not batch):
+                break
+            batch.append((event, (at - station.page_clock.offset_s) * 1000.0))
+            index += 1
+        if batch:
+            act(page, batch)
+            gap = events[index].t - batch[-1][0].t if index < len(events) else 0.0
+            if quiet is not None and batch[-1][0].t > 20 and gap > 2.5:
+                quiet(page)
+                quiet = None
+        else:
+            time.sleep(0.0002)
+
+
+def press_keys(page, batch) -> None:
+    """playwright's keyboard.down/up: the key is stamped when Chromium takes it in, which waits for the
+    page's last event to be handled (at 4x, up to 5 ticks late while the page renders in software)."""
+    for event, _ in batch:
+        press = page.keyboard.down if event.type == "key_down" else page.keyboard.up
+        press(PLAYWRIGHT_KEYS.get(event.key, event.key))
+
+
+#: Virtual key codes of the named keys (a letter's is its capital's code point).
+KEY_CODES = {"ArrowLeft": 37, "ArrowUp": 38, "ArrowRight": 39, "ArrowDown": 40, "PageUp": 33, "PageDown": 34}
+
+
+def stamped_keys(page):
+    """Keys as keyboard.down/up send them (CDP's Input.dispatchKeyEvent, through Chromium's input
+    pipeline to the page's keydown/keyup), each with the time stamp a keyboard's driver gives it: when it
+    was pressed, not when Chromium got round to it."""
+    cdp = page.context.new_cdp_session(page)
+    utc_minus_page_s = page.evaluate("performance.timeOrigin") / 1000.0
+
+    def send(_, batch) -> None:
+        for event, stamp in batch:
+            key = PLAYWRIGHT_KEYS.get(event.key, event.key)
+            code = KEY_CODES.get(key, ord(key.upper()))
+            down = event.type == "key_down"
+            message = {"type": "keyDown" if down else "keyUp", "key": key, "windowsVirtualKeyCode": code,
+                       "code": key if key in KEY_CODES else f"Key{key.upper()}",
+                       "timestamp": utc_minus_page_s + stamp / 1000.0}  # fmt: skip
+            if down and len(key) == 1:
+                message["text"] = key
+            cdp.send("Input.dispatchKeyEvent", message)
+
+    return send
+
+
+def assert_same_trials(browser, headless, within_s: float = 0.1) -> None:
+    """The done-when's comparison: the same successes, each trial's time within ``within_s``."""
+    outcomes = [[(r.success, round(r.task_time_s, 3)) for r in run] for run in (browser, headless)]
+    assert [r.success for r in browser] == [r.success for r in headless], outcomes
+    worst = max(abs(a.task_time_s - b.task_time_s) for a, b in zip(browser, headless))
+    assert worst <= within_s, worst
+
+
+def session_in_browser(
+    interface: str,
+    seed: int,
+    trials: int,
+    act,
+    init_script: str | None = None,
+    quiet=None,
+    task: int = 2,
+    speed=SPEED,
+    time_limit_s: float = 60.0,
+):
+    """A scripted participant's session (task 2 unless told) run headless, then its events sent to the station's page at
+    their times by ``act`` (or, a callable of the page, what gives ``act``); returns (the headless run, the
+    browser run)."""
+    given = dict(task=task, trials=trials, seed=seed, participant="P02", time_limit_s=time_limit_s)
+    scripted = run_plan(build_session(interface, **given))
+    human = build_session(interface, **given, source="human")
+    with Station(speed=speed, input_lag_ms=150.0) as station:  # slack for a loaded machine
+        thread, out = in_thread(lambda: station.run_block(human, "timed"))
+        with station_page(station, init_script) as (page, errors, outside):
+            act = act(page) if act is stamped_keys else act
+            start(station, page)
+            drive(station, page, scripted, human.config.dt_s, act, quiet)
+            thread.join(120)
+            wait_title(page, "Done")
+    assert errors == [] and outside == []
+    return scripted, out["value"].run
+
+
+def test_a_keyboard_session_driven_by_key_events(tmp_path):
+    """15 task-2 trials, each key sent at a scripted participant's time with the time stamp a keyboard
+    gives it: the same successes, each trial within 0.1 s (the done-when); with no input late, the very
+    same trials. The keys' own times are kept beside the ticks they were applied at."""
+    shots: list = []
+
+    def quiet(page):  # a pause in the keys: the scene, the clock and the legend mid-session
+        shots.append(tmp_path / "station.png")
+        page.screenshot(path=str(shots[0]))
+        if os.environ.get("ARMCLI_UPDATE_GOLDEN"):  # the docs' picture, refreshed by make golden
+            shutil.copy(shots[0], ROOT / "docs" / "station.png")
+
+    scripted, run = session_in_browser("keyboard", 11, 15, stamped_keys, quiet=quiet)
+    assert len(run.trials) == 15 and shots
+    assert_same_trials(run.trials, scripted.trials)
+    timing = run.segments[-1].timing  # what the station measured, kept in the recording's segment
+    if timing["late_inputs"] == 0:  # every key came within the input lag: applied at the tick it happened
+        assert trials_csv_text(run.trials) == trials_csv_text(scripted.trials)
+    assert replays_alone(run, tmp_path)
+    assert timing["ticks"] > 1000 and timing["round_trips"] >= 4 and timing["frames_per_s"] > 0
+    assert timing["inputs"] == len(scripted.parts[0].events)
+    times = run.parts[0].input_times
+    assert len(times) == len(run.parts[0].events)
+    assert all(h <= a for h, a in times)
+    assert all(e.t - 1 / 60 - 1e-9 <= h for e, (h, _) in zip(run.parts[0].events, times))  # applied at its tick
+    assert [(e.type, e.key) for e in run.parts[0].events] == [(e.type, e.key) for e in scripted.parts[0].events]
+
+
+def test_keyboard_down_and_up_hold_a_key_as_long_as_it_is_pressed(tmp_path):
+    """playwright's own keyboard.down/up at a scripted participant's times, in real time: every press
+    arrives in order, and nine in ten holds last what the script held them to two ticks."""
+    scripted, run = session_in_browser("keyboard", 11, 2, press_keys, task=1, speed=1.0, time_limit_s=10.0)
+    measured, wanted = holds(run.parts[0].events), holds(scripted.parts[0].events)
+    assert [k for k, _ in measured] == [k for k, _ in wanted]
+    close = sum(abs(a - b) <= 2 / 60 + 1e-9 for (_, a), (_, b) in zip(measured, wanted))
+    assert close >= 0.9 * len(wanted), (close, len(wanted))
+    assert replays_alone(run, tmp_path)
+
+
 def holds(events) -> list[tuple[str, float]]:
     """(key, seconds held) for each press, in order."""
     down: dict = {}
@@ -116,83 +271,61 @@ def holds(events) -> list[tuple[str, float]]:
     return out
 
 
-def test_a_keyboard_session_driven_by_key_events(tmp_path):
-    scripted = run_plan(build_session("keyboard", task=1, trials=2, seed=11, participant="P02"))
-    human = build_session("keyboard", task=1, trials=2, seed=11, participant="P02", source="human")
-    with Station() as station:
-        thread, out = in_thread(lambda: station.run_block(human, "timed"))
-        with station_page(station) as (page, errors, outside):
-            start(station, page)
-            for event in scripted.parts[0].events:  # at the scripted participant's times
-                target = station.clock_zero + event.t
-                while time.monotonic() < target:
-                    time.sleep(0.0005)
-                press = page.keyboard.down if event.type == "key_down" else page.keyboard.up
-                press(PLAYWRIGHT_KEYS.get(event.key, event.key))
-                if event is scripted.parts[0].events[len(scripted.parts[0].events) // 2]:
-                    shot = tmp_path / "station.png"  # mid-session: the scene, the clock and the legend
-                    page.screenshot(path=str(shot))
-                    if os.environ.get("ARMCLI_UPDATE_GOLDEN"):  # the docs' picture, refreshed by make golden
-                        shutil.copy(shot, ROOT / "docs" / "station.png")
-            thread.join(120)
-            wait_title(page, "Done")
-    run = out["value"].run
-    assert errors == [] and outside == []
-    assert len(run.trials) == 2 and replays_alone(run, tmp_path)
-    timing = run.segments[-1].timing  # what the station measured, kept in the recording's segment
-    assert timing["ticks"] > 100 and timing["round_trips"] >= 4 and timing["frames_per_s"] > 0
-    measured, wanted = holds(run.parts[0].events), holds(scripted.parts[0].events)
-    assert [k for k, _ in measured] == [k for k, _ in wanted]  # every press arrived, in order
-    # Holds are exact to the page's stamping: within two ticks (33 ms), whatever the latency.
-    close = sum(abs(a - b) <= 2 / 60 + 1e-9 for (_, a), (_, b) in zip(measured, wanted))
-    assert close >= 0.9 * len(wanted), (close, len(wanted))
-
-
 PAD = """
-window.__pad = {axes: [0, 0], buttons: [false, false, false, false]};
-navigator.getGamepads = () => [{axes: window.__pad.axes, buttons: window.__pad.buttons.map(p => ({pressed: p}))}];
+// A gamepad the test works: the states it gives ([axes, buttons, timestamp]), one per poll of the page.
+const pad = {axes: [0, 0], buttons: [false, false, false, false], timestamp: 0};
+const queue = [];
+window.armcliPad = states => { queue.push(...states); };
+navigator.getGamepads = () => {
+  const next = queue.shift();
+  if (next) Object.assign(pad, {axes: next[0], buttons: next[1], timestamp: next[2]});
+  return [{axes: pad.axes, buttons: pad.buttons.map(p => ({pressed: p})), timestamp: pad.timestamp}];
+};
 """
 
 
 def test_a_joystick_session_through_an_injected_gamepad(tmp_path):
-    human = build_session("joystick", trials=1, seed=3, time_limit_s=2.0, source="human")
-    with Station() as station:
-        thread, out = in_thread(lambda: station.run_block(human, "timed"))
-        with station_page(station, PAD) as (page, errors, outside):
-            start(station, page)
-            for at, script in [
-                (0.3, "__pad.axes = [0.8, 0]"),
-                (0.8, "__pad.buttons = [false, true, false, false]"),
-                (1.0, "__pad.axes = [0, -0.6]"),
-                (1.4, "__pad.axes = [0, 0]; __pad.buttons = [false, false, false, false]"),
-            ]:
-                while time.monotonic() < station.clock_zero + at:
-                    time.sleep(0.001)
-                page.evaluate(script)
-            thread.join(30)
-    run = out["value"].run
-    kinds = [(e.type, getattr(e, "axis", getattr(e, "button", None))) for e in run.parts[0].events]
-    assert ("joy_axis", "x") in kinds and ("joy_button", 2) in kinds and ("joy_axis", "y") in kinds
-    pushed = [e.value for e in run.parts[0].events if e.type == "joy_axis" and e.axis == "y"]
-    assert pushed[0] == pytest.approx(0.6)  # the Gamepad API's forward (-) is the joystick's + (device_y_sign)
-    assert errors == [] and outside == [] and replays_alone(run, tmp_path)
+    """A scripted joystick participant's task-2 session through a gamepad the test page injects (the
+    Gamepad API's forward is -1: the settings' device_y_sign turns it into the joystick's +1)."""
+    axes, buttons = [0.0, 0.0], [False] * 4
+
+    def act(page, batch):  # the pad's states one after another, each at its own time stamp
+        states = []
+        for event, stamp in batch:
+            if event.type == "joy_axis":
+                axes["xy".index(event.axis)] = event.value * (1 if event.axis == "x" else -1)
+            else:
+                buttons[event.button - 1] = event.pressed
+            state = f"[{axes}, {str(buttons).lower()}, {stamp!r}]"
+            if states and states[-1][0] == stamp:
+                states[-1] = (stamp, state)  # one state per moment: the pad reports where it ended
+            else:
+                states.append((stamp, state))
+        page.evaluate(f"armcliPad([{', '.join(state for _, state in states)}])")
+
+    scripted, run = session_in_browser("joystick", 3, 5, act, PAD)
+    assert_same_trials(run.trials, scripted.trials)
+    assert replays_alone(run, tmp_path)
+    assert {e.type for e in run.parts[0].events} == {"joy_axis", "joy_button"}
 
 
 def test_a_depth_session_through_injected_hand_positions(tmp_path):
-    human = build_session("depth", trials=1, seed=5, time_limit_s=2.0, source="human")
-    with Station() as station:
-        thread, out = in_thread(lambda: station.run_block(human, "timed"))
-        with station_page(station) as (page, errors, outside):
-            start(station, page)
-            for i in range(12):
-                while time.monotonic() < station.clock_zero + 0.1 * i:
-                    time.sleep(0.001)
-                page.evaluate(f"armcliStation.hand({0.25 if i < 8 else 0.0}, 0.05, 0.75)")
-            thread.join(30)
-    run = out["value"].run
-    hands = [e for e in run.parts[0].events if e.type == "hand"]
-    assert len(hands) == 12 and hands[0].x == pytest.approx(0.25)
-    assert errors == [] and outside == [] and replays_alone(run, tmp_path)
+    """A scripted depth participant's hand positions and gestures, given to the page as a webcam adapter
+    gives them."""
+
+    def act(page, batch):  # as a camera adapter gives them: each with its frame's time
+        calls = [
+            f"armcliStation.hand({e.x!r}, {e.y!r}, {e.z!r}, {stamp!r})"
+            if e.type == "hand"
+            else f"armcliStation.gesture({e.name!r}, {stamp!r})"
+            for e, stamp in batch
+        ]
+        page.evaluate("; ".join(calls))
+
+    scripted, run = session_in_browser("depth", 3, 5, act)
+    assert_same_trials(run.trials, scripted.trials)
+    assert replays_alone(run, tmp_path)
+    assert {e.type for e in run.parts[0].events} == {"hand", "gesture"}
 
 
 def _lab(tmp_path, practice: int):

@@ -6,7 +6,7 @@ import pytest
 
 from armcli.events import JoyAxis, JoyButton, KeyDown, KeyUp
 from armcli.interfaces import JoystickSettings
-from armcli.station.protocol import PageInput, ProtocolError, key_name
+from armcli.station.protocol import PageClock, PageInput, ProtocolError, key_name, page_ms
 
 
 def test_browser_key_names_become_armcli_names():
@@ -21,19 +21,37 @@ def test_browser_key_names_become_armcli_names():
     ]
 
 
-def test_an_input_is_never_applied_before_it_arrives_nor_far_ahead():
+def test_a_message_is_stamped_as_the_caller_says_and_an_unused_key_gives_nothing():
     reader = PageInput()
-    assert reader.events({"type": "keydown", "key": "w", "sim_t": 0.5}, now_s=2.0) == [KeyDown(2.0, "w")]
-    assert reader.events({"type": "keyup", "key": "w", "sim_t": 99.0}, now_s=2.0) == [KeyUp(3.0, "w")]
-    assert reader.events({"type": "keydown", "key": "Shift", "sim_t": 1.0}, now_s=1.0) == []
+    assert reader.events({"type": "keydown", "key": "w", "page_ms": 500.0}, 2.0) == [KeyDown(2.0, "w")]
+    assert reader.events({"type": "keyup", "key": "w", "page_ms": 9.0}, 3.0) == [KeyUp(3.0, "w")]
+    assert reader.events({"type": "keydown", "key": "Shift", "page_ms": 1.0}, 1.0) == []
+
+
+def test_the_page_clock_is_the_least_offset_heard():
+    clock = PageClock()
+    with pytest.raises(ValueError):
+        clock.server_s(0.0)  # nothing heard: no guess
+    for page, arrived in [(1000.0, 51.030), (1250.0, 51.2502), (1500.0, 51.512)]:  # 30, 0.2, 12 ms on the way
+        clock.heard(page, arrived)
+    assert clock.server_s(2000.0) == pytest.approx(52.0002)
+    clock.heard(3000.0, 53.0)  # a message faster than any before (0 ms): the estimate moves to it
+    assert clock.server_s(2000.0) == pytest.approx(52.0)
+
+
+def test_an_input_needs_a_finite_page_time():
+    assert page_ms({"page_ms": 12}) == 12.0
+    for bad in ({}, {"page_ms": float("nan")}, {"page_ms": True}, {"page_ms": "1"}):
+        with pytest.raises(ProtocolError):
+            page_ms(bad)
 
 
 def test_a_gamepad_sends_only_what_changed_with_the_settings_y_sign():
     reader = PageInput(JoystickSettings(device_y_sign=1))
-    first = reader.events({"type": "gamepad", "axes": [0.0, 0.5], "buttons": [True], "sim_t": 1.0}, 1.0)
+    first = reader.events({"type": "gamepad", "axes": [0.0, 0.5], "buttons": [True]}, 1.0)
     assert first == [JoyAxis(1.0, "y", 0.5), JoyButton(1.0, 1, True)]
-    assert reader.events({"type": "gamepad", "axes": [0.0, 0.5], "buttons": [True], "sim_t": 1.1}, 1.1) == []
-    assert reader.events({"type": "gamepad", "axes": [2.0, 0.5], "buttons": [False], "sim_t": 1.2}, 1.2) == [
+    assert reader.events({"type": "gamepad", "axes": [0.0, 0.5], "buttons": [True]}, 1.1) == []
+    assert reader.events({"type": "gamepad", "axes": [2.0, 0.5], "buttons": [False]}, 1.2) == [
         JoyAxis(1.2, "x", 1.0),
         JoyButton(1.2, 1, False),
     ]
@@ -43,15 +61,12 @@ def test_a_gamepad_sends_only_what_changed_with_the_settings_y_sign():
     "message",
     [
         [1, 2],
-        {"type": "telepathy", "sim_t": 1.0},
-        {"type": "keydown", "key": "w"},
-        {"type": "keydown", "key": "w", "sim_t": float("nan")},
-        {"type": "keydown", "key": "w", "sim_t": True},
-        {"type": "gamepad", "axes": [0.1], "buttons": [], "sim_t": 1.0},
-        {"type": "gamepad", "axes": [0.1, "x"], "buttons": [], "sim_t": 1.0},
-        {"type": "hand", "x": 0.0, "y": 0.0, "z": 99.0, "sim_t": 1.0},
+        {"type": "telepathy"},
+        {"type": "gamepad", "axes": [0.1], "buttons": []},
+        {"type": "gamepad", "axes": [0.1, "x"], "buttons": []},
+        {"type": "hand", "x": 0.0, "y": 0.0, "z": 99.0},
     ],
 )
 def test_a_message_that_is_not_the_stations_is_refused(message):
     with pytest.raises(ProtocolError):
-        PageInput().events(message, now_s=1.0)
+        PageInput().events(message, 1.0)

@@ -73,20 +73,53 @@ def test_only_the_token_the_origin_one_page_and_the_bundle_get_in():
     assert any("another origin" in why for why in station.refused)
 
 
-def test_the_page_source_applies_inputs_at_their_tick_in_order():
+def flat(pairs: list) -> list:
+    return [v for pair in pairs for v in pair]
+
+
+class FakeStation:
+    """What a PageSource needs of a station: its inbox, the page's clock, the block's clock and speed."""
+
+    def __init__(self) -> None:
+        from armcli.station.protocol import PageClock
+
+        self.inbox: queue.Queue = queue.Queue()
+        self.page_clock = PageClock()
+        self.page_clock.heard(0.0, 100.0)  # the page's 0 ms is the server's 100 s
+        self.clock_zero, self.speed = 100.0, 1.0
+
+
+def test_the_page_source_applies_each_input_at_the_tick_it_happened_at_in_order():
     from armcli.station.server import PageSource
 
-    class Fake:
-        inbox: queue.Queue = queue.Queue()
+    station = FakeStation()
+    source = PageSource(station, PageInput(), 1 / 60)  # type: ignore[arg-type]
+    station.inbox.put((100.530, {"type": "keydown", "key": "w", "page_ms": 520.0}))
+    station.inbox.put((100.535, {"type": "keyup", "key": "w", "page_ms": 510.0}))  # stamped earlier: kept in order
+    station.inbox.put((100.536, {"type": "escape", "page_ms": 536.0}))
+    assert source.events_until(31 / 60) == []  # 0.5167: before either happened
+    tick = 32 / 60  # 0.5333: the first tick at or after 0.52
+    assert source.events_until(tick) == [KeyDown(tick, "w"), KeyUp(tick, "w")]
+    assert flat(source.input_times) == pytest.approx([0.52, 0.53, 0.51, 0.535])
+    assert source.actions == ["escape"] and source.late_inputs == 0
+    # one that happened at 0.1 s but came only now is applied at this tick, and counted late
+    station.inbox.put((100.6, {"type": "keydown", "key": "a", "page_ms": 100.0}))
+    assert source.events_until(37 / 60) == [KeyDown(37 / 60, "a")]
+    assert source.late_inputs == 1 and source.input_times[-1] == pytest.approx((0.1, 0.6))
 
-    station = Fake()
-    source = PageSource(station, PageInput())  # type: ignore[arg-type]
-    station.inbox.put((0.0, {"type": "keydown", "key": "w", "sim_t": 0.52}))
-    station.inbox.put((0.0, {"type": "keyup", "key": "w", "sim_t": 0.51}))  # stamped earlier: kept in order
-    station.inbox.put((0.0, {"type": "escape"}))
-    assert source.events_until(0.5) == []
-    assert source.events_until(0.55) == [KeyDown(0.52, "w"), KeyUp(0.52, "w")]
-    assert source.actions == ["escape"]
+
+def test_an_input_never_happens_after_it_arrived_nor_without_a_known_clock():
+    from armcli.station.server import PageSource
+
+    station = FakeStation()
+    source = PageSource(station, PageInput(), 1 / 60)  # type: ignore[arg-type]
+    station.inbox.put((100.2, {"type": "keydown", "key": "w", "page_ms": 900.0}))  # a page clock run ahead
+    assert source.events_until(13 / 60) == [KeyDown(13 / 60, "w")]
+    assert flat(source.input_times) == pytest.approx([0.2, 0.2])
+    station.page_clock.offset_s = None  # a new page, not heard from yet: its inputs cannot be placed
+    station.inbox.put((100.3, {"type": "keyup", "key": "w", "page_ms": 300.0}))
+    station.inbox.put((100.3, {"type": "keyup", "key": "w", "page_ms": float("nan")}))
+    assert source.events_until(19 / 60) == []
 
 
 def test_the_speed_is_bounded():
@@ -97,19 +130,18 @@ def test_the_speed_is_bounded():
 
 
 def test_an_input_during_a_pause_is_applied_at_the_tick_after_it():
-    """A key pressed while paused is stamped by the page before the pause's end; it can only be applied once
-    the session goes on, so it gets that tick's time (a replay applies it there too)."""
+    """A key pressed while paused happened before the session went on; it can only be applied once it
+    does, so it gets that tick's time (a replay applies it there too), its own time kept beside."""
     from armcli.station.server import PageSource
 
-    class Fake:
-        inbox: queue.Queue = queue.Queue()
-
-    station = Fake()
-    source = PageSource(station, PageInput())  # type: ignore[arg-type]
-    station.inbox.put((0.0, {"type": "keydown", "key": "w", "sim_t": 3.0}))
+    station = FakeStation()
+    source = PageSource(station, PageInput(), 1 / 60)  # type: ignore[arg-type]
+    station.inbox.put((103.0, {"type": "keydown", "key": "w", "page_ms": 3000.0}))
     source.poll()  # during the pause: read, not yet an event
     assert source.pending == [] and len(source.unread) == 1
+    station.clock_zero = 100.5  # the pause took half a second: the block's clock moved on by as much
     assert source.events_until(3.5) == [KeyDown(3.5, "w")]
+    assert flat(source.input_times) == pytest.approx([2.5, 2.5])
 
 
 def test_an_observer_watches_what_the_page_is_sent_and_cannot_drive_it():

@@ -1,7 +1,8 @@
 // The station's page: it draws the state armcli streams and sends back what the participant does. It runs
 // no simulation of its own. Keys go as keydown/keyup with their events' times (auto-repeats dropped, so a
-// hold is exact), gamepads through the Gamepad API, and Space/Esc as screen actions. Each input is stamped
-// with the simulation time it happened at, estimated from the last state and the event's own time stamp.
+// hold is exact), gamepads through the Gamepad API, and Space/Esc as screen actions. Each message is stamped
+// with the page's clock (page_ms, performance.now() time): an input with when it happened (the event's own
+// timeStamp, the gamepad's timestamp), so that armcli applies it at the tick it happened at.
 import { Scene } from "./scene.js";
 
 const el = id => document.getElementById(id);
@@ -12,13 +13,10 @@ const station = { block: null, interface: null, trials: 0, speed: 1, running: fa
   last: null, received: 0, view: [0, 0.5, 2.0], localView: [0.0, 0.5, 2.0], frames: 0, closed: false };
 window.armcliStation = station;  // for tests and the experimenter's console: read-only in spirit
 
-function simTime(stamp) {
-  if (!station.last) return 0;
-  return station.last.t + Math.max(0, stamp - station.received) / 1000 * station.speed;
-}
-
 function send(message) {
-  if (!observer && socket.readyState === WebSocket.OPEN) socket.send(JSON.stringify(message));
+  if (!observer && socket.readyState === WebSocket.OPEN) {
+    socket.send(JSON.stringify({ page_ms: performance.now(), ...message }));
+  }
 }
 
 function screen(title, message) {
@@ -82,7 +80,10 @@ socket.addEventListener("message", event => {
     station.closed = true;
   }
 });
-socket.addEventListener("open", () => screen("Waiting", "The experimenter is about to start the session."));
+socket.addEventListener("open", () => {
+  screen("Waiting", "The experimenter is about to start the session.");
+  for (let i = 0; i < 5; i++) setTimeout(() => send({ type: "ping" }), 20 * i);  // armcli learns this clock
+});
 socket.addEventListener("close", () => {
   station.closed = true;
   if (!el("screen").classList.contains("shown")) screen("Disconnected", "The station has ended.");
@@ -154,17 +155,17 @@ window.addEventListener("keydown", event => {
   if (!el("questionnaire").hidden) return;  // typing in the form is not driving the arm
   if (event.key === " " || event.key === "Escape") {
     event.preventDefault();
-    if (!event.repeat) send({ type: event.key === " " ? "space" : "escape" });
+    if (!event.repeat) send({ type: event.key === " " ? "space" : "escape", page_ms: event.timeStamp });
     return;
   }
   if (event.key.startsWith("Arrow") || event.key.startsWith("Page")) event.preventDefault();
   if (event.repeat) return;
   if (station.interface !== "keyboard") turnLocalView(event.key);
-  send({ type: "keydown", key: event.key, sim_t: simTime(event.timeStamp) });
+  send({ type: "keydown", key: event.key, page_ms: event.timeStamp });
 });
 window.addEventListener("keyup", event => {
   if (!el("questionnaire").hidden || event.key === " " || event.key === "Escape") return;
-  send({ type: "keyup", key: event.key, sim_t: simTime(event.timeStamp) });
+  send({ type: "keyup", key: event.key, page_ms: event.timeStamp });
 });
 
 function turnLocalView(key) {
@@ -177,8 +178,9 @@ function turnLocalView(key) {
   else if (key === "PageDown") v[2] = Math.min(5, v[2] + 0.2);
 }
 
-// Gamepads: the first pad's axes and buttons, sent when they change (polled every 8 ms: a frame may be
-// late, and a button's press must not wait for it).
+// Gamepads: the first pad's axes and buttons, sent when they change (polled every 4 ms: a frame may be
+// late, and a button's press must not wait for it), stamped with the pad's own time of its last change
+// when it gives one, else with the poll's.
 let lastPad = "";
 function pollPad() {
   const pads = navigator.getGamepads ? navigator.getGamepads() : [];
@@ -189,11 +191,12 @@ function pollPad() {
     const key = JSON.stringify([axes, buttons]);
     if (key !== lastPad) {
       lastPad = key;
-      send({ type: "gamepad", axes, buttons, sim_t: simTime(performance.now()) });
+      const stamp = pad.timestamp > 0 && pad.timestamp <= performance.now() ? pad.timestamp : performance.now();
+      send({ type: "gamepad", axes, buttons, page_ms: stamp });
     }
   }
 }
-setInterval(pollPad, 8);
+setInterval(pollPad, 4);
 
 // Timing the station can report: a round-trip probe (page -> server -> page with the next state) four times a
 // second, and the frames drawn each second, while a block runs.
@@ -205,8 +208,9 @@ setInterval(() => {
 }, 1000);
 
 // The depth interface's hand positions come from a RealSense on the server, or are given here (the
-// camera frame, m): a webcam adapter or a test calls this.
-station.hand = (x, y, z) => send({ type: "hand", x, y, z, sim_t: simTime(performance.now()) });
+// camera frame, m, and when the frame was taken on this page's clock): a webcam adapter or a test calls it.
+station.hand = (x, y, z, stamp) => send({ type: "hand", x, y, z, page_ms: stamp ?? performance.now() });
+station.gesture = (name, stamp) => send({ type: "gesture", name, page_ms: stamp ?? performance.now() });
 
 // A frame is drawn only when there is something new to show: software rendering takes a core, and a page
 // busy drawing the same picture again answers its inputs late.

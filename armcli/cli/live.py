@@ -226,3 +226,14 @@ def station_runner(browser: bool, port: int = 0, input_lag_ms: float | None = No
         announce(station, lambda line: print(line, file=sys.stderr, flush=True))
         yield live_runner(station), station.ask
         print(file=sys.stderr)
+
+
+def map_gamepad_on_station(port: int = 0) -> dict:
+    """The gamepad mapping page on the station (its address printed): the device fields it found."""
+    import sys
+
+    from armcli.station.server import Station, announce
+
+    with Station(port=port) as station:
+        announce(station, lambda line: print(line, file=sys.stderr, flush=True))
+        return station.map_gamepad()

@@ -364,3 +364,25 @@ def replay(
         )
     for line in lines:
         typer.echo(line)
+
+
+@app.command("map-gamepad")
+def map_gamepad(
+    out: Annotated[Path, typer.Option("--out", help="The joystick settings file to write.", show_default=False)],
+    settings: SessionSettingsOption = None,
+    port: SessionPortOption = 0,
+) -> None:
+    """Map a gamepad on the station's page: it shows the pad's axes and buttons live and asks for the stick
+    pushed right, then forward, then armcli's buttons 1-4 in turn; writes joystick settings (--settings's,
+    or the shipped ones, with the pad's axes, Y sign and buttons) for --settings of a session or study."""
+    from armcli.cli.live import map_gamepad_on_station
+    from armcli.formats.toml_files import write_gamepad_mapping
+
+    with user_errors():
+        fields = map_gamepad_on_station(port)
+        written = write_gamepad_mapping(out, fields, settings)
+    typer.echo(
+        f"wrote {out}: X axis {written.device_axis_x}, Y axis {written.device_axis_y} (forward reads "
+        f"{'+' if written.device_y_sign > 0 else '-'}1), buttons 1-4 = device buttons "
+        f"{', '.join(map(str, written.device_buttons))}"
+    )

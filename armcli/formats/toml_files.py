@@ -9,6 +9,7 @@ are imported where their files are read: ``armcli solve`` reads only an arm, and
 from __future__ import annotations
 
 import dataclasses
+import json
 import os
 import re
 import tomllib
@@ -247,3 +248,44 @@ def settings_to_mapping(interface: str, settings) -> dict[str, Any]:
         value = getattr(settings, f.name)
         mapping[f.name] = dict(value) if isinstance(value, dict) else list(value) if isinstance(value, tuple) else value
     return mapping
+
+
+def settings_toml_text(interface: str, settings, heading: str) -> str:
+    """An interface's settings as the text of a settings file (``heading``: its first comment line), which
+    :func:`load_interface_settings` reads back to the same settings."""
+    lines = [f"# {line}" for line in heading.splitlines()]
+    for name, value in settings_to_mapping(interface, settings).items():
+        lines.append(f"{name} = {_toml_value(value)}")
+    return "\n".join(lines) + "\n"
+
+
+def _toml_value(value) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, (int, float)):
+        return repr(value)
+    if isinstance(value, str):
+        return json.dumps(value)  # a TOML basic string is a JSON string for these (no control characters)
+    if isinstance(value, list):
+        return "[" + ", ".join(_toml_value(v) for v in value) + "]"
+    if isinstance(value, dict):
+        return "{ " + ", ".join(f"{json.dumps(k)} = {_toml_value(v)}" for k, v in value.items()) + " }"
+    raise TypeError(f"no TOML form for {value!r}")
+
+
+def write_gamepad_mapping(path: str | os.PathLike, fields: dict, base: str | os.PathLike | None = None):
+    """Write joystick settings: those of ``base`` (None: the shipped ones) with the device fields a gamepad
+    mapping found (``fields``), checked as a settings file is checked and written atomically. Returns the
+    settings."""
+    from armcli.formats.atomic import atomic_write
+
+    settings = dataclasses.replace(load_interface_settings("joystick", base), **fields)
+    text = settings_toml_text(
+        "joystick",
+        settings,
+        f"Joystick settings, the device fields by armcli map-gamepad (from {base or 'the shipped ones'}).",
+    )
+    checked = settings_from_mapping("joystick", tomllib.loads(text), str(path))
+    with atomic_write(path) as handle:
+        handle.write(text)
+    return checked

@@ -32,7 +32,6 @@ from typing import Any
 
 from armcli.errors import ArmcliError
 from armcli.events import Gesture, HandSample, JoyAxis, JoyButton, KeyDown, KeyUp
-from armcli.vision.gestures import GESTURES
 
 #: Browser key names (``KeyboardEvent.key``) of the named keys armcli's interfaces use.
 BROWSER_KEYS = {
@@ -101,11 +100,16 @@ class PageClock:
 
 
 class PageInput:
-    """Turns the page's messages into input events for one interface's settings (the gamepad's Y axis sign
-    and button map come from the joystick settings)."""
+    """Turns the page's messages into input events for one interface's settings: a gamepad's axes and
+    buttons are read through the joystick settings' ``device_axis_x``, ``device_axis_y``, ``device_y_sign``
+    and ``device_buttons`` (as a pygame stick's are), so a pad mapped by ``armcli map-gamepad`` works the
+    same on the page."""
 
     def __init__(self, settings: Any = None) -> None:
+        self.axis_x = getattr(settings, "device_axis_x", 0)
+        self.axis_y = getattr(settings, "device_axis_y", 1)
         self.y_sign = getattr(settings, "device_y_sign", -1)  # multiplies the Y axis: pushed forward is +1
+        self.device_buttons = tuple(getattr(settings, "device_buttons", (0, 1, 2, 3)))
         self.buttons: list[bool] = [False] * 4
         self.axes = [0.0, 0.0]
 
@@ -131,6 +135,8 @@ class PageInput:
             x, y, z = (float(v) for v in values)
             return [HandSample(t, x, y, z)]
         if kind == "gesture":
+            from armcli.vision.gestures import GESTURES  # here: it loads numpy, which the CLI loads late
+
             if message.get("name") not in GESTURES:
                 raise ProtocolError(f"a gesture is one of {', '.join(GESTURES)}")
             return [Gesture(t, message["name"])]
@@ -138,19 +144,22 @@ class PageInput:
 
     def _gamepad(self, message: dict, t: float) -> list:
         axes, buttons = message.get("axes"), message.get("buttons")
-        if not isinstance(axes, list) or len(axes) < 2 or not isinstance(buttons, list):
-            raise ProtocolError("a gamepad state needs two or more axes and a list of buttons")
+        if not isinstance(axes, list) or len(axes) <= max(self.axis_x, self.axis_y) or not isinstance(buttons, list):
+            raise ProtocolError(
+                f"a gamepad state needs axes {self.axis_x} and {self.axis_y} (the settings' X and Y) and its buttons"
+            )
         out: list = []
-        for index, (axis, value) in enumerate(zip(("x", "y"), axes[:2])):
+        for slot, (axis, index) in enumerate(zip(("x", "y"), (self.axis_x, self.axis_y))):
+            value = axes[index]
             if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
                 raise ProtocolError(f"gamepad axis {index} must be a finite number")
             deflection = max(-1.0, min(1.0, float(value))) * (1.0 if axis == "x" else float(self.y_sign))
-            if deflection != self.axes[index]:
-                self.axes[index] = deflection
+            if deflection != self.axes[slot]:
+                self.axes[slot] = deflection
                 out.append(JoyAxis(t, axis, deflection))
-        for index in range(4):
+        for slot, index in enumerate(self.device_buttons):
             pressed = bool(buttons[index]) if index < len(buttons) else False
-            if pressed != self.buttons[index]:
-                self.buttons[index] = pressed
-                out.append(JoyButton(t, index + 1, pressed))
+            if pressed != self.buttons[slot]:
+                self.buttons[slot] = pressed
+                out.append(JoyButton(t, slot + 1, pressed))
         return out

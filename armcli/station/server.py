@@ -332,6 +332,29 @@ class Station:
                 return values
             self.send({"type": "questionnaire_problems", "problems": [[list(k), v] for k, v in problems.items()]})
 
+    def map_gamepad(self) -> dict:
+        """The gamepad mapping page: the page shows each prompt (:class:`~armcli.station.mapping.GamepadMapper`)
+        and the pad's live values while the experimenter works the pad; returns the joystick settings'
+        device fields. Esc on the page, or the page closing, stops it (a DeviceError)."""
+        from armcli.station.mapping import GamepadMapper
+
+        self.wait_for_page()
+        mapper = GamepadMapper()
+        shown = None
+        while True:
+            view = {"prompt": mapper.prompt, "problem": mapper.problem, "assigned": _assigned(mapper)}
+            if view != shown:
+                self.send({"type": "mapping", **view})
+                shown = view
+            if mapper.done:
+                return mapper.result()
+            _, message = self.inbox.get()
+            kind = message.get("type") if isinstance(message, dict) else None
+            if kind in ("gone", "escape"):
+                raise DeviceError("the gamepad mapping was stopped before it finished; nothing written")
+            if kind == "gamepad" and isinstance(message.get("axes"), list) and isinstance(message.get("buttons"), list):
+                mapper.feed(message["axes"][:16], message["buttons"][:32])
+
     def _wait_for(self, action: str) -> bool:
         """Drop inputs until the page sends ``action``; False if the page went away first."""
         while True:
@@ -353,6 +376,18 @@ class BlockOutcome:
     run: Any
     interrupted: bool
     lost: bool
+
+
+def _assigned(mapper) -> str:
+    """What the mapping has so far, for the page."""
+    parts = []
+    if mapper.axis_x is not None:
+        parts.append(f"X: axis {mapper.axis_x}")
+    if mapper.axis_y is not None:
+        parts.append(f"Y: axis {mapper.axis_y} (forward reads {'+' if mapper.y_sign > 0 else '-'})")
+    if mapper.buttons:
+        parts.append("buttons 1-4: " + ", ".join(map(str, mapper.buttons)))
+    return "; ".join(parts)
 
 
 def _scene(plan, block: str) -> dict:

@@ -474,3 +474,30 @@ def test_the_questionnaires_filled_by_clicks_land_in_the_study(tmp_path):
     assert [r["rating"] for r in sorted(sus, key=lambda r: r["item"])] == [1 + n % 5 for n in range(1, 11)]
     assert {(r["question"], r["answer"]) for r in demo} == {("age_band", "25-34"), ("handedness", "left")}
     assert errors == [] and outside == []
+
+
+def test_a_gamepad_is_mapped_on_the_page(tmp_path):
+    """The mapping page: the prompts, the pad's live values, and the settings it writes read the pad as
+    mapped (here a pad whose stick is axes 2 and 3, forward +, and whose buttons 7, 6, 5, 4 are armcli's)."""
+    from armcli.formats.toml_files import load_interface_settings, write_gamepad_mapping
+
+    rest = "[[0, 0, 0, 0], [false, false, false, false, false, false, false, false], 0]"
+    with Station() as station:
+        thread, out = in_thread(station.map_gamepad)
+        with station_page(station, PAD) as (page, errors, outside):
+            page.wait_for_function("document.getElementById('m-prompt').textContent.includes('right')")
+            page.evaluate(f"armcliPad([{rest}, [[0, 0, 0.95, 0], [], 0]])")
+            page.wait_for_function("document.getElementById('m-live').textContent.includes('2: 0.95')")
+            page.evaluate(f"armcliPad([{rest}])")
+            page.wait_for_function("document.getElementById('m-prompt').textContent.includes('forward')")
+            assert "X: axis 2" in page.text_content("#m-assigned")
+            states = [rest, "[[0, 0, 0, 0.9], [], 0]", rest]
+            for button in (7, 6, 5, 4):
+                states += [f"[[0, 0, 0, 0], {str([i == button for i in range(8)]).lower()}, 0]", rest]
+            page.evaluate(f"armcliPad([{', '.join(states)}])")
+            page.wait_for_function("document.getElementById('m-prompt').textContent.startsWith('Done')")
+            thread.join(10)
+    assert out["value"] == {"device_axis_x": 2, "device_axis_y": 3, "device_y_sign": 1, "device_buttons": [7, 6, 5, 4]}
+    written = write_gamepad_mapping(tmp_path / "pad.toml", out["value"])
+    assert load_interface_settings("joystick", tmp_path / "pad.toml") == written
+    assert errors == [] and outside == []

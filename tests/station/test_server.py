@@ -164,3 +164,15 @@ def test_an_observer_watches_what_the_page_is_sent_and_cannot_drive_it():
     assert to_page == to_observer == {"type": "state", "t": 1.0}
     assert stranger == 403 and page_status == 200
     assert "keydown" not in inbox
+
+
+def test_the_gamepad_mapping_stops_on_escape_or_a_closed_page():
+    from armcli.errors import DeviceError
+
+    for ending in ("escape", "gone"):
+        station = Station()
+        station.connected.set()  # as if a page were there: the mapping reads its inbox
+        station.inbox.put((0.0, {"type": "gamepad", "axes": [0, 0], "buttons": []}))
+        station.inbox.put((0.0, {"type": ending}))
+        with pytest.raises(DeviceError, match="stopped before it finished"):
+            station.map_gamepad()

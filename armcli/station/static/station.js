@@ -76,6 +76,12 @@ socket.addEventListener("message", event => {
   } else if (m.type === "questionnaire_done") {
     el("questionnaire").hidden = true;
     screen("Thank you", "Your answers are saved. Please tell the experimenter.");
+  } else if (m.type === "mapping") {
+    el("mapping").hidden = false;
+    screen("", "");
+    el("m-prompt").textContent = m.prompt;
+    el("m-problem").textContent = m.problem || "";
+    el("m-assigned").textContent = m.assigned;
   } else if (m.type === "closed") {
     station.closed = true;
   }
@@ -178,7 +184,8 @@ function turnLocalView(key) {
   else if (key === "PageDown") v[2] = Math.min(5, v[2] + 0.2);
 }
 
-// Gamepads: the first pad's axes and buttons, sent when they change (polled every 4 ms: a frame may be
+// Gamepads: the first pad's axes and buttons (all of them: the joystick settings say which are armcli's, and
+// the mapping page shows them live), sent when they change (polled every 4 ms: a frame may be
 // late, and a button's press must not wait for it), stamped with the pad's own time of its last change
 // when it gives one, else with the poll's.
 let lastPad = "";
@@ -186,9 +193,10 @@ function pollPad() {
   const pads = navigator.getGamepads ? navigator.getGamepads() : [];
   const pad = pads && Array.from(pads).find(p => p);
   if (pad) {
-    const axes = Array.from(pad.axes).slice(0, 2).map(a => Math.round(a * 1000) / 1000);
-    const buttons = Array.from(pad.buttons).slice(0, 4).map(b => Boolean(b.pressed));
+    const axes = Array.from(pad.axes).slice(0, 16).map(a => Math.round(a * 1000) / 1000);
+    const buttons = Array.from(pad.buttons).slice(0, 32).map(b => Boolean(b.pressed));
     const key = JSON.stringify([axes, buttons]);
+    if (!el("mapping").hidden) showPad(axes, buttons);
     if (key !== lastPad) {
       lastPad = key;
       const stamp = pad.timestamp > 0 && pad.timestamp <= performance.now() ? pad.timestamp : performance.now();
@@ -197,6 +205,24 @@ function pollPad() {
   }
 }
 setInterval(pollPad, 4);
+
+// The mapping page's live view: every axis's value and every button, the ones pushed or pressed marked.
+function showPad(axes, buttons) {
+  const table = el("m-live");
+  table.textContent = "";
+  const row = (name, cells) => {
+    const tr = document.createElement("tr");
+    tr.append(Object.assign(document.createElement("th"), { textContent: name }));
+    for (const [text, on] of cells) {
+      const td = Object.assign(document.createElement("td"), { textContent: text });
+      if (on) td.className = "on";
+      tr.append(td);
+    }
+    table.append(tr);
+  };
+  row("axes", axes.map((a, i) => [`${i}: ${a.toFixed(2)}`, Math.abs(a) > 0.5]));
+  row("buttons", buttons.map((b, i) => [`${i}`, b]));
+}
 
 // Timing the station can report: a round-trip probe (page -> server -> page with the next state) four times a
 // second, and the frames drawn each second, while a block runs.

@@ -47,7 +47,7 @@ class GamepadMapper:
     @property
     def prompt(self) -> str:
         if self.done:
-            return "Done: the mapping is saved."
+            return "Done: the mapping is complete (armcli writes it to the settings file)."
         if self.waiting_release:
             return "Let go: the stick back to the centre, no button pressed."
         if self.step == 0:

@@ -31,10 +31,12 @@ CHROMIUM_FLAGS = [
     "--disable-sync",
     "--host-resolver-rules=MAP * ~NOTFOUND",
 ]
+#: WebGL without a GPU: SwiftShader through ANGLE (the station's and the replay page's 3D view).
+WEBGL_FLAGS = ["--use-gl=angle", "--use-angle=swiftshader", "--enable-unsafe-swiftshader"]
 
 
 @contextmanager
-def offline_page(path, viewport=(1280, 900)):
+def offline_page(path, viewport=(1280, 900), webgl: bool = False):
     """A local file in Debian's chromium, headless, every other request aborted: yields (page, console
     errors, the URLs requested). The callers skip when chromium or playwright is missing."""
     import shutil
@@ -44,7 +46,8 @@ def offline_page(path, viewport=(1280, 900)):
     errors: list[str] = []
     requests: list[str] = []
     with sync_playwright() as p:
-        browser = p.chromium.launch(executable_path=shutil.which("chromium"), args=CHROMIUM_FLAGS)
+        flags = CHROMIUM_FLAGS + (WEBGL_FLAGS if webgl else [])
+        browser = p.chromium.launch(executable_path=shutil.which("chromium"), args=flags)
         page = browser.new_page(viewport={"width": viewport[0], "height": viewport[1]})
         page.on("console", lambda m: errors.append(m.text) if m.type == "error" else None)
         page.on("pageerror", lambda e: errors.append(str(e)))

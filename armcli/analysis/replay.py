@@ -130,6 +130,19 @@ def _marks(records: list, moments: list) -> list[dict]:
     return marks
 
 
+def view_scene(arm, layout) -> dict:
+    """What the 3D renderer (the station's ``scene.js``) draws that does not move, in m: the bin (centre x,
+    z, inner half-widths, wall thickness and height), the obstacles, the object (radius, height, shape)
+    and the end effector's radius. The station's page and the replay page both draw from it."""
+    b = layout.bin
+    return {
+        "bin": [b.x_m, b.z_m, b.inner_half_x_m, b.inner_half_z_m, b.wall_thickness_m, b.wall_height_m],
+        "obstacles": [[o.x_m, o.z_m, o.half_x_m, o.half_z_m, o.height_m] for o in layout.obstacles],
+        "object": [layout.obj.radius_m, layout.obj.height_m, layout.obj.shape],
+        "ee_radius": arm.end_effector_radius_m,
+    }
+
+
 def _scene(arm, layout) -> dict:
     b = layout.bin
     return {
@@ -141,6 +154,7 @@ def _scene(arm, layout) -> dict:
             [round(1000 * v) for v in (o.x_m, o.z_m, o.half_x_m, o.half_z_m, o.height_m)] for o in layout.obstacles
         ],
         "shoulder": [round(1000 * v) for v in joint_positions(arm, [0.0, 0.0, 0.0, 0.0])[1]],
+        "view": view_scene(arm, layout),
     }
 
 

@@ -1,13 +1,16 @@
-"""The replay viewer: one self-contained HTML page (no network, no library; the script is inline and written
-here) that plays a session's frames (:func:`armcli.analysis.replay.replay_frames`): a 3D view of the arm, the
-ball, the object and the bin (a perspective projection on a 2D canvas; drag to orbit), top and side views, a
-timeline with play/pause, speed and a mark per trial start, grab, drop and timeout, the current input, the
-end-effector path of the current trial, and the joint angles against time."""
+"""The replay viewer: one self-contained HTML page (no network; everything inline) that plays a session's
+frames (:func:`armcli.analysis.replay.replay_frames`): the 3D scene drawn by armcli's one renderer, the
+station's ``scene.js`` on three.js (carried in the page gzip-compressed; drag to orbit), with the
+end-effector path of the current trial; top and side views; a timeline with play/pause, speed and a mark
+per trial start, grab, drop and timeout; the current input; and the joint angles against time."""
 
 from __future__ import annotations
 
+import base64
+import gzip
 import html
 import json
+import re
 
 PAGE = """<!doctype html>
 <html lang="en"><head><meta charset="utf-8"><title>__TITLE__</title>
@@ -35,6 +38,8 @@ canvas{border:1px solid #ccc;background:#fafafa}
 <div id="caption"></div>
 <canvas id="joints" width="920" height="150"></canvas>
 <script id="data" type="application/json">__DATA__</script>
+<script id="three-gz" type="application/octet-stream">__THREE__</script>
+<script id="scene-src" type="text/plain">__SCENE__</script>
 <script>
 "use strict";
 const D = JSON.parse(document.getElementById("data").textContent);
@@ -96,30 +101,24 @@ function trialPath(i) {
   for (let j = i; j >= 0 && F[j].trial === trial; j--) out.push(F[j].arm[4]);
   return out;
 }
+// The 3D view: the station's renderer (scene.js on three.js), loaded from the page itself (three.js is
+// gzip-compressed in base64; both become modules through blob addresses, so nothing is fetched).
+let view3d = null;
+async function loadRenderer() {
+  const bytes = Uint8Array.from(atob(el("three-gz").textContent.trim()), c => c.charCodeAt(0));
+  const inflated = new Blob([bytes]).stream().pipeThrough(new DecompressionStream("gzip"));
+  const three = URL.createObjectURL(new Blob([await new Response(inflated).text()], {type: "text/javascript"}));
+  const source = el("scene-src").textContent.replace('"./three.module.min.js"', JSON.stringify(three));
+  return (await import(URL.createObjectURL(new Blob([source], {type: "text/javascript"})))).Scene;
+}
+const metres = p => [p[0] / 1000, p[1] / 1000, p[2] / 1000];
 function drawMain(f, i) {
-  const c = el("main"), ctx = c.getContext("2d"), w = c.width, h = c.height, P = p => project(p, w, h);
-  ctx.clearRect(0, 0, w, h);
-  for (let g = -1000; g <= 1000; g += 250) {
-    line(ctx, [P([g, 0, -1000]), P([g, 0, 1000])], "#e2e2e2", 1);
-    line(ctx, [P([-1000, 0, g]), P([1000, 0, g])], "#e2e2e2", 1);
-  }
-  const b = D.scene.bin;
-  box(ctx, P, b[0], b[1], b[2], b[3], b[4], "#a86");
-  (D.scene.obstacles || []).forEach(o => box(ctx, P, o[0], o[1], o[2], o[3], o[4], "#777"));
-  const r = D.scene.object_radius, oh = D.scene.object_height;
-  const obj = f.object || (f.carrying ? [f.arm[4][0], f.arm[4][1] - D.scene.ee_radius - oh / 2, f.arm[4][2]] : null);
-  if (obj) {
-    const bottom = ring(obj[0], obj[1] - oh / 2, obj[2], r, 16).map(P);
-    const top = ring(obj[0], obj[1] + oh / 2, obj[2], r, 16).map(P);
-    line(ctx, bottom, "#d60", 1.5); line(ctx, top, "#d60", 1.5);
-    [0, 4, 8, 12].forEach(k => line(ctx, [bottom[k], top[k]], "#d60", 1.5));
-  }
-  line(ctx, trialPath(i).map(P), "rgba(40,110,200,0.5)", 1.5);
-  line(ctx, f.arm.map(P), "#333", 5);
-  f.arm.forEach(p => circle(ctx, P(p), 4, "#555", true));
-  const ee = P(f.arm[4]);
-  circle(ctx, ee, ee[2] * D.scene.ee_radius / 1000, f.carrying ? "#2a7" : "#333", false);
-  circle(ctx, P(f.ball), 5, "#c33", true);
+  if (!view3d) return;
+  const ee = f.arm[4];
+  const object = f.object ? [f.object[0] / 1000, f.object[2] / 1000] : f.carrying ? [ee[0] / 1000, ee[2] / 1000] : null;
+  view3d.setPath(trialPath(i).map(metres));
+  view3d.setState({arm: f.arm.map(metres), ball: metres(f.ball), object, carrying: f.carrying}, [yaw, pitch, 2.0]);
+  view3d.draw();
 }
 function drawPlane(id, f, i, axes, label) {
   const c = el(id), ctx = c.getContext("2d"), w = c.width, h = c.height;
@@ -202,10 +201,16 @@ window.addEventListener("mousemove", e => {
 // whether the object is carried.
 window.armcliReplayState = () => {
   const f = F[index];
-  return {index: index, t: f.t, trial: f.trial, carrying: f.carrying, ee: f.arm[4], frames: F.length};
+  return {index: index, t: f.t, trial: f.trial, carrying: f.carrying, ee: f.arm[4], frames: F.length,
+          drawn3d: view3d !== null};
 };
 drawMarks();
 show(0);
+loadRenderer().then(Scene => {
+  view3d = new Scene(el("main"));
+  view3d.setScene(D.scene.view);
+  show(index);
+});
 requestAnimationFrame(tick);
 </script>
 <p>__SUMMARY__</p>
@@ -245,8 +250,13 @@ def pack_frames(frames: list[dict]) -> dict:
     return {name: [c[0], *(b - a for a, b in zip(c, c[1:]))] if c else [] for name, c in zip(PACKED, columns)}
 
 
-def replay_html(data: dict, title: str) -> str:
-    """The viewer page for :func:`armcli.analysis.replay.replay_frames`'s ``data``."""
+#: The page's placeholders, each filled once in a single pass (what fills one is never read for another).
+PLACEHOLDER = re.compile(r"__(TITLE|SUMMARY|DATA|THREE|SCENE)__")
+
+
+def replay_html(data: dict, title: str, renderer: tuple[str, str]) -> str:
+    """The viewer page for :func:`armcli.analysis.replay.replay_frames`'s ``data``; ``renderer`` is
+    (three.js's module, scene.js) as :func:`armcli.station.bundle.renderer_sources` gives them."""
     packed = {k: v for k, v in data.items() if k != "frames"} | {"packed": pack_frames(data["frames"])}
     payload = json.dumps(packed, separators=(",", ":"), allow_nan=False).replace("</", "<\\/")
     done = sum(t["success"] for t in data["trials"])
@@ -254,8 +264,14 @@ def replay_html(data: dict, title: str) -> str:
         f"{len(data['trials'])} trial(s), {done} succeeded; marks: grey trial start, green grab, blue drop, red "
         "timeout, orange failed grab, purple collision, teal landing. Drag the 3D view to orbit."
     )
-    return (
-        PAGE.replace("__TITLE__", html.escape(title))
-        .replace("__SUMMARY__", html.escape(summary))
-        .replace("__DATA__", payload)
-    )
+    three, scene = renderer
+    if "</script" in scene.lower():
+        raise ValueError("scene.js holds '</script', which would end its script element")
+    values = {
+        "TITLE": html.escape(title),
+        "SUMMARY": html.escape(summary),
+        "DATA": payload,
+        "THREE": base64.b64encode(gzip.compress(three.encode("utf-8"), mtime=0)).decode("ascii"),
+        "SCENE": scene,
+    }
+    return PLACEHOLDER.sub(lambda m: values[m.group(1)], PAGE)

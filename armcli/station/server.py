@@ -21,11 +21,11 @@ import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Any
 
 from armcli.errors import ArmcliError, DeviceError
 from armcli.kinematics import joint_positions
+from armcli.station.bundle import BUNDLE, STATIC
 from armcli.station.protocol import (
     ACTIONS,
     DEFAULT_INPUT_LAG_MS,
@@ -36,14 +36,6 @@ from armcli.station.protocol import (
     page_ms,
 )
 
-STATIC = Path(__file__).resolve().parent / "static"
-#: The files the static route serves (name -> content type); any other path is refused.
-BUNDLE = {
-    "station.js": "text/javascript",
-    "scene.js": "text/javascript",
-    "three.module.min.js": "text/javascript",
-    "station.css": "text/css",
-}
 #: How often the page is sent the state, Hz (a screen's rate; the simulation ticks at its own).
 STATE_HZ = 60.0
 INSTALL_HINT = "the browser station needs the station extra: pip install 'armcli[station]'"
@@ -393,8 +385,8 @@ def _assigned(mapper) -> str:
 def _scene(plan, block: str) -> dict:
     """What the page draws that does not move: the bin, obstacles, object and end-effector sizes, the
     interface, the block, its trial count and the interface's legend."""
-    layout, arm = plan.layout, plan.arm
-    b = layout.bin
+    from armcli.analysis.replay import view_scene
+
     return {
         "type": "scene",
         "block": block,
@@ -402,10 +394,7 @@ def _scene(plan, block: str) -> dict:
         "task": plan.config.rules.task,
         "trials": plan.config.rules.trials,
         "participant": plan.config.participant,
-        "bin": [b.x_m, b.z_m, b.inner_half_x_m, b.inner_half_z_m, b.wall_thickness_m, b.wall_height_m],
-        "obstacles": [[o.x_m, o.z_m, o.half_x_m, o.half_z_m, o.height_m] for o in layout.obstacles],
-        "object": [layout.obj.radius_m, layout.obj.height_m, layout.obj.shape],
-        "ee_radius": arm.end_effector_radius_m,
+        **view_scene(plan.arm, plan.layout),
         "legend": _legend(plan),
     }
 

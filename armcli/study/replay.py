@@ -67,9 +67,10 @@ def write_replay_outputs(
     lines = []
     if html is not None:
         from armcli.analysis.replay_page import replay_html
+        from armcli.station.bundle import renderer_sources
 
         shown = data if trial is None else {**data, "frames": [f for f in data["frames"] if f["trial"] == trial]}
-        page = replay_html(shown, title)
+        page = replay_html(shown, title, renderer_sources())
         with atomic_write(html) as handle:
             handle.write(page)
         lines.append(f"{html}: {len(shown['frames'])} frames at {fps:g} Hz, {len(page) / 1e6:.2f} MB")

@@ -425,9 +425,11 @@ def session_replays(spec, participants: set[str]) -> tuple[dict[str, str], tuple
     from armcli.analysis.figures import trajectory_figure
     from armcli.analysis.replay_page import replay_html
     from armcli.formats.toml_files import DEFAULT_SETTINGS_DIR
+    from armcli.station.bundle import renderer_sources
     from armcli.study.replay import replayed_frames
     from armcli.study.spec import session_folder
 
+    renderer = renderer_sources()
     pages: dict[str, str] = {}
     paths: dict[str, list] = {}
     for participant, interface, task in spec.sessions():
@@ -440,7 +442,7 @@ def session_replays(spec, participants: set[str]) -> tuple[dict[str, str], tuple
         # The study's settings: checked against each recording's own (and used for an older one, which kept none).
         settings = spec.settings_paths.get(interface, DEFAULT_SETTINGS_DIR / f"{interface}.toml")
         data, title = replayed_frames(recording, 30.0, settings)
-        pages[f"replays/{participant}-{interface}-task{task}.html"] = replay_html(data, title)
+        pages[f"replays/{participant}-{interface}-task{task}.html"] = replay_html(data, title, renderer)
         if task == spec.tasks[0]:
             paths.setdefault(interface, []).append(data)
     return pages, trajectory_figure(paths)

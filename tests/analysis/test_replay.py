@@ -4,6 +4,7 @@ browser (it loads from a file with the network blocked, draws, and plays)."""
 from __future__ import annotations
 
 import itertools
+import os
 import shutil
 
 import pytest
@@ -57,10 +58,10 @@ def test_replay_command_finds_the_session_and_names_what_is_missing(tmp_path, ca
     args = ["replay", str(ROOT / "studies" / "pilot"), "--participant", "P02", "--interface", "joystick", "--task", "1"]
     assert invoke([*args, "--html", str(out)]) == 0
     page = out.read_text()
-    assert page.count("<script") == 2 and "http" not in page.split('<script id="data"')[0].lower().replace(
+    assert page.count("<script") == 4 and "http" not in page.split('<script id="data"')[0].lower().replace(
         "http-equiv", ""
     )
-    assert out.stat().st_size < 2_000_000
+    assert out.stat().st_size < 2_000_000  # three.js rides gzip-compressed: about 0.24 MB of it
     assert invoke(["replay", str(ROOT / "studies" / "pilot"), "--html", str(out)]) == 2
     assert "name the session with --participant, --interface and --task" in capsys.readouterr().err
     assert invoke(["replay", str(tmp_path / "nothing.jsonl"), "--html", str(out)]) == 2
@@ -71,18 +72,24 @@ def test_replay_command_finds_the_session_and_names_what_is_missing(tmp_path, ca
 CHROMIUM = shutil.which("chromium")
 
 
+def colours(png: bytes) -> int:
+    """How many different colours a screenshot holds."""
+    import io
+
+    from PIL import Image
+
+    return len(Image.open(io.BytesIO(png)).convert("RGB").getcolors(maxcolors=1 << 24))
+
+
 @pytest.mark.slow
 @pytest.mark.skipif(CHROMIUM is None, reason="Debian's chromium is not installed (make test installs it)")
 def test_the_viewer_in_chromium_draws_and_plays(tmp_path):
     pytest.importorskip("playwright.sync_api", reason="playwright (a test extra) is not installed")
     out = tmp_path / "viewer.html"
     assert invoke(["replay", str(SESSION), "--html", str(out)]) == 0
-    with offline_page(out) as (page, errors, requests):
-        inked = page.evaluate(
-            "(() => { const c = document.getElementById('main'); const d = c.getContext('2d')"
-            ".getImageData(0, 0, c.width, c.height).data; let n = 0;"
-            " for (let i = 0; i < d.length; i += 4) if (d[i + 3] > 0) n++; return n; })()"
-        )
+    with offline_page(out, webgl=True) as (page, errors, requests):
+        page.wait_for_function("window.armcliReplayState().drawn3d")  # the station's renderer, loaded inline
+        inked = colours(page.locator("#main").screenshot())
         page.click("#play")
         page.wait_for_timeout(1500)
         playing = int(page.eval_on_selector("#timeline", "s => s.value"))
@@ -96,8 +103,10 @@ def test_the_viewer_in_chromium_draws_and_plays(tmp_path):
         page.click("#play")  # pause
         shot = page.screenshot(clip={"x": 0, "y": 0, "width": 960, "height": 560})
     (tmp_path / "shot.png").write_bytes(shot)
+    if os.environ.get("ARMCLI_UPDATE_GOLDEN"):  # the docs' picture, refreshed by make golden
+        (ROOT / "docs" / "replay-viewer.png").write_bytes(shot)
     assert errors == [] and requests == [out.as_uri()]
-    assert inked > 2000  # the arm, grid, bin and object are drawn
+    assert inked > 200  # shaded 3D: the arm, grid, bin and object in many shades (a blank canvas has 1)
     assert playing > 10  # play advanced the frames
     assert clock.startswith(clock.split(" / ")[1].split(" ")[0])  # scrubbed to the end: time = total
     # scrubbed to just after a grab: the object is carried, and the end effector is where the replay put it
@@ -194,3 +203,17 @@ def test_the_replay_shows_the_worlds_obstacles():
         [round(1000 * v) for v in (o.x_m, o.z_m, o.half_x_m, o.half_z_m, o.height_m)] for o in load_world().obstacles
     ]
     assert obstacles and frames_of(fps=5.0)["scene"]["obstacles"] == obstacles
+
+
+def test_a_title_holding_a_placeholder_stays_text():
+    """Each placeholder of the page is filled once: a title (a participant id, a file name) holding
+    ``__DATA__`` or ``__SCENE__`` stays the escaped text it is, and the payload appears once."""
+    from armcli.analysis.replay_page import replay_html
+
+    data = frames_of(fps=5.0)
+    title = "P01 __DATA__ __SCENE__ <img src=x onerror=alert(1)>"
+    page = replay_html(data, title, ("/* three */", "export class Scene {}"))
+    assert "<title>P01 __DATA__ __SCENE__ &lt;img src=x onerror=alert(1)&gt;</title>" in page
+    assert page.count('"packed"') == 1 and page.count("export class Scene {}") == 1
+    with pytest.raises(ValueError, match="</script"):
+        replay_html(data, "t", ("", "const s = '</script>';"))

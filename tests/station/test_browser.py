@@ -15,7 +15,7 @@ import time
 from contextlib import contextmanager
 
 import pytest
-from helpers import CHROMIUM_FLAGS, ROOT
+from helpers import CHROMIUM_FLAGS, ROOT, WEBGL_FLAGS
 
 pytest.importorskip("aiohttp", reason="the station extra is not installed")
 pytest.importorskip("playwright", reason="playwright is not installed")
@@ -31,9 +31,7 @@ pytestmark = pytest.mark.slow
 #: Chromium for the station: WebGL through SwiftShader, and every host name but 127.0.0.1 unresolvable.
 FLAGS = [f for f in CHROMIUM_FLAGS if not f.startswith("--host-resolver-rules")] + [
     "--host-resolver-rules=MAP * ~NOTFOUND, EXCLUDE 127.0.0.1",
-    "--use-gl=angle",
-    "--use-angle=swiftshader",
-    "--enable-unsafe-swiftshader",
+    *WEBGL_FLAGS,
 ]
 PLAYWRIGHT_KEYS = {"up": "ArrowUp", "down": "ArrowDown", "left": "ArrowLeft", "right": "ArrowRight",
                    "page_up": "PageUp", "page_down": "PageDown"}  # fmt: skip

@@ -1,6 +1,7 @@
-// The station's 3D scene (three.js, WebGL): the arm, its gripper, the target ball, the object, the bin,
-// the obstacles, the floor grid, and the end effector's and the object's shadows on the floor (the depth
-// cue a flat view lacks). World frame as armcli's: metres, Y up, the arm's base at the origin.
+// armcli's one 3D renderer (three.js, WebGL), drawn by the station's page and by the replay page: the arm,
+// its gripper, the target ball, the object, the bin, the obstacles, the floor grid, and the end effector's
+// and the object's shadows on the floor (the depth cue a flat view lacks); the replay adds the end
+// effector's path. World frame as armcli's: metres, Y up, the arm's base at the origin.
 import * as THREE from "./three.module.min.js";
 
 const COLORS = { arm: 0xd0d4da, joint: 0x7a8593, gripper: 0xf2b632, ball: 0x3fa7ff, object: 0xe0523f,
@@ -49,6 +50,7 @@ export class Scene {
     this.gripperShadow = this.blob(0.03);
     this.objectShadow = this.blob(0.03);
     this.object = null;
+    this.path = null;
     this.statics = [];
     this.up = new THREE.Vector3(0, 1, 0);
   }
@@ -124,6 +126,17 @@ export class Scene {
       }
     }
     this.setView(view);
+  }
+
+  // A line through points (m), e.g. the end effector's path so far in a trial; an empty list hides it.
+  setPath(points) {
+    if (this.path) {
+      this.scene.remove(this.path);
+      this.path.geometry.dispose();
+    }
+    const geometry = new THREE.BufferGeometry().setFromPoints(points.map(p => new THREE.Vector3(p[0], p[1], p[2])));
+    this.path = new THREE.Line(geometry, new THREE.LineBasicMaterial({ color: 0x3fa7ff }));
+    this.scene.add(this.path);
   }
 
   // The view orbits a point in front of the base: yaw as the base's (from +X toward -Z), pitch down from

@@ -24,6 +24,10 @@ from armcli.errors import ArmcliError
 from armcli.sim.session import SessionResult
 from armcli.study.build import SessionPlan, SessionRun
 
+#: The signals that end a live session with its trials kept: Ctrl-C, kill, and a closed terminal or dropped
+#: SSH link (SIGHUP: without it, closing the window lost the whole session).
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
+
 
 class Pacer:
     """Keeps simulation time in step with the wall clock and redraws the view at ``fps``."""
@@ -98,7 +102,7 @@ def run_live(plan, microphone: bool = False) -> LiveOutcome:
         def stop_here(signum, frame) -> None:
             keys.quit = keys.interrupted = True  # the session ends at its next tick, keeping its trials
 
-        previous = {sig: signal.signal(sig, stop_here) for sig in (signal.SIGINT, signal.SIGTERM)}
+        previous = {sig: signal.signal(sig, stop_here) for sig in STOP_SIGNALS}
         try:
             with LiveScreen(plan.arm, plan.layout, plan.config.rules.trials) as screen:
                 pacer = Pacer(screen.draw, stop=lambda: keys.quit or device.lost_at is not None)
@@ -177,14 +181,31 @@ def run_in_browser(plan: SessionPlan, port: int = 0, input_lag_ms: float | None 
 
     from armcli.station.server import Station, announce, status_printer
 
-    with Station(port=port, status=status_printer(sys.stderr), **_lag(input_lag_ms)) as station:
+    with Station(port=port, status=status_printer(sys.stderr), **_lag(input_lag_ms)) as station, _stopped_by(station):
         announce(station, lambda line: print(line, file=sys.stderr, flush=True))
         outcome = station.run_block(plan, "timed")
         print(file=sys.stderr)
     if outcome.run is None:
-        raise ArmcliError("the participant's page closed before the session started")
+        why = "stopped" if outcome.stopped else "the participant's page closed"
+        raise ArmcliError(f"{why} before the session started")
     lost_at = outcome.run.simulated_s if outcome.lost else None
-    return LiveOutcome(outcome.run, lost_at, None, False)
+    return LiveOutcome(outcome.run, lost_at, None, outcome.stopped)
+
+
+@contextlib.contextmanager
+def _stopped_by(station):
+    """Ctrl-C, kill and a closed terminal (SIGHUP) end the station's block at its next tick with its trials
+    kept, as they end a terminal session, instead of losing it."""
+
+    def stop_here(signum, frame) -> None:
+        station.stop()
+
+    previous = {sig: signal.signal(sig, stop_here) for sig in STOP_SIGNALS}
+    try:
+        yield
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
 
 
 def _lag(input_lag_ms: float | None) -> dict:
@@ -222,7 +243,7 @@ def station_runner(browser: bool, port: int = 0, input_lag_ms: float | None = No
 
     from armcli.station.server import Station, announce, live_runner, status_printer
 
-    with Station(port=port, status=status_printer(sys.stderr), **_lag(input_lag_ms)) as station:
+    with Station(port=port, status=status_printer(sys.stderr), **_lag(input_lag_ms)) as station, _stopped_by(station):
         announce(station, lambda line: print(line, file=sys.stderr, flush=True))
         yield live_runner(station), station.ask
         print(file=sys.stderr)

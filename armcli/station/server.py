@@ -94,6 +94,8 @@ class Station:
         self.refused: list[str] = []  # why each refused request was refused (for the experimenter, and tests)
         #: The wall clock (time.monotonic) at the running block's simulated time 0 (a test drives by it).
         self.clock_zero: float | None = None
+        #: Set by :meth:`stop` (a signal: a closed terminal, Ctrl-C): the running block ends at its next tick.
+        self.stopping = threading.Event()
         #: Each trial's first tick in the running block, simulated s (a test drives each trial from it).
         self.trial_ticks: dict[int, float] = {}
         #: The page's clock on this one, learnt from its messages (one page per station).
@@ -156,6 +158,12 @@ class Station:
         site = web.TCPSite(self._runner, "127.0.0.1", self._requested_port)  # loopback only
         await site.start()
         self.port = self._runner.addresses[0][1]
+
+    def stop(self) -> None:
+        """End the running block at its next tick, its trials kept (safe from a signal handler: it only
+        sets a flag and queues a message); a block not yet started does not start."""
+        self.stopping.set()
+        self.inbox.put((time.monotonic(), {"type": "stopped"}))
 
     def close(self) -> None:
         """Stop serving (the page is told the session ended)."""
@@ -280,7 +288,7 @@ class Station:
         self.wait_for_page()
         self.send({**_scene(plan, block), "speed": self.speed})
         if say_first == "space" and not self._wait_for("space"):
-            return BlockOutcome(None, interrupted=True, lost=True)
+            return BlockOutcome(None, interrupted=True, lost=True, stopped=self.stopping.is_set())
         self.trial_ticks = {}
         source = PageSource(self, PageInput(plan.settings), plan.config.dt_s)
         pacer = PagePacer(self, plan, block, source)
@@ -296,7 +304,9 @@ class Station:
                 "ended": pacer.ended,
             }
         )
-        return BlockOutcome(run, interrupted=pacer.ended == "escape", lost=pacer.ended == "gone")
+        return BlockOutcome(
+            run, interrupted=pacer.ended == "escape", lost=pacer.ended == "gone", stopped=pacer.ended == "signal"
+        )
 
     def ask(self, items: list, interface: str) -> dict:
         """Ask questionnaire ``items`` (:func:`armcli.study.questionnaire.asked`) on the page: NASA-TLX as
@@ -354,7 +364,7 @@ class Station:
             kind = message.get("type") if isinstance(message, dict) else None
             if kind == action:
                 return True
-            if kind == "gone":
+            if kind in ("gone", "stopped"):
                 return False
 
 
@@ -363,11 +373,13 @@ _NO_STORE = {"Cache-Control": "no-store"}
 
 @dataclass
 class BlockOutcome:
-    """How a block ended: its run (None if it never started), Esc Esc, or the page gone."""
+    """How a block ended: its run (None if it never started), Esc Esc, the page gone, or stopped by a
+    signal to armcli (:meth:`Station.stop`)."""
 
     run: Any
     interrupted: bool
     lost: bool
+    stopped: bool = False
 
 
 def _assigned(mapper) -> str:
@@ -544,6 +556,9 @@ class PagePacer:
             self.late_ticks += 1  # more than a tick behind the wall clock
 
     def __call__(self, t: float, trial: int, controller, world) -> bool:
+        if self.station.stopping.is_set():
+            self.ended = "signal"  # the experimenter's terminal went away or was interrupted: keep what was done
+            return True
         if trial != self.trial:
             self.trial, self.trial_start = trial, t
             self.station.trial_ticks[trial] = t
@@ -658,10 +673,13 @@ def live_runner(station: Station):
 
     def run(plan, practice: bool) -> LiveRun:
         outcome = station.run_block(plan, "practice" if practice else "timed")
+        if outcome.run is None and outcome.stopped:
+            raise DeviceError("stopped before the block started; nothing recorded")
         if outcome.run is None:
             raise DeviceError(f"the participant's page closed before the {'practice' if practice else 'timed'} block")
-        # Esc Esc ends a block as it does in the terminal: the trials so far are kept (partial), no Ctrl-C.
-        return LiveRun(outcome.run, lost=outcome.lost, interrupted=False)
+        # Esc Esc ends a block as it does in the terminal: the trials so far are kept (partial), no Ctrl-C; a
+        # signal to armcli (a closed terminal, Ctrl-C) keeps them too, and stops the command as Ctrl-C does.
+        return LiveRun(outcome.run, lost=outcome.lost, interrupted=outcome.stopped)
 
     return run
 

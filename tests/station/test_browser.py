@@ -422,6 +422,39 @@ def test_the_cli_serves_a_live_session_on_the_station(tmp_path):
     assert trials_csv_text(run_plan(plan_replay(rec)).trials).count("\n") == 2
 
 
+@pytest.mark.parametrize("how", ["SIGHUP", "SIGTERM"])
+def test_a_closed_terminal_keeps_the_station_session(tmp_path, how):
+    """The experimenter's terminal closed (SIGHUP) or the process killed (SIGTERM) mid-session: the session
+    ends at its next tick, its trials so far written (it used to lose the whole session)."""
+    import signal
+    import subprocess
+    import sys
+
+    rec = tmp_path / "live.jsonl"
+    command = [sys.executable, "-m", "armcli", "session", "--live", "--browser", "-i", "keyboard", "--trials", "20",
+               "--time-limit", "0.4", "--save-recording", str(rec)]  # fmt: skip
+    process = subprocess.Popen(command, stderr=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
+    try:
+        url = process.stderr.readline().split(": ", 1)[1].strip()
+
+        class Address:
+            origin = url.split("/", 3)[0] + "//" + url.split("/", 3)[2]
+
+        Address.url = url
+        with station_page(Address) as (page, errors, outside):
+            wait_title(page, "Timed trials")
+            page.keyboard.press("Space")
+            page.wait_for_function("armcliStation.last && armcliStation.last.trial >= 3", timeout=20000)
+            process.send_signal(getattr(signal, how))
+            out, err = process.communicate(timeout=30)
+    finally:
+        process.kill()
+    assert process.returncode == 130, err
+    assert "interrupted at" in err and str(rec) in err
+    trials = trials_csv_text(run_plan(plan_replay(rec)).trials).count("\n") - 1
+    assert 2 <= trials < 20
+
+
 def item(key: list) -> str:
     """The CSS selector of a questionnaire item by its key (the page writes it as JSON.stringify does)."""
     import json

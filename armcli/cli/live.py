@@ -149,7 +149,7 @@ def live_runner(microphone: bool = False):
 
     def run(plan, practice: bool) -> LiveRun:
         outcome = run_live(plan, microphone=microphone and not practice)
-        return LiveRun(outcome.run, outcome.lost_at is not None, outcome.interrupted)
+        return LiveRun(outcome.run, outcome.lost_at is not None, outcome.interrupted, outcome.audio)
 
     return run
 

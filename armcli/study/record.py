@@ -12,6 +12,7 @@ import dataclasses
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 from armcli.errors import ArmcliError
 from armcli.study.build import LIVE_DEVICES, SessionPlan, SessionRun, build_session, continue_run, plan_replay
@@ -22,11 +23,13 @@ SCRIPTED = "scripted"
 
 @dataclass
 class LiveRun:
-    """How a live segment ended: its run, whether its device went away, and whether Ctrl-C ended it."""
+    """How a live segment ended: its run, whether its device went away, whether Ctrl-C ended it, and the
+    microphone's audio (16 kHz int16 samples from the segment's start) when one was listening."""
 
     run: SessionRun
     lost: bool
     interrupted: bool
+    audio: Any = None
 
 
 #: ``live(plan, practice)`` runs a plan on the live device (the CLI's terminal or station) and returns a
@@ -156,13 +159,13 @@ def record_participant(
     earlier, rows = _earlier(spec, target, condition) if resume and state == PARTIAL else (None, [])
     abandoned = _abandoned(target) if redo and state == PARTIAL else _kept(target) if earlier else ()
     first_trial = len(rows) + 1
-    run, lost, interrupted = _run_condition(spec, participant, condition, source, first_trial, live, say)
+    run, lost, interrupted, audio = _run_condition(spec, participant, condition, source, first_trial, live, say)
     if run is None:  # stopped in the practice block: there is nothing to file
         what = f"{participant}, {condition.interface} task {condition.task}"
         return f"{what}: stopped during the practice block; nothing filed", interrupted
     whole = continue_run(earlier, run)
     partial = lost or interrupted or len(whole.trials) < spec.trials
-    _file(target, whole, condition, partial, keep_beside=earlier is not None, abandoned=abandoned)
+    _file(target, whole, condition, partial, keep_beside=earlier is not None, abandoned=abandoned, audio=audio)
     done = sum(r.success for r in run.trials)
     asked_about = _questionnaires(spec, participant, condition, ask) if ask is not None and not partial else ""
     status = "partial: " if partial else ""
@@ -189,7 +192,7 @@ def _questionnaires(spec, participant: str, condition: Condition, ask) -> str:
 
 
 def _run_condition(spec, participant, condition: Condition, source, first_trial: int, live, say):
-    """The new segment: (run, device lost, interrupted)."""
+    """The new segment: (run, device lost, interrupted, the microphone's audio or None)."""
     from armcli.study.build import run_plan
     from armcli.study.spec import participant_params, session_seed
 
@@ -208,9 +211,9 @@ def _run_condition(spec, participant, condition: Condition, source, first_trial:
     if source is not None and str(source) == SCRIPTED:
         params = participant_params(spec, participant)
         plan = build_session(condition.interface, **common, params=params)
-        return run_plan(plan), False, False
+        return run_plan(plan), False, False, None
     if source is not None:
-        return _rehearse(spec, participant, condition, Path(source), first_trial, common), False, False
+        return _rehearse(spec, participant, condition, Path(source), first_trial, common), False, False, None
     if live is None:
         raise ArmcliError("a live session needs a live device")
     plan = build_session(condition.interface, **common, source="human", device=LIVE_DEVICES[condition.interface])
@@ -223,9 +226,9 @@ def _run_condition(spec, participant, condition: Condition, source, first_trial:
         )
         warm_up = live(practice, True)
         if warm_up.interrupted or warm_up.lost or len(warm_up.run.trials) < spec.practice_trials:
-            return None, warm_up.lost, warm_up.interrupted  # Esc Esc in practice ends it, as in the timed block
+            return None, warm_up.lost, warm_up.interrupted, None  # Esc Esc in practice ends it, as in the timed block
     outcome = live(plan, False)
-    return outcome.run, outcome.lost, outcome.interrupted
+    return outcome.run, outcome.lost, outcome.interrupted, outcome.audio
 
 
 def _rehearse(spec, participant, condition: Condition, source: Path, first_trial: int, common: dict) -> SessionRun:
@@ -298,11 +301,18 @@ def _keep_abandoned(target: Path, staging: Path, abandoned: tuple, redo: bool) -
 
 
 def _file(
-    target: Path, run: SessionRun, condition: Condition, partial: bool, keep_beside: bool, abandoned: tuple = ()
+    target: Path,
+    run: SessionRun,
+    condition: Condition,
+    partial: bool,
+    keep_beside: bool,
+    abandoned: tuple = (),
+    audio=None,
 ) -> None:
-    """Write the session's folder whole: its recording (every segment), trials.csv, session.json last. A
-    continued session keeps what else its folder held (an older armcli's recording of a later segment, a
-    microphone's audio); a redone one keeps the attempt it replaces, whole, in ``abandoned-N/``."""
+    """Write the session's folder whole: its recording (every segment), trials.csv, the new segment's
+    microphone audio (``microphone-N.wav``, N its segment, named in the segment), session.json last. A
+    continued session keeps what else its folder held (an older armcli's recording of a later segment, an
+    earlier segment's audio); a redone one keeps the attempt it replaces, whole, in ``abandoned-N/``."""
     from armcli.formats.atomic import atomic_folder
     from armcli.formats.trials import trials_csv_text, write_session_meta
 
@@ -315,6 +325,12 @@ def _file(
             for old in target.iterdir():
                 if old.is_file() and old.name not in ("trials.csv", "session.json", "events.jsonl.gz"):
                     shutil.copy2(old, staging / old.name)
+        if audio is not None:
+            from armcli.speech.audio import write_wav
+
+            name = f"microphone-{len(run.segments)}.wav"
+            write_wav(staging / name, audio)  # for listening again and for measuring the recogniser on people
+            run.segments[-1] = dataclasses.replace(run.segments[-1], microphone_audio=name)
         run.write_recording(staging / "events.jsonl.gz")
         # The earlier segments' rows are those of their trials.csv: their replay was checked to give them.
         (staging / "trials.csv").write_text(trials_csv_text(run.trials), encoding="utf-8")

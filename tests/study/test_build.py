@@ -276,3 +276,30 @@ def test_an_older_armclis_partial_session_continues(tmp_path):
         ("scripted", 3, 1),
     ]
     assert replayed_csv(session / "events.jsonl.gz") == (session / "trials.csv").read_text()
+
+
+def test_a_live_sessions_microphone_audio_is_filed_beside_it(tmp_path):
+    """``study record --mic``: the microphone's audio of the live segment lands in the session folder as
+    microphone-1.wav, named in its segment (it was dropped), and a continued session keeps it."""
+    import numpy as np
+
+    from armcli.speech.audio import read_wav
+
+    folder = lab(tmp_path, trials=3, limit=2.0)
+    spoken = (np.sin(np.arange(16000) / 5.0) * 8000).astype(np.int16)
+
+    def live(plan, practice):
+        run = run_plan(plan, live=Idle(), observer=lambda t, trial, controller, world: trial > 1)
+        return LiveRun(run, lost=False, interrupted=True, audio=spoken)
+
+    record_participant(folder, "P01", live=live)
+    first = load_study(folder).orders()["P01"][0]
+    session = folder / "sessions" / "P01" / f"{first}-task1"
+    meta = json.loads((session / "session.json").read_text())
+    assert meta["segments"][0]["microphone_audio"] == "microphone-1.wav"
+    assert np.array_equal(read_wav(session / "microphone-1.wav"), spoken)
+    header, _ = read_recording_segments(session / "events.jsonl.gz")
+    assert header["segments"][0]["microphone_audio"] == "microphone-1.wav"
+    record_participant(folder, "P01", source="scripted", resume=True)
+    assert (session / "microphone-1.wav").exists()
+    assert json.loads((session / "session.json").read_text())["segments"][0]["microphone_audio"] == "microphone-1.wav"

@@ -572,6 +572,9 @@ class PagePacer:
     def _screen_actions(self) -> bool:
         """Esc pauses (the clock stops), Esc again ends, Space resumes; the page gone ends. True to end."""
         while self.source.actions or self.paused:
+            if self.station.stopping.is_set():
+                self.ended = "signal"  # a signal to armcli during the pause: end it, the trials kept
+                return True
             if not self.source.actions:
                 time.sleep(0.01)
                 self.source.poll()  # inputs during the pause wait for the tick after it

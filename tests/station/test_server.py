@@ -176,3 +176,20 @@ def test_the_gamepad_mapping_stops_on_escape_or_a_closed_page():
         station.inbox.put((0.0, {"type": ending}))
         with pytest.raises(DeviceError, match="stopped before it finished"):
             station.map_gamepad()
+
+
+def test_a_signal_during_the_pause_ends_the_block():
+    """Station.stop() while the page has paused the session: the pacer ends it (it used to wait for Space)."""
+    import threading
+
+    from armcli.station.server import PagePacer, PageSource
+    from armcli.study.build import build_session
+
+    station = FakeStation()
+    station.stopping = threading.Event()
+    plan = build_session("keyboard", trials=1, seed=1, source="human")
+    source = PageSource(station, PageInput(), plan.config.dt_s)  # type: ignore[arg-type]
+    pacer = PagePacer(station, plan, "timed", source)  # type: ignore[arg-type]
+    pacer.paused = True
+    threading.Timer(0.05, station.stopping.set).start()
+    assert pacer._screen_actions() is True and pacer.ended == "signal"

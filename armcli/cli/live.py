@@ -233,7 +233,7 @@ def run_prepared(
 
 
 @contextlib.contextmanager
-def station_runner(browser: bool, port: int = 0, input_lag_ms: float | None = None):
+def station_runner(browser: bool, port: int = 0, input_lag_ms: float | None = None, microphone: bool = False):
     """With ``browser``, the station for ``study record``: (its live runner, its questionnaires), the page
     served while the context lasts and its address printed; otherwise (None, None)."""
     if not browser:
@@ -243,7 +243,8 @@ def station_runner(browser: bool, port: int = 0, input_lag_ms: float | None = No
 
     from armcli.station.server import Station, announce, live_runner, status_printer
 
-    with Station(port=port, status=status_printer(sys.stderr), **_lag(input_lag_ms)) as station, _stopped_by(station):
+    station = Station(port=port, status=status_printer(sys.stderr), microphone=microphone, **_lag(input_lag_ms))
+    with station, _stopped_by(station):
         announce(station, lambda line: print(line, file=sys.stderr, flush=True))
         yield live_runner(station), station.ask
         print(file=sys.stderr)

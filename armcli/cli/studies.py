@@ -137,7 +137,14 @@ def study_record(
         ),
     ] = False,
     resume: Annotated[bool, typer.Option("--continue", help="Run a partial session's remaining trials.")] = False,
-    mic: Annotated[bool, typer.Option("--mic", help="Depth: spoken commands from the microphone too.")] = False,
+    mic: Annotated[
+        bool,
+        typer.Option(
+            "--mic",
+            help="Depth: spoken commands from the microphone too (with --browser, the page's), its audio filed "
+            "in the session folder.",
+        ),
+    ] = False,
     browser: Annotated[
         bool,
         typer.Option(
@@ -157,7 +164,7 @@ def study_record(
 
     if browser and source is not None:
         raise fail("--browser is for a live session; --input rehearses one without a device")
-    with user_errors(), station_runner(browser, port, input_lag_ms) as (on_station, ask):
+    with user_errors(), station_runner(browser, port, input_lag_ms, microphone=mic) as (on_station, ask):
         summary, interrupted = record_participant(
             folder,
             participant,

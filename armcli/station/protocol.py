@@ -68,6 +68,19 @@ def key_name(key: Any) -> str | None:
     return key.lower() if len(key) == 1 and key.isprintable() and key != " " else None
 
 
+def audio_message(data: bytes) -> dict:
+    """A binary message from the page: its microphone's next chunk, a little-endian float64 ``page_ms`` (when
+    the chunk ended, on the page's clock) then 16 kHz int16 mono samples. ProtocolError if it is not one."""
+    import struct
+
+    if len(data) < 10 or (len(data) - 8) % 2:
+        raise ProtocolError(f"an audio chunk is 8 bytes of time then 16-bit samples, got {len(data)} bytes")
+    (stamp,) = struct.unpack("<d", data[:8])
+    if not math.isfinite(stamp) or stamp < 0:
+        raise ProtocolError(f"an audio chunk needs a finite page_ms, got {stamp!r}")
+    return {"type": "audio", "page_ms": stamp, "pcm": bytes(data[8:])}
+
+
 def page_ms(message: dict) -> float:
     """When an input happened on the page's clock (``page_ms``, ms), checked finite."""
     stamp = message.get("page_ms")

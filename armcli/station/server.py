@@ -23,8 +23,11 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
+import numpy as np
+
 from armcli.errors import ArmcliError, DeviceError
 from armcli.kinematics import joint_positions
+from armcli.speech.audio import SAMPLE_RATE_HZ
 from armcli.station.bundle import BUNDLE, STATIC
 from armcli.station.protocol import (
     ACTIONS,
@@ -33,6 +36,7 @@ from armcli.station.protocol import (
     PageClock,
     PageInput,
     ProtocolError,
+    audio_message,
     page_ms,
 )
 
@@ -74,6 +78,7 @@ class Station:
         speed: float = 1.0,
         status: Callable[[str], None] | None = None,
         input_lag_ms: float = DEFAULT_INPUT_LAG_MS,
+        microphone: bool = False,
     ) -> None:
         if not 0.1 <= speed <= 20.0:
             raise ArmcliError(f"the station's speed must be from 0.1 to 20, got {speed!r}")
@@ -81,6 +86,9 @@ class Station:
             raise ArmcliError(f"the station's input lag must be from 0 to 500 ms, got {input_lag_ms!r}")
         self.speed, self.status = speed, status
         self.input_lag_s = float(input_lag_ms) / 1000.0
+        #: The depth interface's spoken commands from the page's microphone (the recogniser runs here).
+        self.microphone = microphone
+        self.microphone_problem: str | None = None
         self.token = secrets.token_urlsafe(18)
         self.inbox: queue.Queue = queue.Queue()
         self.connected = threading.Event()
@@ -228,11 +236,14 @@ class Station:
         self.connected.set()
         try:
             async for message in socket:
-                if message.type != kinds.TEXT:
-                    break
                 try:
-                    data = json.loads(message.data)
-                except ValueError:
+                    if message.type == kinds.BINARY:
+                        data = audio_message(message.data)  # the microphone's next chunk
+                    elif message.type == kinds.TEXT:
+                        data = json.loads(message.data)
+                    else:
+                        break
+                except (ValueError, ProtocolError):
                     break  # not the page's: the connection ends
                 arrived = time.monotonic()
                 if isinstance(data, dict) and _finite(data.get("page_ms")):
@@ -286,14 +297,16 @@ class Station:
         from armcli.study.build import run_plan
 
         self.wait_for_page()
-        self.send({**_scene(plan, block), "speed": self.speed})
+        listening = self.microphone and plan.config.interface == "depth"
+        self.send({**_scene(plan, block), "speed": self.speed, "microphone": listening})
         if say_first == "space" and not self._wait_for("space"):
             return BlockOutcome(None, interrupted=True, lost=True, stopped=self.stopping.is_set())
         self.trial_ticks = {}
-        source = PageSource(self, PageInput(plan.settings), plan.config.dt_s)
+        source = PageSource(self, PageInput(plan.settings), plan.config.dt_s, _listener() if listening else None)
         pacer = PagePacer(self, plan, block, source)
         run = run_plan(plan, live=source, observer=pacer)
         run.parts[-1] = dataclasses.replace(run.parts[-1], input_times=source.input_times)
+        self.send({"type": "microphone_off"})
         run.segments[-1] = dataclasses.replace(run.segments[-1], timing=pacer.timing())
         self.send(
             {
@@ -305,7 +318,11 @@ class Station:
             }
         )
         return BlockOutcome(
-            run, interrupted=pacer.ended == "escape", lost=pacer.ended == "gone", stopped=pacer.ended == "signal"
+            run,
+            interrupted=pacer.ended == "escape",
+            lost=pacer.ended == "gone",
+            stopped=pacer.ended == "signal",
+            audio=source.audio() if listening else None,
         )
 
     def ask(self, items: list, interface: str) -> dict:
@@ -380,6 +397,15 @@ class BlockOutcome:
     interrupted: bool
     lost: bool
     stopped: bool = False
+    #: The microphone's audio, 16 kHz int16 samples from the block's simulated time 0 (None without one).
+    audio: Any = None
+
+
+def _listener():
+    """A speech stream of armcli's recogniser (the speech extra; a one-line hint when it is missing)."""
+    from armcli.speech.recognizer import Recognizer
+
+    return Recognizer().stream()
 
 
 def _assigned(mapper) -> str:
@@ -456,8 +482,11 @@ class PageSource:
     :attr:`input_times` keeps when it happened and when it arrived, in simulation time.
     """
 
-    def __init__(self, station: Station, reader: PageInput, dt_s: float) -> None:
+    def __init__(self, station: Station, reader: PageInput, dt_s: float, listener=None) -> None:
         self.station, self.reader, self.dt_s = station, reader, dt_s
+        self.listener = listener  # a SpeechStream: the page's microphone, heard here
+        self.chunks: list[bytes] = []
+        self.audio_start_t: float | None = None
         self.clock = station.page_clock
         self.pending: list = []  # (event, happened_t, arrived_t), in arrival order
         self.unread: list = []  # (arrived on the server's clock, message)
@@ -486,8 +515,31 @@ class PageSource:
                 self.pings.append(message.get("page_ms"))
             elif kind == "measured":  # what the page measured: a round trip or its frame rate
                 self.measured.append(message)
+            elif kind == "microphone_failed":  # the page could not open it: the experimenter must know
+                self.station.microphone_problem = str(message.get("why", ""))[:200]
             else:
                 self.unread.append((arrived, message))
+
+    def _heard(self, pcm: bytes, ended_t: float) -> list:
+        """One chunk of the microphone: kept, and heard; a Speech event for each command the recogniser
+        accepts, at the simulated time its verdict was known (the audio's time 0 is the first chunk's
+        start)."""
+        from armcli.events import Speech
+
+        if self.listener is None:
+            return []
+        samples = np.frombuffer(pcm, np.int16)
+        if self.audio_start_t is None:
+            self.audio_start_t = max(0.0, ended_t - len(samples) / SAMPLE_RATE_HZ)
+        self.chunks.append(pcm)
+        heard = self.listener.feed(samples)
+        return [Speech(max(self.audio_start_t + h.known_s, self.last_t), h.command) for h in heard if h.command]
+
+    def audio(self):
+        """What the microphone gave, 16 kHz int16, from the block's simulated time 0 (silence before the
+        first chunk)."""
+        lead = np.zeros(round((self.audio_start_t or 0.0) * SAMPLE_RATE_HZ), np.int16)
+        return np.concatenate([lead, np.frombuffer(b"".join(self.chunks), np.int16)])
 
     def sim_time(self, server_s: float) -> float:
         """The block's simulation time of a time on the server's clock (the pauses taken out)."""
@@ -502,7 +554,10 @@ class PageSource:
             try:
                 arrived_t = self.sim_time(arrived)
                 happened_t = min(self.sim_time(self.clock.server_s(page_ms(message))), arrived_t)
-                events = self.reader.events(message, max(happened_t, self.last_t))  # in order
+                if message.get("type") == "audio":
+                    events = self._heard(message["pcm"], happened_t)
+                else:
+                    events = self.reader.events(message, max(happened_t, self.last_t))  # in order
             except (ProtocolError, ValueError):
                 continue  # not an input armcli knows: ignored, as a terminal ignores an unknown key
             for event in events:
@@ -644,8 +699,10 @@ class PagePacer:
             state["echo"] = self.source.pings.pop(0)
         if self.station.status is not None:
             config = self.plan.config
+            problem = self.station.microphone_problem
             self.station.status(
-                f"{config.participant}  {config.interface} task {config.rules.task}  {self.block}  "
+                (f"NO MICROPHONE ({problem})  " if problem else "")
+                + f"{config.participant}  {config.interface} task {config.rules.task}  {self.block}  "
                 f"trial {trial}/{config.final_trial}  {t - self.trial_start:5.1f} s"
             )
         return state
@@ -682,7 +739,7 @@ def live_runner(station: Station):
             raise DeviceError(f"the participant's page closed before the {'practice' if practice else 'timed'} block")
         # Esc Esc ends a block as it does in the terminal: the trials so far are kept (partial), no Ctrl-C; a
         # signal to armcli (a closed terminal, Ctrl-C) keeps them too, and stops the command as Ctrl-C does.
-        return LiveRun(outcome.run, lost=outcome.lost, interrupted=outcome.stopped)
+        return LiveRun(outcome.run, lost=outcome.lost, interrupted=outcome.stopped, audio=outcome.audio)
 
     return run
 

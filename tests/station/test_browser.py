@@ -38,14 +38,15 @@ PLAYWRIGHT_KEYS = {"up": "ArrowUp", "down": "ArrowDown", "left": "ArrowLeft", "r
 
 
 @contextmanager
-def station_page(station: Station, init_script: str | None = None):
-    """The station's page in headless Chromium; yields (page, errors, requests outside the station)."""
+def station_page(station: Station, init_script: str | None = None, flags: tuple = ()):
+    """The station's page in headless Chromium (``flags``: more of Chromium's); yields (page, errors, requests
+    outside the station)."""
     from playwright.sync_api import sync_playwright
 
     errors: list[str] = []
     outside: list[str] = []
     with sync_playwright() as p:
-        browser = p.chromium.launch(executable_path=shutil.which("chromium"), args=FLAGS)
+        browser = p.chromium.launch(executable_path=shutil.which("chromium"), args=FLAGS + list(flags))
         # small: software rendering is slow; the page's CSP forbids eval, which playwright's checks use
         size = (800, 480) if os.environ.get("ARMCLI_UPDATE_GOLDEN") else (320, 240)  # the docs' picture is larger
         context = browser.new_context(viewport={"width": size[0], "height": size[1]}, bypass_csp=True)
@@ -453,6 +454,50 @@ def test_a_closed_terminal_keeps_the_station_session(tmp_path, how):
     assert "interrupted at" in err and str(rec) in err
     trials = trials_csv_text(run_plan(plan_replay(rec)).trials).count("\n") - 1
     assert 2 <= trials < 20
+
+
+def test_spoken_commands_from_the_pages_microphone(tmp_path):
+    """A depth block with the microphone: the page streams its audio (Chromium's fake capture plays a WAV
+    of "pick" said after 2 s of silence), armcli's recogniser hears the command during the block, and the
+    audio is kept from the block's time 0; the recording replays to its trials."""
+    import subprocess
+
+    import numpy as np
+
+    pytest.importorskip("pocketsphinx", reason="the speech extra is not installed")
+    if shutil.which("espeak-ng") is None:
+        pytest.skip("espeak-ng is not installed (make test installs it)")
+    from armcli.speech.audio import SAMPLE_RATE_HZ, read_wav, to_16k, write_wav
+
+    said = tmp_path / "said.wav"
+    subprocess.run(["espeak-ng", "-v", "en-us", "-s", "140", "-w", str(said), "pick"], check=True)
+    import wave
+
+    with wave.open(str(said)) as w:
+        voice = to_16k(np.frombuffer(w.readframes(w.getnframes()), np.int16), w.getframerate())
+    clip = tmp_path / "clip.wav"
+    silence = np.zeros(SAMPLE_RATE_HZ, np.int16)  # 1 s
+    write_wav(clip, np.concatenate([silence, silence, voice, *[silence] * 4]))
+    fake = ("--use-fake-ui-for-media-stream", "--use-fake-device-for-media-stream",
+            f"--use-file-for-fake-audio-capture={clip}%noloop")  # fmt: skip
+    human = build_session("depth", trials=1, seed=5, time_limit_s=5.0, source="human")
+    with Station(microphone=True) as station:
+        thread, out = in_thread(lambda: station.run_block(human, "timed"))
+        with station_page(station, flags=fake) as (page, errors, outside):
+            start(station, page)
+            thread.join(30)
+    outcome = out["value"]
+    spoken = [(e, times) for e, times in zip(outcome.run.parts[0].events, outcome.run.parts[0].input_times)
+              if e.type == "speech"]  # fmt: skip
+    assert [e.token for e, _ in spoken] == ["pick"], station.microphone_problem
+    ((event, (happened, arrived)),) = spoken
+    assert 2.0 < event.t < 4.5 and happened <= arrived  # said after the 2 s of silence, heard at its end
+    assert outcome.audio is not None and len(outcome.audio) >= 4 * SAMPLE_RATE_HZ
+    loud = np.flatnonzero(np.abs(outcome.audio.astype(int)) > 1000)
+    assert loud.size and 1.5 < loud[0] / SAMPLE_RATE_HZ < event.t  # the audio's time is the block's
+    assert errors == [] and outside == [] and replays_alone(outcome.run, tmp_path)
+    write_wav(tmp_path / "kept.wav", outcome.audio)
+    assert len(read_wav(tmp_path / "kept.wav")) == len(outcome.audio)
 
 
 def item(key: list) -> str:

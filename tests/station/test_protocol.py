@@ -70,3 +70,15 @@ def test_a_gamepad_sends_only_what_changed_with_the_settings_y_sign():
 def test_a_message_that_is_not_the_stations_is_refused(message):
     with pytest.raises(ProtocolError):
         PageInput().events(message, 1.0)
+
+
+def test_an_audio_chunk_is_a_time_then_16_bit_samples():
+    import struct
+
+    from armcli.station.protocol import audio_message
+
+    chunk = audio_message(struct.pack("<d", 1234.5) + b"\x01\x00\xff\xff")
+    assert chunk == {"type": "audio", "page_ms": 1234.5, "pcm": b"\x01\x00\xff\xff"}
+    for bad in (b"", struct.pack("<d", 1.0), struct.pack("<d", 1.0) + b"\x01", struct.pack("<d", float("nan")) + b"\0\0"):
+        with pytest.raises(ProtocolError):
+            audio_message(bad)

@@ -31,7 +31,7 @@ socket.addEventListener("message", event => {
   const m = JSON.parse(event.data);
   if (m.type === "scene") {
     Object.assign(station, { block: m.block, interface: m.interface, trials: m.trials, speed: m.speed || 1,
-      running: false, paused: false, last: null });
+      running: false, paused: false, last: null, microphone: Boolean(m.microphone) });
     scene.setScene(m);
     el("legend").textContent = m.legend.join("\n");
     el("block").textContent = (observer ? "Observing: " : "") + (BLOCK_NAMES[m.block] || m.block);
@@ -82,6 +82,8 @@ socket.addEventListener("message", event => {
     el("m-prompt").textContent = m.prompt;
     el("m-problem").textContent = m.problem || "";
     el("m-assigned").textContent = m.assigned;
+  } else if (m.type === "microphone_off") {
+    stopMicrophone();
   } else if (m.type === "closed") {
     station.closed = true;
   }
@@ -161,6 +163,7 @@ window.addEventListener("keydown", event => {
   if (!el("questionnaire").hidden) return;  // typing in the form is not driving the arm
   if (event.key === " " || event.key === "Escape") {
     event.preventDefault();
+    if (event.key === " " && station.microphone) startMicrophone();  // Space is the gesture audio may start on
     if (!event.repeat) send({ type: event.key === " " ? "space" : "escape", page_ms: event.timeStamp });
     return;
   }
@@ -222,6 +225,42 @@ function showPad(axes, buttons) {
   };
   row("axes", axes.map((a, i) => [`${i}: ${a.toFixed(2)}`, Math.abs(a) > 0.5]));
   row("buttons", buttons.map((b, i) => [`${i}`, b]));
+}
+
+// The microphone (the depth interface's spoken commands): 16 kHz mono, sent in chunks of 1024 samples as
+// binary messages (a float64 page_ms when the chunk ended, then int16 samples); armcli's recogniser hears
+// them and keeps the audio beside the recording. No echo cancelling or gain: the recogniser wants the voice.
+let mic = null;
+async function startMicrophone() {
+  if (mic || observer) return;
+  mic = {};
+  try {
+    const stream = await navigator.mediaDevices.getUserMedia({ audio: { channelCount: 1, echoCancellation: false,
+      noiseSuppression: false, autoGainControl: false } });
+    const context = new AudioContext({ sampleRate: 16000 });
+    const node = context.createScriptProcessor(1024, 1, 1);
+    node.onaudioprocess = e => {
+      const input = e.inputBuffer.getChannelData(0);
+      const out = new ArrayBuffer(8 + 2 * input.length);
+      new DataView(out).setFloat64(0, performance.now(), true);
+      const pcm = new Int16Array(out, 8);
+      for (let i = 0; i < input.length; i++) pcm[i] = Math.max(-32768, Math.min(32767, Math.round(input[i] * 32767)));
+      if (socket.readyState === WebSocket.OPEN) socket.send(out);
+    };
+    context.createMediaStreamSource(stream).connect(node);
+    node.connect(context.destination);  // a script processor runs only while connected (it outputs silence)
+    Object.assign(mic, { stream, context, node });
+  } catch (err) {
+    mic = null;
+    send({ type: "microphone_failed", why: String(err).slice(0, 200) });
+  }
+}
+function stopMicrophone() {
+  if (!mic || !mic.context) return;
+  mic.node.disconnect();
+  mic.stream.getTracks().forEach(track => track.stop());
+  mic.context.close();
+  mic = null;
 }
 
 // Timing the station can report: a round-trip probe (page -> server -> page with the next state) four times a

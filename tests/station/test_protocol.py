@@ -79,6 +79,7 @@ def test_an_audio_chunk_is_a_time_then_16_bit_samples():
 
     chunk = audio_message(struct.pack("<d", 1234.5) + b"\x01\x00\xff\xff")
     assert chunk == {"type": "audio", "page_ms": 1234.5, "pcm": b"\x01\x00\xff\xff"}
-    for bad in (b"", struct.pack("<d", 1.0), struct.pack("<d", 1.0) + b"\x01", struct.pack("<d", float("nan")) + b"\0\0"):
+    one = struct.pack("<d", 1.0)
+    for bad in (b"", one, one + b"\x01", struct.pack("<d", float("nan")) + b"\0\0"):
         with pytest.raises(ProtocolError):
             audio_message(bad)

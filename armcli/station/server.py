@@ -569,8 +569,8 @@ class PageSource:
             due += 1
         delivered = []
         for event, happened_t, arrived_t in self.pending[:due]:
-            if event.t < t - self.dt_s - 1e-9:
-                self.late_inputs += 1  # it happened before the last tick but arrived after it was computed
+            if happened_t < t - self.dt_s - 1e-9:
+                self.late_inputs += 1  # it happened before the last tick but is applied only now
             delivered.append(event._replace(t=t))  # t: the tick it is applied at, as a replay applies it
             self.input_times.append((happened_t, arrived_t))
         self.pending = self.pending[due:]

@@ -243,7 +243,8 @@ def test_a_keyboard_session_driven_by_key_events(tmp_path):
     times = run.parts[0].input_times
     assert len(times) == len(run.parts[0].events)
     assert all(h <= a for h, a in times)
-    assert all(e.t - 1 / 60 - 1e-9 <= h for e, (h, _) in zip(run.parts[0].events, times))  # applied at its tick
+    late = sum(h < e.t - 1 / 60 - 1e-9 for e, (h, _) in zip(run.parts[0].events, times))  # not at its tick
+    assert late == timing["late_inputs"]
     assert [(e.type, e.key) for e in run.parts[0].events] == [(e.type, e.key) for e in scripted.parts[0].events]
 
 

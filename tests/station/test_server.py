@@ -101,11 +101,12 @@ def test_the_page_source_applies_each_input_at_the_tick_it_happened_at_in_order(
     tick = 32 / 60  # 0.5333: the first tick at or after 0.52
     assert source.events_until(tick) == [KeyDown(tick, "w"), KeyUp(tick, "w")]
     assert flat(source.input_times) == pytest.approx([0.52, 0.53, 0.51, 0.535])
-    assert source.actions == ["escape"] and source.late_inputs == 0
+    # the key-up happened at 0.51, before the tick of 0.5167, but came after it: late (the key-down is not)
+    assert source.actions == ["escape"] and source.late_inputs == 1
     # one that happened at 0.1 s but came only now is applied at this tick, and counted late
     station.inbox.put((100.6, {"type": "keydown", "key": "a", "page_ms": 100.0}))
     assert source.events_until(37 / 60) == [KeyDown(37 / 60, "a")]
-    assert source.late_inputs == 1 and source.input_times[-1] == pytest.approx((0.1, 0.6))
+    assert source.late_inputs == 2 and source.input_times[-1] == pytest.approx((0.1, 0.6))
 
 
 def test_an_input_never_happens_after_it_arrived_nor_without_a_known_clock():

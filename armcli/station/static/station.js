@@ -237,6 +237,11 @@ async function startMicrophone() {
   try {
     const stream = await navigator.mediaDevices.getUserMedia({ audio: { channelCount: 1, echoCancellation: false,
       noiseSuppression: false, autoGainControl: false } });
+    if (mic.cancelled) {  // the block ended while the browser was asking for the microphone
+      stream.getTracks().forEach(track => track.stop());
+      mic = null;
+      return;
+    }
     const context = new AudioContext({ sampleRate: 16000 });
     const node = context.createScriptProcessor(1024, 1, 1);
     node.onaudioprocess = e => {
@@ -256,6 +261,7 @@ async function startMicrophone() {
   }
 }
 function stopMicrophone() {
+  if (mic && !mic.context) mic.cancelled = true;  // still opening: it closes itself once open
   if (!mic || !mic.context) return;
   mic.node.disconnect();
   mic.stream.getTracks().forEach(track => track.stop());

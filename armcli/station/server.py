@@ -323,6 +323,7 @@ class Station:
             lost=pacer.ended == "gone",
             stopped=pacer.ended == "signal",
             audio=source.audio() if listening else None,
+            audio_start_t=source.audio_start_t,
         )
 
     def ask(self, items: list, interface: str) -> dict:
@@ -399,6 +400,8 @@ class BlockOutcome:
     stopped: bool = False
     #: The microphone's audio, 16 kHz int16 samples from the block's simulated time 0 (None without one).
     audio: Any = None
+    #: When the microphone's first chunk began, simulated s (the audio before it is silence, not heard).
+    audio_start_t: float | None = None
 
 
 def _listener():

@@ -459,8 +459,9 @@ def test_a_closed_terminal_keeps_the_station_session(tmp_path, how):
 
 def test_spoken_commands_from_the_pages_microphone(tmp_path):
     """A depth block with the microphone: the page streams its audio (Chromium's fake capture plays a WAV
-    of "pick" said after 2 s of silence), armcli's recogniser hears the command during the block, and the
-    audio is kept from the block's time 0; the recording replays to its trials."""
+    of "pick" said after 2 s of silence), the audio is kept from the block's time 0 with the word where it
+    was said, the recogniser's live verdicts are its verdicts on that audio, each accepted command an input
+    at the time it was known; the recording replays to its trials."""
     import subprocess
 
     import numpy as np
@@ -469,6 +470,7 @@ def test_spoken_commands_from_the_pages_microphone(tmp_path):
     if shutil.which("espeak-ng") is None:
         pytest.skip("espeak-ng is not installed (make test installs it)")
     from armcli.speech.audio import SAMPLE_RATE_HZ, read_wav, to_16k, write_wav
+    from armcli.speech.recognizer import Recognizer
 
     said = tmp_path / "said.wav"
     subprocess.run(["espeak-ng", "-v", "en-us", "-s", "140", "-w", str(said), "pick"], check=True)
@@ -488,17 +490,23 @@ def test_spoken_commands_from_the_pages_microphone(tmp_path):
             start(station, page)
             thread.join(30)
     outcome = out["value"]
-    spoken = [(e, times) for e, times in zip(outcome.run.parts[0].events, outcome.run.parts[0].input_times)
-              if e.type == "speech"]  # fmt: skip
-    assert [e.token for e, _ in spoken] == ["pick"], station.microphone_problem
-    ((event, (happened, arrived)),) = spoken
-    assert 2.0 < event.t < 4.5 and happened <= arrived  # said after the 2 s of silence, heard at its end
-    assert outcome.audio is not None and len(outcome.audio) >= 4 * SAMPLE_RATE_HZ
-    loud = np.flatnonzero(np.abs(outcome.audio.astype(int)) > 1000)
-    assert loud.size and 1.5 < loud[0] / SAMPLE_RATE_HZ < event.t  # the audio's time is the block's
+    assert station.microphone_problem is None and outcome.audio is not None
+    audio, offset = outcome.audio, round(outcome.audio_start_t * SAMPLE_RATE_HZ)
+    loud = np.flatnonzero(np.abs(audio.astype(int)) > 1000) / SAMPLE_RATE_HZ
+    assert loud.size and 1.5 < loud[0] < loud[-1] < 4.0  # the word, where the block's clock says it was said
+    # What armcli heard live is what its recogniser hears in the kept audio, fed as the page fed it (whether
+    # this synthetic voice's "pick" is accepted varies with the chunks' alignment: 3 of 5 runs here).
+    stream = Recognizer().stream()
+    offline = [h for i in range(offset, len(audio), 1024) for h in stream.feed(audio[i : i + 1024])]
+    assert [h.candidate for h in offline] == ["pick"]  # the utterance was found, and pick is likelier than drop
+    live = [(e, times) for e, times in zip(outcome.run.parts[0].events, outcome.run.parts[0].input_times)
+            if e.type == "speech"]  # fmt: skip
+    assert [e.token for e, _ in live] == [h.command for h in offline if h.command]
+    for (event, (happened, arrived)), heard in zip(live, [h for h in offline if h.command]):
+        assert event.t >= outcome.audio_start_t + heard.known_s - 1e-9 and happened <= arrived
     assert errors == [] and outside == [] and replays_alone(outcome.run, tmp_path)
-    write_wav(tmp_path / "kept.wav", outcome.audio)
-    assert len(read_wav(tmp_path / "kept.wav")) == len(outcome.audio)
+    write_wav(tmp_path / "kept.wav", audio)
+    assert len(read_wav(tmp_path / "kept.wav")) == len(audio)
 
 
 def item(key: list) -> str:

@@ -112,13 +112,23 @@ def _ratio_terms(
 
 
 def cox_by_participant(
-    df: pd.DataFrame, *, time: str, event: str, condition: str, subject: str, reference: str, confidence: float = 0.95
+    df: pd.DataFrame,
+    *,
+    time: str,
+    event: str,
+    condition: str,
+    subject: str,
+    reference: str,
+    confidence: float = 0.95,
+    ties: str = "efron",
 ) -> dict:
     """A Cox proportional-hazards model of the time to success, stratified by participant (each person their
     own baseline hazard), with the condition as the only covariate: censoring-aware, within-subject.
 
-    The partial likelihood (Breslow's handling of tied times) is maximised by Newton's method, vectorised
-    over all participants at once, so that a study of thousands fits in a second.
+    The partial likelihood is maximised by Newton's method, vectorised over all participants at once, so
+    that a study of thousands fits in a second. Tied times (trial times are whole ticks, so ties happen) are
+    handled by Efron's approximation (``ties="efron"``, R's and lifelines' default) or Breslow's
+    (``ties="breslow"``); the result says which (``ties``).
 
     Returns ``{"terms": DataFrame(term, hazard_ratio, ci_low, ci_high, p), "wald_chi2", "df", "p", "n"}``.
     A hazard ratio below 1 means a lower rate of success per second: slower than ``reference``.
@@ -126,8 +136,10 @@ def cox_by_participant(
     c = text_categories(df[condition])
     levels = [reference] + sorted(set(c.categories) - {reference})
     x = np.column_stack([c.codes == c.categories.get_loc(level) for level in levels[1:]]).astype(np.int8)
+    if ties not in ("efron", "breslow"):
+        raise ValueError(f"ties is 'efron' or 'breslow', not {ties!r}")
     params, cov = _stratified_cox(
-        df[time].to_numpy(float), df[event].astype(bool).to_numpy(), pd.factorize(df[subject])[0], x
+        df[time].to_numpy(float), df[event].astype(bool).to_numpy(), pd.factorize(df[subject])[0], x, ties=ties
     )
     return {
         **_ratio_terms(
@@ -140,20 +152,31 @@ def cox_by_participant(
         ),
         "n": len(df),
         "reference": reference,
+        "ties": ties,
     }
 
 
 def _stratified_cox(
-    time: np.ndarray, event: np.ndarray, stratum: np.ndarray, x: np.ndarray, iterations: int = 50
+    time: np.ndarray,
+    event: np.ndarray,
+    stratum: np.ndarray,
+    x: np.ndarray,
+    iterations: int = 50,
+    ties: str = "efron",
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Coefficients and their covariance (the inverse information) of a stratified Cox model, Breslow ties.
-    ``x`` (n, k) holds condition dummies: 0/1 columns, at most one 1 per row; ``stratum`` (n,) codes.
+    """Coefficients and their covariance (the inverse information) of a stratified Cox model, Efron's or
+    Breslow's ties. ``x`` (n, k) holds condition dummies: 0/1 columns, at most one 1 per row; ``stratum``
+    (n,) codes.
 
     Rows are sorted by stratum and time, latest first, so that each row's risk set (its stratum's rows with
     a time at least its own) is a running sum; tied times share the sum at the end of their group. With
     dummies only, a risk set is described by how many of its rows are in each condition: those counts are
     found once, and each Newton step is a product of them with exp(beta) (exclusive dummies also make the
     second moments the first moments on the diagonal).
+
+    Efron's approximation gives the l-th of a tie group's d events (l = 0 .. d-1) the risk set less l/d of
+    the group's own events: in counts, d * (risk set) - l * (the group's events per condition), scaled by d
+    so that they stay whole (a risk set's mean of x does not change with its scale).
     """
     # lexsort((-time, stratum)) as two stable sorts, the same order in about two thirds of the time
     by_time = np.argsort(-time, kind="stable")
@@ -171,6 +194,8 @@ def _stratified_cox(
     at_risk = np.take(total, group_end, axis=0)
     at_risk -= before
     del total, before
+    if ties == "efron":
+        at_risk = _efron_risk_sets(at_risk, group_end, conditions[e])
     observed = x[e].sum(axis=0, dtype=np.int64).astype(float)  # events per condition
     # An event enters the likelihood only through its risk set's counts, and with a few trials per participant
     # and condition the same counts recur across thousands of events: each Newton step runs over the distinct
@@ -194,6 +219,20 @@ def _stratified_cox(
         if np.max(np.abs(step)) < 1e-10:
             break
     return beta, np.linalg.inv(information)
+
+
+def _efron_risk_sets(at_risk: np.ndarray, group: np.ndarray, events: np.ndarray) -> np.ndarray:
+    """Efron's risk sets of the events (rows, in their sorted order, tie groups contiguous): ``at_risk``
+    (events, k + 1) each event's whole risk set, ``group`` (events,) its tie group's key, ``events``
+    (events, k + 1) its one-hot condition. Returns d * at_risk - l * (the group's events per condition)."""
+    starts = np.r_[True, group[1:] != group[:-1]]
+    gid = np.cumsum(starts) - 1
+    rank = np.arange(len(group)) - np.flatnonzero(starts)[gid]  # l: 0 .. d - 1 within the group
+    size = np.bincount(gid)
+    tied = np.column_stack(
+        [np.bincount(gid, weights=events[:, c], minlength=len(size)) for c in range(events.shape[1])]
+    )
+    return size[gid, None].astype(np.int64) * at_risk - rank[:, None] * tied[gid].astype(np.int64)
 
 
 def _distinct_rows(counts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

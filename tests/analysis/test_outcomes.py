@@ -191,8 +191,10 @@ def test_the_cluster_bootstrap_widens_with_clustering_and_is_seeded():
         assert (r["boot_ci_low"] <= r["success_rate"]).all() and (r["success_rate"] <= r["boot_ci_high"]).all()
 
 
-def test_the_stratified_cox_against_statsmodels_phreg():
-    """Many participants (strata), tied and censored times: statsmodels' PHReg (Breslow ties) agrees."""
+@pytest.mark.parametrize("ties", ["efron", "breslow"])
+def test_the_stratified_cox_against_statsmodels_phreg(ties):
+    """Many participants (strata), tied and censored times: statsmodels' PHReg agrees, with Efron's ties
+    (the default) and with Breslow's; the two differ here, so each check can tell them apart."""
     from statsmodels.duration.hazard_regression import PHReg
 
     rng = np.random.default_rng(11)
@@ -204,17 +206,29 @@ def test_the_stratified_cox_against_statsmodels_phreg():
                 t = round(rng.exponential(1 / (rate * np.exp(frailty))), 1)  # rounded: ties
                 rows.append({"s": f"P{p}", "c": c, "t": min(t, 3.0), "ok": t < 3.0})
     frame = pd.DataFrame(rows)
-    ours = cox_by_participant(frame, time="t", event="ok", condition="c", subject="s", reference="a")
+    ours = cox_by_participant(frame, time="t", event="ok", condition="c", subject="s", reference="a", ties=ties)
     design = np.column_stack([(frame["c"] == level).to_numpy(float) for level in ("b", "c")])
-    theirs = PHReg(
-        frame["t"].to_numpy(),
-        design,
-        status=frame["ok"].to_numpy().astype(int),
-        strata=frame["s"].to_numpy(),
-        ties="breslow",
-    ).fit()
+
+    def phreg(method):
+        return PHReg(
+            frame["t"].to_numpy(),
+            design,
+            status=frame["ok"].to_numpy().astype(int),
+            strata=frame["s"].to_numpy(),
+            ties=method,
+        ).fit()
+
+    theirs, other = phreg(ties), phreg("breslow" if ties == "efron" else "efron")
+    assert ours["ties"] == ties
     assert np.log(ours["terms"]["hazard_ratio"]).to_numpy() == pytest.approx(theirs.params, rel=1e-8)
     assert ours["terms"]["p"].to_numpy() == pytest.approx(theirs.pvalues, rel=1e-6)
+    assert np.max(np.abs(theirs.params - other.params)) > 1e-3  # the ties matter in this data
+
+
+def test_cox_ties_are_efron_or_breslow():
+    frame = pd.DataFrame({"t": [1.0, 2.0], "ok": [True, True], "c": ["a", "b"], "s": "P1"})
+    with pytest.raises(ValueError, match="efron"):
+        cox_by_participant(frame, time="t", event="ok", condition="c", subject="s", reference="a", ties="exact")
 
 
 @pytest.mark.parametrize("tied", [False, True], ids=["distinct", "tied"])

@@ -676,6 +676,12 @@ def _outcome_sentences(a: Analysis) -> list[str]:
     return out
 
 
+def _rates_phrase(rates: pd.Series) -> str:
+    """The conditions' success rates in words, as shown (whole per cent): a range, or all one value."""
+    low, high = f"{rates.min():.0%}", f"{rates.max():.0%}"
+    return f"success rates were all {low}" if low == high else f"success rates ranged from {low} to {high}"
+
+
 def findings(a: Analysis) -> list[str]:
     """Plain sentences that state what the numbers say: the primary analysis first, then the rest."""
     c = a.columns
@@ -686,21 +692,20 @@ def findings(a: Analysis) -> list[str]:
     s = a.summary
     for task, group in s.groupby(c.task):
         ranked = group.dropna(subset=["geo_mean"]).sort_values("geo_mean")
-        rates = f"{group['success_rate'].min():.0%} to {group['success_rate'].max():.0%}"
+        rates = _rates_phrase(group["success_rate"])
         if ranked.empty:
-            out.append(f"Task {task}: no successful trial; success rates ranged from {rates}.")
+            out.append(f"Task {task}: no successful trial; {rates}.")
             continue
         fastest, slowest = ranked.iloc[0], ranked.iloc[-1]
         if fastest["geo_mean"] == slowest["geo_mean"]:
             out.append(
-                f"Task {task}: every condition had the same geometric mean ({fastest['geo_mean']:.2f} s); "
-                f"success rates ranged from {rates}."
+                f"Task {task}: every condition had the same geometric mean ({fastest['geo_mean']:.2f} s); {rates}."
             )
             continue
         out.append(
             f"Task {task}: {fastest[c.condition]} was fastest (geometric mean {fastest['geo_mean']:.2f} s, "
             f"95% CI {_interval(fastest['geo_ci_low'], fastest['geo_ci_high'])}) and {slowest[c.condition]} "
-            f"slowest ({slowest['geo_mean']:.2f} s); success rates ranged from {rates}."
+            f"slowest ({slowest['geo_mean']:.2f} s); {rates}."
         )
     parts = {"rm_anova": _anova_sentences(a), "friedman": _rank_sentences(a), "lmm": _mixed_sentences(a)}
     out.append(f"Primary analysis ({PRIMARY[a.primary]}, as the study names it):")

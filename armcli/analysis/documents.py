@@ -10,6 +10,7 @@ import html
 import json
 import math
 import os
+import re
 from collections.abc import Callable
 from pathlib import Path
 
@@ -85,10 +86,17 @@ def _fmt_frame(frame: pd.DataFrame, digits: int = 3) -> pd.DataFrame:
     return out
 
 
+#: What in a line of text Markdown would read as markup: a tag's opening ``<`` (a letter, ``/``, ``!`` or
+#: ``?`` after it) or an entity's ``&``. Everything else (``p < .001``, ``a -> b``, ``&`` between words) is
+#: plain text as it stands, and stays as it is.
+_MARKUP = re.compile(r"<(?=[A-Za-z/!?])|&(?=#?\w+;)")
+
+
 def _md(value: object) -> str:
-    """Text from the data as Markdown shows it, never as markup: HTML escaped (a name such as
-    ``<script>`` or ``<img onerror=...>`` stays text in every Markdown viewer), table pipes escaped."""
-    return html.escape(str(value), quote=False).replace("|", "\\|")
+    """A line for report.md, read as plain text in any Markdown viewer: a tag or entity that came from the
+    data (a name such as ``<script>`` or ``<img onerror=...>``) is escaped and stays text; table pipes are
+    escaped; the rest, the report's own ``p < .001`` and ``keyboard -> joystick``, stays as written."""
+    return _MARKUP.sub(lambda m: "&lt;" if m.group() == "<" else "&amp;", str(value)).replace("|", "\\|")
 
 
 def _markdown_table(frame: pd.DataFrame) -> str:

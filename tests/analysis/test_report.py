@@ -210,3 +210,19 @@ def test_ids_are_stripped_text_categories_of_the_ids_that_occur():
     table = prepare_table(pd.DataFrame({"p": unused, "c": [1, 2, 10], "t": 1, "s": 1.0}), cols, "x")
     assert list(table["p"]) == ["b", "b", "a"] and list(table["p"].cat.categories) == ["a", "b"]
     assert list(table["c"].cat.categories) == ["1", "10", "2"]  # as text, as the report always read them
+
+
+def test_report_md_is_plain_text_with_only_the_datas_markup_escaped(tmp_path):
+    """report.md: the report's own ``p < .001`` and ``->`` stay as written (no HTML entities), a condition
+    named like a tag stays text, and one success rate for every condition reads "all 100%"."""
+    frame = synthetic().replace({"device": {"depth": "<img src=x onerror=alert(1)>"}})
+    frame["done"] = True
+    path = tmp_path / "trials.csv"
+    frame.to_csv(path, index=False)
+    result = runner.invoke(app, ["report", str(path), *SYNTHETIC_FLAGS])
+    assert result.exit_code == 0, result.output
+    text = (tmp_path / "trials-report" / "report.md").read_text()
+    assert "p < .001" in text and "&gt;" not in text
+    assert "<img" not in text and "&lt;img src=x onerror=alert(1)>" in text
+    assert text.count("&lt;") == text.count("&lt;img")  # nothing else escaped
+    assert "success rates were all 100%" in text and "ranged from 100% to 100%" not in text

@@ -482,8 +482,11 @@ def conventions(cols: Columns) -> list[str]:
         "Success rates: Wilson 95% CIs per cell treat trials as independent; the participant-cluster bootstrap "
         "CIs (participants resampled with their trials; replicates and seed in stats.json) and the binomial GEE "
         "(exchangeable working correlation, robust errors) account for clustering by participant.",
-        "Order: an interface's position in the participant's sequence, as a factor in a mixed model of log time "
-        "with interface x task, tested by a Wald chi-square.",
+        "Order: an interface's position in the participant's sequence, tested where it varies, once per "
+        "participant and interface: each cell's mean log time of its successful trials (each task's study-wide "
+        "mean taken out, then averaged over tasks), by least squares with participant, interface and position "
+        "as factors, the position tested by F (the crossover design's analysis); ratios are geometric-mean "
+        "time against the first position.",
         "Learning: T = a * trial^(-b) per interface and task, least squares on log time and log trial over "
         "successful trials; R^2 is that of the fit on the per-trial geometric means the figure shows.",
         "p values below .001 are written p < .001; Greenhouse-Geisser-corrected tests give their corrected df; "
@@ -676,6 +679,20 @@ def _outcome_sentences(a: Analysis) -> list[str]:
     return out
 
 
+ORDINALS = {2: "second", 3: "third", 4: "fourth", 5: "fifth", 6: "sixth"}
+
+
+def _position_phrase(position: int, ratio: float) -> str:
+    """'the third interface a participant used was 5% faster than the first' (a time ratio vs position 1)."""
+    nth = ORDINALS.get(position, f"{position}th")
+    change = abs(ratio - 1.0)
+    if round(change * 100) == 0:
+        return f"the {nth} interface a participant used took the same time as the first"
+    return (
+        f"the {nth} interface a participant used was {change:.0%} {'faster' if ratio < 1 else 'slower'} than the first"
+    )
+
+
 def _rates_phrase(rates: pd.Series) -> str:
     """The conditions' success rates in words, as shown (whole per cent): a range, or all one value."""
     low, high = f"{rates.min():.0%}", f"{rates.max():.0%}"
@@ -728,8 +745,10 @@ def findings(a: Analysis) -> list[str]:
         o = a.order_effect
         verdict = "order mattered" if o["p"] < 0.05 else "no evidence that order mattered"
         out.append(
-            f"Order (an interface's position in a participant's sequence, in a mixed model): "
-            f"chi2({o['df']}) = {o['chi2']:.2f}, {_p(o['p'])}: {verdict}."
+            f"Order (an interface's position in a participant's sequence, tested on the {o['cells']} participant "
+            f"x interface means): F({o['df']}, {o['df_resid']}) = {o['f']:.2f}, {_p(o['p'])}: {verdict}; "
+            + "; ".join(_position_phrase(position, ratio) for position, ratio in sorted(o["ratios"].items()))
+            + "."
         )
     if a.fits is not None:
         for _, f in a.fits.iterrows():

@@ -14,7 +14,7 @@ import numpy as np
 import pandas as pd
 
 from armcli.analysis.design import Design, Factor, Term, treatment_design
-from armcli.analysis.stats import NOT_ESTIMABLE, chi2_sf, norm_ppf, norm_sf, text_categories
+from armcli.analysis.stats import NOT_ESTIMABLE, norm_ppf, norm_sf, text_categories
 
 #: Random slopes are fitted for up to this many participants: the fit takes about 0.3 s at 1,000 and 2.5 s
 #: at 5,000 on one core, and grows faster than the study, so a larger one gets the random intercept.
@@ -360,25 +360,61 @@ def order_effect(
     df: pd.DataFrame, *, dv: str, subject: str, condition: str, task: str, order: str, success: str
 ) -> dict:
     """Whether the position of an interface in a participant's order changes its time (practice, fatigue,
-    carry-over that the Latin square balances but does not remove): a linear mixed model on log time with
-    condition x task and the order position as a factor, random intercept per participant, and the Wald
-    test of the position terms.
+    carry-over that the Latin square balances but does not remove), tested where the position varies: once
+    per participant and interface.
 
-    Returns ``{"chi2", "df", "p", "ratios": {position: time ratio vs position 1}}``.
+    Each participant x interface cell is one number, the mean over its tasks of the mean log time of its
+    successful trials, each task's mean log time over the whole study taken out first (so a cell missing a
+    task is not made faster or slower by it). Those cells are fitted by least squares with participant,
+    interface and position as factors (the crossover design's analysis: participants and interfaces
+    absorbed, the position tested by F on the residual degrees of freedom). A test on the trials instead
+    treats a participant x interface cell's trials as independent evidence about its position, which they
+    are not: it found order effects in a quarter of null studies.
+
+    Returns ``{"f", "df", "df_resid", "p", "ratios": {position: geometric-mean time ratio vs position 1},
+    "cells"}``; raises a NOT_ESTIMABLE error when the positions cannot be told apart from the participants
+    and interfaces (each interface always in the same position) or no degree of freedom is left.
     """
-    rows = df[df[success].astype(bool)].copy()
-    rows["log_time"] = np.log(rows[dv])
-    rows["_c"], rows["_t"], rows["_o"] = rows[condition].astype(str), rows[task].astype(str), rows[order].astype(int)
-    c, t, o = Factor("_c"), Factor("_t"), Factor("_o")
-    terms: list[Term] = [(c,), (t,), (o,), (c, t)] if rows["_t"].nunique() > 1 else [(c,), (o,)]
-    fit = random_intercept_reml(treatment_design(rows, "log_time", terms), rows[subject].to_numpy())
-    names = [n for n in fit.fe_params.index if n.startswith("C(_o)")]
-    b = fit.fe_params[names].to_numpy()
-    cov = fit.cov_fe.loc[names, names].to_numpy()
-    chi2 = float(b @ np.linalg.solve(cov, b))
+    from armcli.analysis.stats import f_sf
+
+    rows = df[df[success].astype(bool)]
+    log_time = np.log(rows[dv].to_numpy(float))
+    tasks = rows[task].astype(str).to_numpy()
+    centred = log_time - pd.Series(log_time).groupby(tasks).transform("mean").to_numpy()
+    keys = pd.DataFrame({"p": rows[subject].astype(str).to_numpy(), "c": rows[condition].astype(str).to_numpy(),
+                         "t": tasks, "o": rows[order].astype(int).to_numpy(), "y": centred})  # fmt: skip
+    by_task = keys.groupby(["p", "c", "t"], sort=True).agg(y=("y", "mean"), o=("o", "first")).reset_index()
+    cells = by_task.groupby(["p", "c"], sort=True).agg(y=("y", "mean"), o=("o", "first")).reset_index()
+    positions = sorted(cells["o"].unique())
+    if len(positions) < 2:
+        raise np.linalg.LinAlgError("every cell has the same position in the order")
+
+    def dummies(column: str, levels: list) -> np.ndarray:
+        values = cells[column].to_numpy()
+        return np.column_stack([values == level for level in levels[1:]]).astype(float).reshape(len(cells), -1)
+
+    base = np.column_stack(
+        [np.ones(len(cells)), dummies("p", sorted(cells["p"].unique())), dummies("c", sorted(cells["c"].unique()))]
+    )
+    full = np.column_stack([base, dummies("o", positions)])
+    y = cells["y"].to_numpy()
+    rank_base, rank_full = np.linalg.matrix_rank(base), np.linalg.matrix_rank(full)
+    df_effect, df_resid = rank_full - rank_base, len(cells) - rank_full
+    if df_effect == 0:
+        raise np.linalg.LinAlgError("the positions cannot be told apart from the interfaces and participants")
+    if df_resid <= 0:
+        raise np.linalg.LinAlgError("no residual degree of freedom is left to test the positions on")
+    fit_full, *_ = np.linalg.lstsq(full, y, rcond=None)
+    fit_base, *_ = np.linalg.lstsq(base, y, rcond=None)
+    rss_full = float(np.sum((y - full @ fit_full) ** 2))
+    rss_base = float(np.sum((y - base @ fit_base) ** 2))
+    f = ((rss_base - rss_full) / df_effect) / (rss_full / df_resid) if rss_full > 0 else math.inf
+    position_terms = fit_full[base.shape[1] :]
     return {
-        "chi2": chi2,
-        "df": len(names),
-        "p": float(chi2_sf(chi2, len(names))),
-        "ratios": {int(n.split("[T.")[1].rstrip("]")): float(math.exp(v)) for n, v in zip(names, b)},
+        "f": float(f),
+        "df": int(df_effect),
+        "df_resid": int(df_resid),
+        "p": float(f_sf(f, df_effect, df_resid)) if math.isfinite(f) else 0.0,
+        "ratios": {int(pos): float(math.exp(v)) for pos, v in zip(positions[1:], position_terms)},
+        "cells": len(cells),
     }

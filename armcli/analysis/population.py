@@ -280,9 +280,9 @@ def _order_effect(trials: pd.DataFrame) -> Check:
     from armcli.analysis.mixed import order_effect
 
     basis = (
-        "the report's order test (a linear mixed model of log time on interface x task and the interface's "
-        "position in the order, random intercept per participant; Wald test of the position terms): the "
-        "general part of practice makes later positions faster, which the Latin square balances"
+        "the report's order test (participant x interface mean log times, least squares with participant, "
+        "interface and position as factors, F test of the position): the general part of practice makes "
+        "later positions faster, which the Latin square balances"
     )
     name = "order: the interface's position in the order changes its time (the report's order test)"
     target = "p < 0.05, third position faster than first"
@@ -299,7 +299,7 @@ def _order_effect(trials: pd.DataFrame) -> Check:
     except NOT_ESTIMABLE as exc:
         return Check(name, f"not estimable: {exc}", target, False, basis)
     third = test["ratios"].get(3, math.nan)
-    value = f"chi2({test['df']}) = {test['chi2']:.2f}, p = {test['p']:.4f}; third/first {third:.3f}"
+    value = f"F({test['df']}, {test['df_resid']}) = {test['f']:.2f}, p = {test['p']:.4f}; third/first {third:.3f}"
     return Check(name, value, target, bool(test["p"] < 0.05 and third < 1.0), basis)
 
 

@@ -459,8 +459,11 @@ def conventions(cols: Columns) -> list[str]:
     return [
         f"Task time is `{cols.time}`: from the object's appearance to the grab (task 1) or to its landing in "
         "the bin (task 2).",
-        "Only successful trials count in the time analyses; trials that timed out or failed count in the "
-        "success rate (with a Wilson 95% CI) and nowhere else.",
+        "The geometric means, the RM-ANOVA, Friedman, Wilcoxon and the linear mixed model use successful trials "
+        "only; the Kaplan-Meier medians and the Cox model count a timed-out trial as censored at the time limit, "
+        "and when any cell has timeouts they lead a task's findings (a successful-only mean is then biased "
+        "toward the trials that were fast enough to finish); the success rates (Wilson 95% CIs, the GEE) count "
+        "every trial.",
         "Times are analysed on the log scale. Each participant x interface x task cell is averaged as the mean "
         "of log time over its successful trials (its geometric mean); the RM-ANOVA, Friedman and Wilcoxon "
         "tests use these cell means.",
@@ -679,6 +682,37 @@ def _outcome_sentences(a: Analysis) -> list[str]:
     return out
 
 
+def _censored_headline(a: Analysis, task, ranked: pd.DataFrame) -> str:
+    """When a task has timed-out trials: its censoring-aware ranking (Kaplan-Meier medians, a median not
+    reached ranking slowest), the timeouts per condition, and a warning when the successful-only geometric
+    means rank the conditions otherwise. Empty when nothing was censored."""
+    c = a.columns
+    if a.censored is None:
+        return ""
+    km = a.censored[a.censored[c.task] == task]
+    if km.empty or int(km["censored"].sum()) == 0:
+        return ""
+    order = km.assign(_rank=km["km_median"].fillna(math.inf)).sort_values("_rank")
+    first, last = order.iloc[0], order.iloc[-1]
+
+    def median(row) -> str:
+        return f"{row['km_median']:.2f} s" if math.isfinite(row["km_median"]) else "not reached"
+
+    counts = ", ".join(f"{r[c.condition]} {int(r['censored'])} of {int(r['trials'])}" for _, r in km.iterrows())
+    text = (
+        f"Task {task}, with timeouts counted as censored (timed out: {counts}): by Kaplan-Meier median time "
+        f"{first[c.condition]} was fastest ({median(first)}) and {last[c.condition]} slowest ({median(last)})"
+    )
+    by_km = [str(v) for v in order[c.condition]]
+    by_mean = [str(v) for v in ranked[c.condition]]
+    if set(by_km) == set(by_mean) and by_km != by_mean:
+        text += (
+            "; the geometric means of successful trials alone rank them otherwise (" + " < ".join(by_mean) + "): "
+            "they leave out the trials too slow to finish, so the censored ranking is the one to trust"
+        )
+    return text + "."
+
+
 ORDINALS = {2: "second", 3: "third", 4: "fourth", 5: "fifth", 6: "sixth"}
 
 
@@ -713,14 +747,18 @@ def findings(a: Analysis) -> list[str]:
         if ranked.empty:
             out.append(f"Task {task}: no successful trial; {rates}.")
             continue
+        censored_first = _censored_headline(a, task, ranked)
+        if censored_first:
+            out.append(censored_first)
         fastest, slowest = ranked.iloc[0], ranked.iloc[-1]
         if fastest["geo_mean"] == slowest["geo_mean"]:
             out.append(
                 f"Task {task}: every condition had the same geometric mean ({fastest['geo_mean']:.2f} s); {rates}."
             )
             continue
+        only = " (successful trials only)" if censored_first else ""
         out.append(
-            f"Task {task}: {fastest[c.condition]} was fastest (geometric mean {fastest['geo_mean']:.2f} s, "
+            f"Task {task}{only}: {fastest[c.condition]} was fastest (geometric mean {fastest['geo_mean']:.2f} s, "
             f"95% CI {_interval(fastest['geo_ci_low'], fastest['geo_ci_high'])}) and {slowest[c.condition]} "
             f"slowest ({slowest['geo_mean']:.2f} s); {rates}."
         )

@@ -226,3 +226,32 @@ def test_report_md_is_plain_text_with_only_the_datas_markup_escaped(tmp_path):
     assert "<img" not in text and "&lt;img src=x onerror=alert(1)>" in text
     assert text.count("&lt;") == text.count("&lt;img")  # nothing else escaped
     assert "success rates were all 100%" in text and "ranged from 100% to 100%" not in text
+
+
+def test_timeouts_put_the_censored_ranking_first_and_say_when_the_means_disagree(tmp_path):
+    """Half the joystick's trials time out, and those that finish are quick: its successful-only geometric
+    mean ranks it fastest, the Kaplan-Meier median slowest. The task's findings lead with the censored
+    ranking, name the timeouts per interface, and say the successful-only means mislead; with no timeout
+    the headline is the geometric means' alone."""
+    frame = synthetic(participants=10)
+    joystick = frame["device"] == "joystick"
+    slow = joystick & (frame["n"] % 2 == 0)
+    frame.loc[joystick, "secs"] = frame.loc[joystick, "secs"] * 0.4  # those that finish, finish fast
+    frame.loc[slow, ["secs", "done"]] = [60.0, False]  # the rest time out
+    frame.loc[~joystick, "done"] = True
+    path = tmp_path / "trials.csv"
+    frame.to_csv(path, index=False)
+    result = runner.invoke(app, ["report", str(path), *SYNTHETIC_FLAGS])
+    assert result.exit_code == 0, result.output
+    text = (tmp_path / "trials-report" / "report.md").read_text()
+    head = next(line for line in text.splitlines() if line.startswith("- Task 1, with timeouts counted as censored"))
+    assert "joystick 40 of 80" in head and "keyboard 0 of 80" in head
+    assert "keyboard was fastest" in head and "joystick slowest (not reached)" in head
+    assert "rank them otherwise" in head and "censored ranking is the one to trust" in head
+    assert "- Task 1 (successful trials only): joystick was fastest" in text
+    assert text.index("with timeouts counted as censored") < text.index("(successful trials only)")
+    clean = synthetic(participants=10).assign(done=True)
+    clean.to_csv(path, index=False)
+    assert runner.invoke(app, ["report", str(path), *SYNTHETIC_FLAGS]).exit_code == 0
+    text = (tmp_path / "trials-report" / "report.md").read_text()
+    assert "counted as censored" not in text and "(successful trials only)" not in text

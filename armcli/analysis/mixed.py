@@ -93,8 +93,13 @@ def mixed_model(
             why = f"the fit failed ({exc})"
         if why is None:
             random = f"a random intercept and random {condition} slopes per participant"
+        elif why.startswith("their covariance is singular"):
+            # A correlation at +-1 alone makes the fit singular: keep the slopes, drop only their correlations.
+            fit, random = _uncorrelated_slopes(design, who, random_columns, condition)
         else:
-            fit, random = None, f"a random intercept per participant ({condition} slopes not estimable: {why})"
+            fit = None
+        if fit is None:
+            random = f"a random intercept per participant ({condition} slopes not estimable: {why})"
     if fit is None:
         fit = random_intercept_reml(design, who)
     z = norm_ppf(0.5 + confidence / 2)
@@ -133,6 +138,21 @@ def mixed_model(
         "resid_var": float(fit.scale),
         "reference": {condition: reference, task: task_reference},
     }
+
+
+def _uncorrelated_slopes(design: Design, who: np.ndarray, random_columns: list[int], condition: str):
+    """The random slopes without their correlations, when the correlated fit was singular: (fit, what was
+    fitted and why), or (None, "") when these too are singular or do not converge (a variance at zero)."""
+    try:
+        fit = random_slopes_reml(design, who, random_columns, uncorrelated=True)
+    except NOT_ESTIMABLE:
+        return None, ""
+    if singular_fit(fit) or not fit.converged or not np.all(np.isfinite(fit.bse_fe)):
+        return None, ""
+    return fit, (
+        f"a random intercept and random {condition} slopes per participant, uncorrelated (with their "
+        "correlations the fit was singular: a correlation at +-1)"
+    )
 
 
 @dataclass
@@ -274,7 +294,7 @@ def at_a_minimum(criterion: Callable[[np.ndarray], float], x: np.ndarray, tolera
     return bool(np.abs(np.linalg.solve(upper, gradient)).max() < tolerance)
 
 
-def random_slopes_reml(design: Design, groups: np.ndarray, random: list[int]) -> MixedFit:
+def random_slopes_reml(design: Design, groups: np.ndarray, random: list[int], uncorrelated: bool = False) -> MixedFit:
     """y = X b + Z u_group + e with u ~ N(0, sigma^2 G), e ~ N(0, sigma^2 I), fitted by REML, where Z is the
     design's columns ``random`` (an intercept and a condition's dummies: random slopes) and ``groups`` the
     group of each of the design's frame rows, (N,).
@@ -284,7 +304,9 @@ def random_slopes_reml(design: Design, groups: np.ndarray, random: list[int]) ->
     one evaluation of the restricted likelihood, profiled over sigma^2 and b, costs a few q x q solves per
     group whatever the trials. It is minimised over L's entries (L-BFGS-B, the diagonal kept >= 0, as lme4
     does). The same model as statsmodels' ``mixedlm(..., re_formula=...).fit(reml=True)`` and the same
-    estimates to its tolerance (tested); 0.3 s for 1,000 participants on one core.
+    estimates to its tolerance (tested); 0.3 s for 1,000 participants on one core. ``uncorrelated``: G
+    diagonal (L's off-diagonal entries fixed at 0), the random effects' variances without their
+    correlations, as statsmodels' ``free`` pattern or lme4's ``||`` fit it (tested).
     """
     y = design.y
     n, p, q = len(y), len(design.names), len(random)
@@ -296,7 +318,7 @@ def random_slopes_reml(design: Design, groups: np.ndarray, random: list[int]) ->
     yty = float(y @ y)
     ztz = ztx[:, :, random]
     zt = np.concatenate([ztx, zty[:, :, None]], axis=2)  # Z'[X y] per group
-    lower = np.tril_indices(q)
+    lower = (np.arange(q), np.arange(q)) if uncorrelated else np.tril_indices(q)
     identity = np.eye(q)
 
     def pieces(theta):

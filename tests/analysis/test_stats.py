@@ -475,3 +475,49 @@ def test_a_minimum_is_told_from_a_saddle_and_from_a_slope():
     assert at_a_minimum(bowl, np.array([0.5, 1.0]))
     assert not at_a_minimum(bowl, np.array([0.6, 1.0]))
     assert not at_a_minimum(saddle, np.array([0.0, 0.0]))
+
+
+def test_uncorrelated_random_slopes_against_statsmodels():
+    """The slopes without their correlations against statsmodels' mixedlm with a diagonal ``free`` pattern
+    (REML): the same fixed effects, errors and variances, and no correlation."""
+    import warnings
+
+    import statsmodels.formula.api as smf
+    from statsmodels.regression.mixed_linear_model import MixedLMParams
+
+    from armcli.analysis.design import Factor, treatment_design
+    from armcli.analysis.mixed import random_slopes_reml
+
+    frame = slopes_frame(seed=5)
+    design = treatment_design(frame, "y", [(Factor("c"),), ("k",)])
+    ours = random_slopes_reml(design, frame["g"].to_numpy(), [0, 1, 2], uncorrelated=True)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        model = smf.mixedlm("y ~ C(c) + k", frame, groups=frame["g"], re_formula="~C(c)")
+        free = MixedLMParams.from_components(np.ones(4), np.eye(3))
+        theirs = model.fit(reml=True, free=free, method=["bfgs", "powell"])
+    cov = ours.cov_re.to_numpy()
+    assert ours.converged and np.count_nonzero(cov - np.diag(np.diag(cov))) == 0
+    assert ours.fe_params.to_numpy() == pytest.approx(theirs.fe_params.to_numpy(), abs=1e-5)
+    assert ours.bse_fe.to_numpy() == pytest.approx(theirs.bse_fe.to_numpy(), rel=5e-3)
+    assert np.diag(cov) == pytest.approx(np.diag(np.asarray(theirs.cov_re)), rel=2e-2, abs=1e-4)
+
+
+def test_a_correlation_at_one_keeps_the_slopes_without_it():
+    """Each participant's interface slope is exactly half their intercept: the correlated fit puts the
+    correlation at +1 (singular), so the model keeps the slopes without their correlation instead of
+    dropping them, and says so; the interface's error is then larger than the intercept-only model's."""
+    rng = np.random.default_rng(8)
+    rows = []
+    for p, u in enumerate(rng.normal(0, 0.4, 12)):
+        for c in "ab":
+            for k in range(1, 9):
+                y = 1 + u + (0.3 + 0.5 * u) * (c == "b") + rng.normal(0, 0.1)
+                rows.append({"p": f"P{p}", "c": c, "t": 1, "k": k, "ok": True, "y": float(np.exp(y))})
+    frame = pd.DataFrame(rows)
+    model = mixed.mixed_model(frame, dv="y", subject="p", condition="c", task="t", trial="k", success="ok")
+    assert model["random"].startswith("a random intercept and random c slopes per participant, uncorrelated")
+    flat = mixed.mixed_model(frame, dv="y", subject="p", condition="c", task="t", trial="k", success="ok", slopes=False)
+    se = {m: next(t["se"] for t in fit["terms"].to_dict("records") if t["term"] == "c=b") for m, fit in
+          (("slopes", model), ("flat", flat))}  # fmt: skip
+    assert se["slopes"] > 1.5 * se["flat"]

@@ -304,9 +304,8 @@ def random_slopes_reml(design: Design, groups: np.ndarray, random: list[int], un
     one evaluation of the restricted likelihood, profiled over sigma^2 and b, costs a few q x q solves per
     group whatever the trials. It is minimised over L's entries (L-BFGS-B, the diagonal kept >= 0, as lme4
     does). The same model as statsmodels' ``mixedlm(..., re_formula=...).fit(reml=True)`` and the same
-    estimates to its tolerance (tested); 0.3 s for 1,000 participants on one core. ``uncorrelated``: G
-    diagonal (L's off-diagonal entries fixed at 0), the random effects' variances without their
-    correlations, as statsmodels' ``free`` pattern or lme4's ``||`` fit it (tested).
+    estimates to its tolerance (tested); 0.3 s for 1,000 participants on one core. ``uncorrelated``: L (so
+    G) diagonal, as lme4's ``||`` or statsmodels' diagonal ``free`` pattern fit it (tested).
     """
     y = design.y
     n, p, q = len(y), len(design.names), len(random)
@@ -347,11 +346,10 @@ def random_slopes_reml(design: Design, groups: np.ndarray, random: list[int], un
 
     from scipy.optimize import minimize
 
-    start = (identity * 0.5)[lower]  # random effects about half the residual SD
-    # L-BFGS-B, stopping when the criterion no longer falls (a relative change of 1e-12): a numerical
-    # gradient of a sum over many groups is too noisy for a gradient test (plain BFGS then ends "precision
-    # lost" at the optimum). L's diagonal is bounded below by 0, as in lme4: a boundary optimum (a zero
-    # variance, a correlation of +-1) is then reached exactly, and singular_fit sees it.
+    start = (identity * 0.5)[lower]  # random effects about half the residual SD; L's diagonal kept >= 0:
+    # L-BFGS-B, stopping when the criterion no longer falls (a relative change of 1e-12): a numerical gradient
+    # of a sum over many groups is too noisy for a gradient test (plain BFGS ends "precision lost" at the
+    # optimum). As in lme4, a boundary optimum (a zero variance, a correlation of +-1) is reached exactly.
     bounds = [(0.0, None) if i == j else (None, None) for i, j in zip(*lower)]
     best = minimize(
         negative_reml, start, method="L-BFGS-B", bounds=bounds, options={"ftol": 1e-12, "gtol": 1e-6, "maxiter": 1000}

@@ -409,9 +409,9 @@ def order_effect(
     if len(positions) < 2:
         raise np.linalg.LinAlgError("every cell has the same position in the order")
 
-    def dummies(column: str, levels: list) -> np.ndarray:
+    def dummies(column: str, levels: list) -> np.ndarray:  # treatment coding: the first level is the base
         values = cells[column].to_numpy()
-        return np.column_stack([values == level for level in levels[1:]]).astype(float).reshape(len(cells), -1)
+        return np.array([values == level for level in levels[1:]], dtype=float).reshape(-1, len(cells)).T
 
     base = np.column_stack(
         [np.ones(len(cells)), dummies("p", sorted(cells["p"].unique())), dummies("c", sorted(cells["c"].unique()))]

@@ -83,3 +83,10 @@ def test_a_task_missing_from_one_cell_does_not_move_it():
     uncentred = order_test(frame[frame["ok"]].assign(task=1))["ratios"]
     assert all(abs(r - 1) < 0.001 for r in centred.values())
     assert all(abs(r - 1) > 0.01 for r in uncentred.values())
+
+
+def test_one_interface_only_is_a_reason_not_a_crash():
+    frame = study(np.random.default_rng(4))
+    frame = frame[frame["interface"] == "keyboard"]  # each participant's keyboard at one position: no contrast
+    with pytest.raises(NOT_ESTIMABLE, match="told apart|degree of freedom"):
+        order_test(frame)

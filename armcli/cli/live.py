@@ -22,6 +22,7 @@ from armcli.devices.base import LiveDevice
 from armcli.devices.terminal import TerminalKeys, cbreak, stdin_fd
 from armcli.errors import ArmcliError
 from armcli.sim.session import SessionResult
+from armcli.station.protocol import DEFAULT_INPUT_LAG_MS
 from armcli.study.build import SessionPlan, SessionRun
 
 #: The signals that end a live session with its trials kept: Ctrl-C, kill, and a closed terminal or dropped
@@ -174,14 +175,17 @@ def play_in_terminal(recording: Path, speed: float, settings: Path | None = None
     return f"{recording}: {len(run.trials)} trial(s) replayed, {done} succeeded, at {speed:g}x"
 
 
-def run_in_browser(plan: SessionPlan, port: int = 0, input_lag_ms: float | None = None) -> LiveOutcome:
+def run_in_browser(plan: SessionPlan, port: int = 0, input_lag_ms: float = DEFAULT_INPUT_LAG_MS) -> LiveOutcome:
     """A live session on the participant's station (a page served on 127.0.0.1): the address is printed for
     the experimenter, with a one-line status while the session runs."""
     import sys
 
     from armcli.station.server import Station, announce, status_printer
 
-    with Station(port=port, status=status_printer(sys.stderr), **_lag(input_lag_ms)) as station, _stopped_by(station):
+    with (
+        Station(port=port, status=status_printer(sys.stderr), input_lag_ms=input_lag_ms) as station,
+        _stopped_by(station),
+    ):
         announce(station, lambda line: print(line, file=sys.stderr, flush=True))
         outcome = station.run_block(plan, "timed")
         print(file=sys.stderr)
@@ -208,12 +212,8 @@ def _stopped_by(station):
             signal.signal(sig, handler)
 
 
-def _lag(input_lag_ms: float | None) -> dict:
-    return {} if input_lag_ms is None else {"input_lag_ms": input_lag_ms}
-
-
 def run_prepared(
-    plan: SessionPlan, live: bool, browser: bool = False, port: int = 0, input_lag_ms: float | None = None
+    plan: SessionPlan, live: bool, browser: bool = False, port: int = 0, input_lag_ms: float = DEFAULT_INPUT_LAG_MS
 ):
     """Run a prepared plan: live in this terminal or on the browser station (returns the run and the live
     outcome), or with a progress bar (the run and None)."""
@@ -233,7 +233,7 @@ def run_prepared(
 
 
 @contextlib.contextmanager
-def station_runner(browser: bool, port: int = 0, input_lag_ms: float | None = None, microphone: bool = False):
+def station_runner(browser: bool, port: int = 0, input_lag_ms: float = DEFAULT_INPUT_LAG_MS, microphone: bool = False):
     """With ``browser``, the station for ``study record``: (its live runner, its questionnaires), the page
     served while the context lasts and its address printed; otherwise (None, None)."""
     if not browser:
@@ -243,7 +243,7 @@ def station_runner(browser: bool, port: int = 0, input_lag_ms: float | None = No
 
     from armcli.station.server import Station, announce, live_runner, status_printer
 
-    station = Station(port=port, status=status_printer(sys.stderr), microphone=microphone, **_lag(input_lag_ms))
+    station = Station(port=port, status=status_printer(sys.stderr), microphone=microphone, input_lag_ms=input_lag_ms)
     with station, _stopped_by(station):
         announce(station, lambda line: print(line, file=sys.stderr, flush=True))
         yield live_runner(station), station.ask

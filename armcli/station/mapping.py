@@ -56,6 +56,18 @@ class GamepadMapper:
             return "Push the stick fully forward (away from you) and hold it there."
         return f"Press the button for armcli's button {BUTTON_ROLES[self.step - 2]}."
 
+    @property
+    def assigned(self) -> str:
+        """What the mapping has found so far, in words for the page."""
+        parts = []
+        if self.axis_x is not None:
+            parts.append(f"X: axis {self.axis_x}")
+        if self.axis_y is not None:
+            parts.append(f"Y: axis {self.axis_y} (forward reads {'+' if self.y_sign > 0 else '-'})")
+        if self.buttons:
+            parts.append("buttons 1-4: " + ", ".join(map(str, self.buttons)))
+        return "; ".join(parts)
+
     def feed(self, axes: list, buttons: list) -> bool:
         """One state of the pad (axes in [-1, 1], buttons pressed or not); True when it completed a step."""
         axes = [float(a) if isinstance(a, (int, float)) and math.isfinite(a) else 0.0 for a in axes]

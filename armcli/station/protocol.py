@@ -68,6 +68,11 @@ def key_name(key: Any) -> str | None:
     return key.lower() if len(key) == 1 and key.isprintable() and key != " " else None
 
 
+def message_type(message: Any) -> str | None:
+    """A message's ``type`` (None for anything that is not a JSON object)."""
+    return message.get("type") if isinstance(message, dict) else None
+
+
 def audio_message(data: bytes) -> dict:
     """A binary message from the page: its microphone's next chunk, a little-endian float64 ``page_ms`` (when
     the chunk ended, on the page's clock) then 16 kHz int16 mono samples. ProtocolError if it is not one."""

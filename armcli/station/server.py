@@ -37,6 +37,7 @@ from armcli.station.protocol import (
     PageInput,
     ProtocolError,
     audio_message,
+    message_type,
     page_ms,
 )
 
@@ -336,7 +337,7 @@ class Station:
         self.send({"type": "questionnaire", "interface": interface, "items": [_form_item(q) for q in items]})
         while True:
             _, message = self.inbox.get()
-            kind = message.get("type") if isinstance(message, dict) else None
+            kind = message_type(message)
             if kind == "gone":
                 raise DeviceError("the participant's page closed during the questionnaires")
             if kind != "answers" or not isinstance(message.get("answers"), list):
@@ -362,14 +363,14 @@ class Station:
         mapper = GamepadMapper()
         shown = None
         while True:
-            view = {"prompt": mapper.prompt, "problem": mapper.problem, "assigned": _assigned(mapper)}
+            view = {"prompt": mapper.prompt, "problem": mapper.problem, "assigned": mapper.assigned}
             if view != shown:
                 self.send({"type": "mapping", **view})
                 shown = view
             if mapper.done:
                 return mapper.result()
             _, message = self.inbox.get()
-            kind = message.get("type") if isinstance(message, dict) else None
+            kind = message_type(message)
             if kind in ("gone", "escape"):
                 raise DeviceError("the gamepad mapping was stopped before it finished; nothing written")
             if kind == "gamepad" and isinstance(message.get("axes"), list) and isinstance(message.get("buttons"), list):
@@ -379,7 +380,7 @@ class Station:
         """Drop inputs until the page sends ``action``; False if the page went away first."""
         while True:
             _, message = self.inbox.get()
-            kind = message.get("type") if isinstance(message, dict) else None
+            kind = message_type(message)
             if kind == action:
                 return True
             if kind in ("gone", "stopped"):
@@ -409,18 +410,6 @@ def _listener():
     from armcli.speech.recognizer import Recognizer
 
     return Recognizer().stream()
-
-
-def _assigned(mapper) -> str:
-    """What the mapping has so far, for the page."""
-    parts = []
-    if mapper.axis_x is not None:
-        parts.append(f"X: axis {mapper.axis_x}")
-    if mapper.axis_y is not None:
-        parts.append(f"Y: axis {mapper.axis_y} (forward reads {'+' if mapper.y_sign > 0 else '-'})")
-    if mapper.buttons:
-        parts.append("buttons 1-4: " + ", ".join(map(str, mapper.buttons)))
-    return "; ".join(parts)
 
 
 def _scene(plan, block: str) -> dict:
@@ -511,7 +500,7 @@ class PageSource:
                 arrived, message = self.station.inbox.get_nowait()
             except queue.Empty:
                 return
-            kind = message.get("type") if isinstance(message, dict) else None
+            kind = message_type(message)
             if kind in ACTIONS or kind == "gone":
                 self.actions.append(kind)
             elif kind == "ping":  # the page's round-trip probe: echoed with the next state

@@ -194,3 +194,34 @@ def test_a_signal_during_the_pause_ends_the_block():
     pacer.paused = True
     threading.Timer(0.05, station.stopping.set).start()
     assert pacer._screen_actions() is True and pacer.ended == "signal"
+
+
+def test_a_microphone_chunk_is_kept_and_each_accepted_command_becomes_speech():
+    """PageSource's microphone path with a stand-in recogniser: every chunk is kept (the audio starts at the
+    first chunk's start, silence before), and a verdict with a command is a Speech event at the audio's
+    start plus its known time, one without a command none."""
+    from types import SimpleNamespace
+
+    import numpy as np
+
+    from armcli.events import Speech
+    from armcli.station.server import PageSource
+
+    class Listener:
+        def __init__(self):
+            self.fed = 0
+
+        def feed(self, samples):
+            self.fed += len(samples)
+            if self.fed == 3200:  # the second chunk ends an utterance: accepted, and one rejected
+                return [SimpleNamespace(command="pick", known_s=0.15), SimpleNamespace(command="", known_s=0.2)]
+            return []
+
+    station = FakeStation()
+    source = PageSource(station, PageInput(), 1 / 60, Listener())  # type: ignore[arg-type]
+    chunk = np.full(1600, 7, np.int16).tobytes()  # 0.1 s
+    station.inbox.put((100.5, {"type": "audio", "page_ms": 500.0, "pcm": chunk}))  # ended at 0.5 s: began at 0.4
+    station.inbox.put((100.6, {"type": "audio", "page_ms": 600.0, "pcm": chunk}))
+    assert source.events_until(0.55) == [Speech(0.55, "pick")]  # known at 0.4 + 0.15 = 0.55
+    audio = source.audio()
+    assert len(audio) == round(0.4 * 16000) + 3200 and not audio[:6400].any() and (audio[6400:] == 7).all()

@@ -61,13 +61,16 @@ class Analysis:
     censored: pd.DataFrame | None = None
     cox: dict = field(default_factory=dict)
     success_models: dict = field(default_factory=dict)
-    success_boot: pd.DataFrame | None = None
+    success_rates: pd.DataFrame | None = None
     order_effect: dict | None = None
     provenance: dict = field(default_factory=dict)
     bootstrap: tuple[int, int] = (2000, 1)
     effects: dict = field(default_factory=dict)
     questionnaires: dict = field(default_factory=dict)  # see analysis.questionnaires.analyse_questionnaires
     replays: list[str] = field(default_factory=list)  # the report's replay pages, relative to its folder
+    demographics: list[str] = field(default_factory=list)  # see analysis.questionnaires.demographics_summary
+    demographic_counts: pd.DataFrame | None = None
+    order_overrides: dict = field(default_factory=dict)  # participant -> sessions recorded out of their order
 
 
 #: The analyses a study may name as its primary one (study.toml ``[analysis] primary``).
@@ -349,15 +352,13 @@ def _outcomes(a: Analysis, success: str, levels: dict) -> dict[tuple[str, object
             time=c.time,
             event=success,
             by=[c.condition, c.task],
+            cluster=c.subject,
         )
-    replicates, seed = a.bootstrap
-    a.success_boot = outcomes.cluster_bootstrap_rates(
+    a.success_rates = outcomes.clustered_rates(
         df.assign(**{c.condition: stats.text_categories(df[c.condition])}),
         success=success,
         by=[c.condition, c.task],
         subject=c.subject,
-        rng=np.random.default_rng(seed),
-        replicates=replicates,
     )
     jobs: dict[tuple[str, object], Callable[[], object]] = {}
     if len(present) < 2:
@@ -477,14 +478,23 @@ def conventions(cols: Columns) -> list[str]:
         "rank-biserial correlation.",
         "The linear mixed model is log time ~ interface x task + trial with a random intercept and, where "
         "estimable, random interface slopes per participant (REML; the sentence says which were fitted); "
-        "coefficients are shown as time ratios exp(b) with 95% Wald CIs.",
+        "coefficients are shown as time ratios exp(b) with 95% Wald CIs on t: the interface and task terms "
+        "with their error stratum's degrees of freedom ((participants - 1) x (levels - 1) of each factor), trial "
+        "with the residual ones.",
         "The Holm family is the pairwise Wilcoxon comparisons of the interfaces within one task.",
         "Timeouts are censored observations, not dropped: Kaplan-Meier median times (95% CI, Brookmeyer-Crowley "
-        "with the log-log transform) count a timed-out trial as still running at the time limit; a Cox model of "
-        "the time to success, stratified by participant (Efron ties), compares the interfaces within people.",
-        "Success rates: Wilson 95% CIs per cell treat trials as independent; the participant-cluster bootstrap "
-        "CIs (participants resampled with their trials; replicates and seed in stats.json) and the binomial GEE "
-        "(exchangeable working correlation, robust errors) account for clustering by participant.",
+        "with the log-log transform, the variance cluster-robust over participants, t on participants - 1 df) "
+        "count a timed-out trial as still running at the time limit; a Cox model of the time to success, "
+        "stratified by participant (Efron ties; bias-reduced sandwich errors over participants, Mancl & "
+        "DeRouen 2001, with t and F on participants - parameters df), compares the interfaces within people.",
+        "Success rates: Wilson 95% CIs per cell treat trials as independent; the clustered CIs (cluster-robust "
+        "variance on the logit scale, t on participants - 1 df) and the binomial GEE (exchangeable working "
+        "correlation, bias-reduced sandwich errors, t and F on participants - parameters df) account for "
+        "clustering by participant.",
+        "Small-sample references: each of these intervals and tests was calibrated by simulating null studies "
+        "of the pilot's design (armcli calibrate); with normal references and plain sandwich errors the GEE "
+        "rejected 11-17% of them at 5%, the Cox model 7-10%, and the Greenwood and bootstrap intervals held "
+        "their true values 85-92% of the time.",
         "Order: an interface's position in the participant's sequence, tested where it varies, once per "
         "participant and interface: each cell's mean log time of its successful trials (each task's study-wide "
         "mean taken out, then averaged over tasks), by least squares with participant, interface and position "
@@ -775,8 +785,8 @@ def findings(a: Analysis) -> list[str]:
             f"{e['effect']} {e['estimate']:.2f} {_interval(e['ci_low'], e['ci_high'])}" for _, e in effects.iterrows()
         )
         out.append(
-            f"Task {task}, effect sizes with 95% participant-bootstrap CIs ({a.bootstrap[0]} replicates, "
-            f"seed {a.bootstrap[1]}): {listed}."
+            f"Task {task}, effect sizes with 95% participant-bootstrap CIs (expanded percentile; "
+            f"{a.bootstrap[0]} replicates, seed {a.bootstrap[1]}): {listed}."
         )
     out += _questionnaire_sentences(a)
     if a.order_effect is not None:

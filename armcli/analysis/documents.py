@@ -61,11 +61,7 @@ def stats_json(a: Analysis) -> dict:
             "censored_medians": a.censored if a.censored is not None else [],
             "cox": {str(t): v for t, v in a.cox.items()},
             "success_gee": {str(t): v for t, v in a.success_models.items()},
-            "success_bootstrap": {
-                "replicates": a.bootstrap[0],
-                "seed": a.bootstrap[1],
-                "rates": a.success_boot if a.success_boot is not None else [],
-            },
+            "success_rates": a.success_rates if a.success_rates is not None else [],
             "order_effect": a.order_effect,
             "effect_sizes": {str(t): v for t, v in a.effects.items()},
             "questionnaires": a.questionnaires or None,
@@ -142,8 +138,8 @@ def report_tables(a: Analysis) -> dict[str, pd.DataFrame]:
     tables = {"summary": a.summary}
     if a.censored is not None:
         tables["censored_medians"] = a.censored
-    if a.success_boot is not None:
-        tables["success_bootstrap"] = a.success_boot
+    if a.success_rates is not None:
+        tables["success_rates"] = a.success_rates
     if a.anova is not None:
         tables["anova"] = a.anova
     for task, entry in a.per_task.items():
@@ -161,6 +157,8 @@ def report_tables(a: Analysis) -> dict[str, pd.DataFrame]:
             tables[f"success_gee_task{task}"] = gee["terms"]
     if a.fits is not None:
         tables["learning_fits"] = a.fits
+    if a.demographic_counts is not None and len(a.demographic_counts):
+        tables["demographics"] = a.demographic_counts
     if a.questionnaires:
         tables["questionnaire_summary"] = a.questionnaires["summary"]
         tables["questionnaire_scores"] = a.questionnaires["scores"]
@@ -179,9 +177,15 @@ def markdown_around_figures(a: Analysis) -> tuple[str, str]:
     lines += [f"- {_md(s)}" for s in a.sentences]
     lines += ["", "## Participants", ""]
     lines.append(f"{len(a.participants)} participants: {', '.join(map(_md, a.participants))}.")
+    if a.demographics:
+        lines += [""] + [f"- {_md(line)}" for line in a.demographics]
     if a.orders:
-        lines += ["", "| participant | interface order |", "| --- | --- |"]
-        lines += [f"| {_md(p)} | {_md(' -> '.join(o))} |" for p, o in a.orders.items()]
+        lines += ["", "| participant | interface order |" + (" recorded out of order |" if a.order_overrides else "")]
+        lines.append("| --- | --- |" + (" --- |" if a.order_overrides else ""))
+        lines += [
+            f"| {_md(p)} | {_md(' -> '.join(o))} |" + (f" {_md(_overrides(a, p))} |" if a.order_overrides else "")
+            for p, o in a.orders.items()
+        ]
     if a.left_out:
         lines += ["", "Left out:", ""] + [f"- {_md(x)}" for x in a.left_out]
     for stem, frame in report_tables(a).items():
@@ -192,6 +196,11 @@ def markdown_around_figures(a: Analysis) -> tuple[str, str]:
         after += ["", "## Replays", ""] + [f"- [{Path(r).stem}]({r})" for r in a.replays]
     after += ["", "## Conventions", ""] + [f"- {_md(c)}" for c in a.conventions]
     return "\n".join(lines) + "\n", "\n".join(after) + "\n"
+
+
+def _overrides(a: Analysis, participant) -> str:
+    """The sessions a participant recorded out of their counterbalanced order ("" if none)."""
+    return ", ".join(a.order_overrides.get(participant, []))
 
 
 def markdown_figures(figure_files: dict[str, str]) -> str:
@@ -265,6 +274,8 @@ def html_around_figures(a: Analysis) -> tuple[str, str]:
     findings = "<ul>" + "".join(f"<li>{_html_text(s)}</li>" for s in a.sentences) + "</ul>"
     sections.append(("findings", "Findings", findings))
     people = f"<p>{len(a.participants)} participants.</p>"
+    if a.demographics:
+        people += "<ul>" + "".join(f"<li>{html.escape(line)}</li>" for line in a.demographics) + "</ul>"
     pages: dict[str, list[str]] = {}
     for page in a.replays:  # replays/<participant>-<interface>-task<N>.html
         pages.setdefault(Path(page).stem.split("-")[0], []).append(page)
@@ -276,11 +287,17 @@ def html_around_figures(a: Analysis) -> tuple[str, str]:
                 for p in pages.get(person, [])
             )
 
-        header = "<tr><th>participant</th><th>interface order</th>" + ("<th>replays</th>" if pages else "") + "</tr>"
+        header = (
+            "<tr><th>participant</th><th>interface order</th>"
+            + ("<th>recorded out of order</th>" if a.order_overrides else "")
+            + ("<th>replays</th>" if pages else "")
+            + "</tr>"
+        )
         people += (
             f"<table>{header}"
             + "".join(
                 f"<tr><td>{html.escape(str(p))}</td><td>{html.escape(' -> '.join(o))}</td>"
+                + (f"<td>{html.escape(_overrides(a, p))}</td>" if a.order_overrides else "")
                 + (f"<td>{links(str(p))}</td>" if pages else "")
                 + "</tr>"
                 for p, o in a.orders.items()

@@ -14,7 +14,7 @@ import numpy as np
 import pandas as pd
 
 from armcli.analysis.design import Design, Factor, Term, treatment_design
-from armcli.analysis.stats import NOT_ESTIMABLE, norm_ppf, norm_sf, text_categories
+from armcli.analysis.stats import NOT_ESTIMABLE, t_ppf, t_two_sided_p, text_categories
 
 #: Random slopes are fitted for up to this many participants: the fit takes about 0.3 s at 1,000 and 2.5 s
 #: at 5,000 on one core, and grows faster than the study, so a larger one gets the random intercept.
@@ -36,12 +36,14 @@ def mixed_model(
     """Linear mixed model on log time of successful trials, matching the within-subject design: condition,
     task and their interaction (treatment-coded, first level the reference) and trial (linear) fixed; a
     random intercept and, where estimable, random slopes for condition per participant. Coefficients are
-    reported as time ratios exp(b) with Wald CIs.
+    reported as time ratios exp(b) with Wald CIs and p values on t (``df``): for the condition and task terms
+    their error stratum's degrees of freedom, (participants - 1) x (levels - 1) of each factor in the term;
+    for trial the residual ones.
 
     When the slopes cannot be estimated (the fit fails, does not converge, or their covariance is singular)
     the model falls back to a random intercept, and ``random`` says so and why.
 
-    Returns ``{"terms": DataFrame(term, estimate, se, ratio, ratio_ci_low, ratio_ci_high, p), "n_obs",
+    Returns ``{"terms": DataFrame(term, estimate, se, ratio, ratio_ci_low, ratio_ci_high, p, df), "n_obs",
     "n_groups", "converged", "random", "formula", "reference"}``.
     """
     ok = df[success].astype(bool).to_numpy()
@@ -102,11 +104,19 @@ def mixed_model(
             random = f"a random intercept per participant ({condition} slopes not estimable: {why})"
     if fit is None:
         fit = random_intercept_reml(design, who)
-    z = norm_ppf(0.5 + confidence / 2)
     task_reference = rows["_task"].cat.categories[0]
+    levels = {coded: rows["_condition"].nunique(), "C(_task)": rows["_task"].nunique()}
     terms = []
+    within_df = max(int(fit.nobs) - len(fit.fe_params), 1)
     for name in fit.fe_params.index:
         b, se = float(fit.fe_params[name]), float(fit.bse_fe[name])
+        # The condition and task terms vary between a participant's cells, whose own deviations the model
+        # does not fully hold: each is tested on t with its error stratum's degrees of freedom, (participants
+        # - 1) times (levels - 1) of each within-participant factor in it, as the between-within rule gives
+        # them. On the normal, null studies of 12 participants rejected 6-8%. Trial varies within cells: the
+        # residual degrees of freedom.
+        df_term = within_df if name == "_trial" else _stratum_df(name, coded, groups, levels)
+        z = t_ppf(0.5 + confidence / 2, df_term)
         label = (
             name.replace(f"{coded}[T.", f"{condition}=")
             .replace("C(_task)[T.", f"{task}=")
@@ -124,7 +134,8 @@ def mixed_model(
                 "ratio": math.exp(b),
                 "ratio_ci_low": math.exp(b - z * se),
                 "ratio_ci_high": math.exp(b + z * se),
-                "p": float(2 * norm_sf(abs(b / se))),
+                "p": t_two_sided_p(b / se, df_term),
+                "df": df_term,
             }
         )
     return {
@@ -138,6 +149,16 @@ def mixed_model(
         "resid_var": float(fit.scale),
         "reference": {condition: reference, task: task_reference},
     }
+
+
+def _stratum_df(name: str, coded: str, groups: int, levels: dict[str, int]) -> int:
+    """The error stratum's degrees of freedom of a fixed term: (groups - 1) times (levels - 1) of each
+    within-participant factor the term holds (``levels``, by its name in the design)."""
+    df = max(groups - 1, 1)
+    for factor, count in levels.items():
+        if f"{factor}[T." in name:
+            df *= max(count - 1, 1)
+    return df
 
 
 def _uncorrelated_slopes(design: Design, who: np.ndarray, random_columns: list[int], condition: str):

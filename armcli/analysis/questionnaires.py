@@ -198,3 +198,57 @@ def repeated_measures_correlation(frame: pd.DataFrame, x: str, y: str, subject: 
     r = float((centred_x * centred_y).sum()) / math.sqrt(sxx * syy)
     t = r * math.sqrt(df / max(1 - r * r, 1e-300))
     return {"r": r, "df": df, "p": t_two_sided_p(t, df), "n": n, "participants": k}
+
+
+def demographics_summary(answers: list[dict], participants: list[str]) -> tuple[list[str], pd.DataFrame]:
+    """The demographics of ``participants`` as a method section gives them: per question, how many gave
+    each answer (the choices in the form's order, free text by count), and for the age bands the range they
+    span. ``answers``: rows of ``participant, question, answer`` (demographics.csv).
+
+    Returns (one line per question after a line of how many answered; a table ``question, answer,
+    participants``).
+
+    Examples
+    --------
+    >>> rows = [{"participant": "P1", "question": "age_band", "answer": "25-34"},
+    ...         {"participant": "P2", "question": "age_band", "answer": "18-24"}]
+    >>> demographics_summary(rows, ["P1", "P2", "P3"])[0]
+    ['2 of 3 participants answered the demographic questions.', 'age band: 18-24 1, 25-34 1 (ages 18 to 34).']
+    """
+    from armcli.formats.questionnaires import DEMOGRAPHIC_ANSWERS
+
+    whose = set(participants)
+    given = [row for row in answers if row["participant"] in whose]
+    counts: dict[str, dict[str, int]] = {}
+    for row in given:
+        question = counts.setdefault(row["question"], {})
+        question[row["answer"]] = question.get(row["answer"], 0) + 1
+    known = [q for q in DEMOGRAPHIC_ANSWERS if q in counts]
+    table_rows, lines = [], []
+    answered = len({row["participant"] for row in given})
+    if counts:
+        lines.append(f"{answered} of {len(participants)} participants answered the demographic questions.")
+    for question in known + sorted(set(counts) - set(known)):
+        options = DEMOGRAPHIC_ANSWERS.get(question)
+        tally = counts[question]
+        ordered = (
+            [a for a in options if a in tally]
+            if options
+            else sorted(tally, key=lambda a: (-tally[a], a))
+        )
+        ordered += sorted(set(tally) - set(ordered))
+        table_rows += [{"question": question, "answer": a, "participants": tally[a]} for a in ordered]
+        line = f"{question.replace('_', ' ')}: " + ", ".join(f"{a} {tally[a]}" for a in ordered)
+        if question == "age_band":
+            line += f" ({_age_range(ordered)})"
+        lines.append(line + ".")
+    return lines, pd.DataFrame(table_rows, columns=["question", "answer", "participants"])
+
+
+def _age_range(bands: list[str]) -> str:
+    """The ages that the answered bands span: "ages 18 to 44", or "ages 25 and over" when 65+ is among them."""
+    lows = [int(b.split("-")[0].rstrip("+")) for b in bands]
+    highs = [None if b.endswith("+") else int(b.split("-")[1]) for b in bands]
+    if None in highs:
+        return f"ages {min(lows)} and over"
+    return f"ages {min(lows)} to {max(h for h in highs if h is not None)}"

@@ -131,11 +131,14 @@ def _study_analyses(source: Path, target: Path, spec, data, early: FigureWorker,
     """The analyses of a study, by report folder suffix: ``""`` (the people, or everyone) and, when people
     and scripted controls are mixed, ``"-simulated"`` (the controls); each with its figure worker."""
     from armcli.analysis.analyse import Columns, analyse, prepare_table
+    from armcli.analysis.questionnaires import demographics_summary
     from armcli.analysis.report_folder import check_report_folder
+    from armcli.formats.questionnaires import answers_path, read_answers
 
     left_out = _left_out(source, spec, data)
     cols = Columns()
     answers, ratings = study_questionnaires(source)
+    demographics = read_answers(answers_path(source, "demographics"), "demographics")
     people = {p for p in spec.participants if spec.kind_of(p) == "human"}
     present = set(data.trials["participant"])
     groups = {"": data.trials}
@@ -165,6 +168,10 @@ def _study_analyses(source: Path, target: Path, spec, data, early: FigureWorker,
             questionnaires=None if answers is None else answers[answers["participant"].isin(whose)],
             tlx_ratings=None if ratings is None else ratings[ratings["participant"].isin(whose)],
             described=figures.draw,
+        )
+        analysis.order_overrides = {p: o for p, o in data.overrides.items() if p in whose}
+        analysis.demographics, analysis.demographic_counts = demographics_summary(
+            demographics, sorted(whose, key=str)
         )
         if not whose & people and analysis.questionnaires == {}:
             analysis.conventions.append("Scripted participants answer no questionnaires (NASA-TLX, SUS).")

@@ -24,6 +24,7 @@ class StudyData:
     missing: list[tuple[str, str, int]]
     orders: dict[str, list[str]]
     sources: dict[str, list[str]] = field(default_factory=dict)
+    overrides: dict[str, list[str]] = field(default_factory=dict)  # sessions recorded out of the planned order
 
 
 def load_study_trials(spec: StudySpec) -> StudyData:
@@ -35,6 +36,7 @@ def load_study_trials(spec: StudySpec) -> StudyData:
     problems: list[str] = []
     missing: list[tuple[str, str, int]] = []
     sources: dict[str, list[str]] = {}
+    overrides: dict[str, list[str]] = {}
     orders = spec.orders()
     expected = {(p, i, t) for p, i, t in spec.sessions()}
     root = spec.folder / SESSION_DIR
@@ -79,6 +81,8 @@ def load_study_trials(spec: StudySpec) -> StudyData:
             record["order"] = order
             record["source"] = trial_source(meta.segments, record["trial"])
         rows += records
+        if meta.order_override:
+            overrides.setdefault(participant, []).append(f"{interface} task {task}")
         if meta.partial:
             problems.append(
                 f"{folder}: a partial session ({len(records)} of {spec.trials} trials, stopped early); its trials "
@@ -90,7 +94,7 @@ def load_study_trials(spec: StudySpec) -> StudyData:
                 kinds.append(segment.source)
     columns = list(TRIAL_FIELDS) + ["order", "source"]
     frame = pd.DataFrame(rows, columns=columns)
-    return StudyData(frame, problems, missing, orders, sources)
+    return StudyData(frame, problems, missing, orders, sources, overrides)
 
 
 def trial_source(segments, trial: int) -> str:
@@ -142,17 +146,72 @@ EXPORT_FORMATS = ("csv", "parquet", "wide", "sav")
 _SOURCE_MEANING = "who made the participant's trials: human, recorded, scripted (simulated: not human data), or mixed"
 
 
-def wide_table(frame):
-    """One row per participant, one column per interface x task and measure (for JASP, jamovi, SPSS):
-    ``<interface>_task<N>_time_s`` (geometric mean of the successful trials' times), ``_success`` (rate)
-    and ``_trials``, plus each interface's order position. Returns (table, codebook rows)."""
+#: The questionnaire scores the exports carry, per interface: what each means, and its range.
+SCORE_CODEBOOK = {
+    "tlx_raw": ("NASA-TLX workload, raw: the mean of the six subscale ratings", "0-100"),
+    "tlx_weighted": ("NASA-TLX workload, weighted by the 15 pairwise comparisons (empty: not asked)", "0-100"),
+    "sus": ("System Usability Scale score (Brooke 1996)", "0-100"),
+}
+
+
+def _demographic_columns(demographics) -> tuple[list[str], dict]:
+    """The demographic questions answered (in the form's order) and each participant's answers."""
+    from armcli.formats.questionnaires import DEMOGRAPHIC_ANSWERS
+
+    answers: dict = {}
+    for row in demographics or []:
+        answers.setdefault(row["participant"], {})[row["question"]] = row["answer"]
+    asked = {q for given in answers.values() for q in given}
+    return [q for q in DEMOGRAPHIC_ANSWERS if q in asked] + sorted(asked - set(DEMOGRAPHIC_ANSWERS)), answers
+
+
+def with_answers(frame, scores=None, demographics=None):
+    """The long table with each trial's participant's demographic answers and the questionnaire scores of
+    its participant and interface (columns after the trial's own). Returns (table, codebook rows added)."""
+    questions, answers = _demographic_columns(demographics)
+    book = {q: (f"demographics: {q.replace('_', ' ')} (empty: not answered)", "") for q in questions}
+    frame = frame.copy()
+    for q in questions:
+        frame[q] = frame["participant"].map(lambda p, q=q: answers.get(p, {}).get(q, ""))
+    if scores is not None and len(scores):
+        keyed = scores.set_index(["participant", "interface"])
+        for measure, (meaning, unit) in SCORE_CODEBOOK.items():
+            lookup = keyed[measure].to_dict()
+            frame[measure] = [lookup.get(key, float("nan")) for key in zip(frame["participant"], frame["interface"])]
+            book[measure] = (f"{meaning}, of the participant's interface (empty: not answered)", unit)
+    return frame, book
+
+
+def wide_table(frame, interfaces=None, scores=None, demographics=None):
+    """One row per participant (for JASP, jamovi, SPSS), its columns in this order: ``participant``,
+    ``source``, the demographic answers (one column per question, in the form's order), then per interface
+    (in the study's order, else sorted) its position in the participant's order ``<interface>_order``, per
+    task ``<interface>_task<N>_time_s`` (geometric mean of the successful trials' times), ``_success``
+    (rate) and ``_trials``, and the questionnaire scores ``<interface>_tlx_raw``, ``_tlx_weighted`` and
+    ``_sus`` (``scores``: one row per participant and interface). Returns (table, codebook rows)."""
     import numpy as np
     import pandas as pd
 
+    questions, answers = _demographic_columns(demographics)
     rows: dict = {}
     book = {"participant": ("participant id", ""), "source": (_SOURCE_MEANING, "")}
+    for q in questions:
+        book[q] = (f"demographics: {q.replace('_', ' ')} (empty: not answered)", "")
+    present = set(frame["interface"])
+    order = [i for i in (interfaces or sorted(present)) if i in present]
+    tasks = sorted(frame["task"].unique())
+    for interface in order:
+        book[f"{interface}_order"] = (f"position of {interface} in the participant's order (1 = first)", "")
+        for task in tasks:
+            stem = f"{interface}_task{task}"
+            book[f"{stem}_time_s"] = (f"{interface}, task {task}: geometric mean task time of the successful trials", "s")
+            book[f"{stem}_success"] = (f"{interface}, task {task}: share of trials that succeeded", "0-1")
+            book[f"{stem}_trials"] = (f"{interface}, task {task}: trials run", "count")
+        if scores is not None and len(scores):
+            for measure, (meaning, unit) in SCORE_CODEBOOK.items():
+                book[f"{interface}_{measure}"] = (f"{interface}: {meaning}", unit)
     for (person, interface, task), group in frame.groupby(["participant", "interface", "task"], sort=True):
-        row = rows.setdefault(person, {"participant": person})
+        row = rows.setdefault(person, {"participant": person, **answers.get(person, {})})
         ok = group[group["success"].astype(bool)]
         stem = f"{interface}_task{task}"
         row[f"{stem}_time_s"] = float(np.exp(np.log(ok["task_time_s"]).mean())) if len(ok) else np.nan
@@ -162,12 +221,15 @@ def wide_table(frame):
         if "source" in group:
             kinds = set(group["source"]) | ({row["source"]} if "source" in row else set())
             row["source"] = kinds.pop() if len(kinds) == 1 else "mixed"
-        book[f"{stem}_time_s"] = (f"{interface}, task {task}: geometric mean task time of the successful trials", "s")
-        book[f"{stem}_success"] = (f"{interface}, task {task}: share of trials that succeeded", "0-1")
-        book[f"{stem}_trials"] = (f"{interface}, task {task}: trials run", "count")
-        book[f"{interface}_order"] = (f"position of {interface} in the participant's order (1 = first)", "")
+    if scores is not None and len(scores):
+        for _, score in scores.iterrows():
+            if score["participant"] in rows and score["interface"] in present:
+                for measure in SCORE_CODEBOOK:
+                    rows[score["participant"]][f"{score['interface']}_{measure}"] = score[measure]
     table = pd.DataFrame(list(rows.values()))
-    return table[[c for c in book if c in table.columns]], book
+    for q in questions:
+        table[q] = table[q].fillna("") if q in table else ""
+    return table.reindex(columns=[c for c in book if c in table.columns or c.endswith(tuple(SCORE_CODEBOOK))]), book
 
 
 def codebook_text(book: dict, provenance: list[str]) -> str:
@@ -177,17 +239,27 @@ def codebook_text(book: dict, provenance: list[str]) -> str:
     return "\n".join(lines) + "\n"
 
 
-def export_trials(frame, path: Path, fmt: str, provenance: list[str] | None = None) -> Path:
+def export_trials(
+    frame,
+    path: Path,
+    fmt: str,
+    provenance: list[str] | None = None,
+    *,
+    interfaces: list[str] | None = None,
+    scores=None,
+    demographics: list[dict] | None = None,
+) -> Path:
     """Write the tidy table (``csv``, ``parquet``: one row per trial) or the wide one (``wide``: CSV,
     ``sav``: SPSS with variable labels) atomically, and its codebook beside it (``<name>.codebook.md``);
-    returns the codebook's path."""
+    returns the codebook's path. Both carry the demographic answers (``demographics``: rows of
+    demographics.csv) and the questionnaire scores (``scores``: one row per participant and interface)."""
     if fmt not in EXPORT_FORMATS:
         raise ArmcliError(f"unknown export format {fmt!r}; choose {', '.join(EXPORT_FORMATS)}")
-    table, book = (
-        wide_table(frame)
-        if fmt in ("wide", "sav")
-        else (frame, {c: LONG_CODEBOOK.get(c, ("", "")) for c in frame.columns})
-    )
+    if fmt in ("wide", "sav"):
+        table, book = wide_table(frame, interfaces, scores, demographics)
+    else:
+        table, added = with_answers(frame, scores, demographics)
+        book = {c: LONG_CODEBOOK.get(c, ("", "")) for c in frame.columns} | added
     if fmt in ("csv", "wide"):
         with atomic_write(path) as handle:
             handle.write(spreadsheet_frame(table).to_csv(index=False))
@@ -264,6 +336,13 @@ def export_study(folder: str | Path, fmt: str = "csv", out: str | Path | None = 
     data = load_study_trials(spec)
     target = Path(out) if out is not None else folder / DEFAULT_EXPORT_NAMES[fmt]
     lines = export_lines(provenance(folder, data.sources, spec.seed), folder, spec.seed)
-    codebook = export_trials(data.trials, target, fmt, lines)
+    from armcli.formats.questionnaires import answers_path, read_answers
+    from armcli.study.report import study_questionnaires
+
+    scores, _ = study_questionnaires(folder)
+    demographics = read_answers(answers_path(folder, "demographics"), "demographics")
+    codebook = export_trials(
+        data.trials, target, fmt, lines, interfaces=list(spec.interfaces), scores=scores, demographics=demographics
+    )
     rows = len(data.trials) if fmt in ("csv", "parquet") else data.trials["participant"].nunique()
     return Export(target, codebook, rows, data, spec)

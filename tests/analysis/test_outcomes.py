@@ -11,7 +11,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy import optimize
 
-from armcli.analysis.outcomes import cluster_bootstrap_rates, cox_by_participant, km_medians, success_gee
+from armcli.analysis.outcomes import clustered_rates, cox_by_participant, km_medians, success_gee
 
 
 def product_limit_median(times, events):
@@ -77,6 +77,62 @@ def test_km_median_and_interval_match_statsmodels(trials, confidence):
     assert (got["km_ci_low"], got["km_ci_high"]) == pytest.approx((low, high), nan_ok=True)
 
 
+def clustered_times(seed, people=12, trials=15, spread=0.5):
+    rng = np.random.default_rng(seed)
+    lift = np.repeat(rng.normal(0, spread, people), trials)
+    t = np.round(np.exp(2.0 + lift + rng.normal(0, 0.4, people * trials)), 1)  # rounded: ties
+    return pd.DataFrame({"t": np.minimum(t, 12.0), "ok": t < 12.0, "s": np.repeat(np.arange(people), trials), "g": 1})
+
+
+@pytest.mark.parametrize("grid", ["every event time", "a grid"])
+def test_clustered_km_variance_against_each_trials_influence_written_out(grid, monkeypatch):
+    """The cluster-robust variance of log S at each event time against its definition in plain loops: each
+    trial's influence (its jump less its hazard share while at risk), summed per participant, squared,
+    summed, times K / (K - 1); on a grid of event times as well (as a large study's is found)."""
+    from armcli.analysis import outcomes
+
+    frame = clustered_times(3)
+    t, e, who = frame["t"].to_numpy(), frame["ok"].to_numpy(), frame["s"].to_numpy()
+    times = np.unique(t[e])
+    n = np.array([(t >= u).sum() for u in times], float)
+    d = np.array([((t == u) & e).sum() for u in times], float)
+    expected = []
+    for k in range(len(times)):
+        per_person = np.zeros(12)
+        for j in range(len(t)):
+            jump = 1 / n[np.searchsorted(times, t[j])] if e[j] and t[j] <= times[k] else 0.0
+            share = sum(d[m] / n[m] ** 2 for m in range(k + 1) if times[m] <= t[j])
+            per_person[who[j]] += jump - share
+        expected.append(12 / 11 * np.square(per_person).sum())
+    keep = np.arange(len(times)) if grid == "every event time" else np.arange(2, len(times), 3)
+    ours = outcomes._clustered_log_variance(
+        np.searchsorted(times, t, side="left"),
+        np.searchsorted(times, t, side="right") - 1,
+        e.astype(float),
+        who,
+        12,
+        d,
+        n,
+        keep,
+    )
+    assert ours == pytest.approx(np.array(expected)[keep], rel=1e-9)
+
+
+def test_clustered_km_interval_is_wider_than_greenwoods_when_participants_differ():
+    """Participants who differ make a participant's trials alike: the clustered interval is wider than
+    Greenwood's; when every trial is its own participant it is close to Greenwood's. The same median."""
+    clustered = clustered_times(5, spread=0.6)
+    plain = km_medians(clustered, time="t", event="ok", by=["g"]).iloc[0]
+    robust = km_medians(clustered, time="t", event="ok", by=["g"], cluster="s").iloc[0]
+    assert robust["km_median"] == plain["km_median"]
+    assert robust["km_ci_high"] - robust["km_ci_low"] > 1.5 * (plain["km_ci_high"] - plain["km_ci_low"])
+    alone = clustered_times(5, people=180, trials=1, spread=0.0)
+    plain = km_medians(alone, time="t", event="ok", by=["g"]).iloc[0]
+    robust = km_medians(alone, time="t", event="ok", by=["g"], cluster="s").iloc[0]
+    assert robust["km_ci_low"] == pytest.approx(plain["km_ci_low"], abs=0.21)
+    assert robust["km_ci_high"] == pytest.approx(plain["km_ci_high"], abs=0.21)
+
+
 def test_more_than_half_censored_is_a_median_not_reached():
     frame = pd.DataFrame({"t": [1.0, 60, 60, 60], "ok": [True, False, False, False], "g": "a"})
     assert np.isnan(km_medians(frame, time="t", event="ok", by=["g"])["km_median"].iloc[0])
@@ -91,7 +147,9 @@ def test_cox_against_its_partial_likelihood_maximised_directly():
     events = times < 2.5
     times = np.minimum(times, 2.5)
     frame = pd.DataFrame({"t": times, "ok": events, "c": np.where(slow, "slow", "fast"), "s": "P1"})
-    fit = cox_by_participant(frame, time="t", event="ok", condition="c", subject="s", reference="fast")
+    fit = cox_by_participant(
+        frame, time="t", event="ok", condition="c", subject="s", reference="fast", covariance="model"
+    )
 
     def negative_log_partial(beta):
         x = slow.astype(float)
@@ -122,7 +180,7 @@ def test_gee_against_statsmodels_own_formula_fit():
     import statsmodels.formula.api as smf
 
     frame = clustered_trials(1)
-    ours = success_gee(frame, success="ok", condition="c", subject="s", reference="a")
+    ours = success_gee(frame, success="ok", condition="c", subject="s", reference="a", covariance="robust")
     theirs = smf.gee(
         "ok ~ C(c)",
         groups="s",
@@ -150,17 +208,8 @@ def test_vectorised_gee_matches_statsmodels_on_unequal_clusters():
             chance = 1 / (1 + np.exp(-(1.0 + skill + shift)))
             rows += [{"s": f"P{p}", "c": c, "ok": rng.random() < chance} for _ in range(int(rng.integers(1, 14)))]
     frame = pd.DataFrame(rows).sort_values("s", kind="stable")
-    ours = success_gee(frame, success="ok", condition="c", subject="s", reference="a")
-    design = np.column_stack([np.ones(len(frame)), frame["c"] == "b", frame["c"] == "c"]).astype(float)
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        theirs = sm.GEE(
-            frame["ok"].to_numpy(float),
-            design,
-            groups=frame["s"].to_numpy(),
-            family=sm.families.Binomial(),
-            cov_struct=sm.cov_struct.Exchangeable(),
-        ).fit()
+    ours = success_gee(frame, success="ok", condition="c", subject="s", reference="a", covariance="robust")
+    theirs = statsmodels_gee(frame)
     terms = ours["terms"]
     assert np.log(terms["odds_ratio"]).to_numpy() == pytest.approx(theirs.params[1:], rel=1e-7)
     assert terms["p"].to_numpy() == pytest.approx(theirs.pvalues[1:], rel=1e-6)
@@ -170,25 +219,86 @@ def test_vectorised_gee_matches_statsmodels_on_unequal_clusters():
     assert ours["wald_chi2"] == pytest.approx(chi2, rel=1e-6)
 
 
+def statsmodels_gee(frame, cov_type="robust"):
+    import warnings
+
+    import statsmodels.api as sm
+
+    design = np.column_stack([np.ones(len(frame)), frame["c"] == "b", frame["c"] == "c"]).astype(float)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        return sm.GEE(
+            frame["ok"].to_numpy(float),
+            design,
+            groups=frame["s"].to_numpy(),
+            family=sm.families.Binomial(),
+            cov_struct=sm.cov_struct.Exchangeable(),
+        ).fit(cov_type=cov_type)
+
+
+def few_clusters(seed, people=12):
+    rng = np.random.default_rng(seed)
+    rows = []
+    for p in range(people):
+        skill = rng.normal(0, 1.0)
+        for c, shift in (("a", 0.0), ("b", -0.4), ("c", 0.3)):
+            chance = 1 / (1 + np.exp(-(1.2 + skill + shift)))
+            rows += [{"s": f"P{p:02d}", "c": c, "ok": rng.random() < chance} for _ in range(int(rng.integers(5, 16)))]
+    return pd.DataFrame(rows).sort_values("s", kind="stable")
+
+
+def test_bias_reduced_gee_errors_against_statsmodels():
+    """Mancl and DeRouen's covariance (statsmodels' cov_type="bias_reduced", computed there cluster by
+    cluster with each cluster's leverage matrix) to 1e-6, and t and F on clusters - parameters degrees of
+    freedom; its errors are larger than the plain sandwich's, as few clusters need."""
+    from scipy import stats as sps
+
+    frame = few_clusters(4)
+    ours = success_gee(frame, success="ok", condition="c", subject="s", reference="a")
+    plain = success_gee(frame, success="ok", condition="c", subject="s", reference="a", covariance="robust")
+    theirs = statsmodels_gee(frame, "bias_reduced")
+    cov = np.asarray(theirs.cov_params())[1:, 1:]
+    se = np.sqrt(np.diag(cov))
+    terms = ours["terms"]
+    assert np.log(terms["odds_ratio"]).to_numpy() == pytest.approx(theirs.params[1:], rel=1e-7)
+    assert ours["df_resid"] == 12 - 3
+    assert terms["p"].to_numpy() == pytest.approx(2 * sps.t.sf(np.abs(theirs.params[1:] / se), 9), rel=1e-6)
+    upper = np.exp(theirs.params[1:] + sps.t.ppf(0.975, 9) * se)
+    assert terms["ci_high"].to_numpy() == pytest.approx(upper, rel=1e-6)
+    chi2 = theirs.params[1:] @ np.linalg.solve(cov, theirs.params[1:])
+    assert ours["p"] == pytest.approx(sps.f.sf(chi2 / 2, 2, 9), rel=1e-6)
+    assert (terms["ci_high"] > plain["terms"]["ci_high"]).all()
+
+
 def test_gee_refuses_a_perfect_condition():
     frame = pd.DataFrame({"s": ["P1", "P2"] * 4, "c": ["a"] * 4 + ["b"] * 4, "ok": [True] * 4 + [True, False] * 2})
     with pytest.raises(ValueError, match="not estimable"):
         success_gee(frame, success="ok", condition="c", subject="s", reference="a")
 
 
-def test_the_cluster_bootstrap_widens_with_clustering_and_is_seeded():
+def test_clustered_rates_widen_with_clustering_and_match_the_formula_written_out():
+    """The clustered interval against its formula in plain numbers (scipy's t, the logit written out); it
+    widens when participants differ (the design effect); a 100% rate runs to the exact limit of K of K."""
+    from scipy import stats as sps
+
     independent = clustered_trials(2, spread=0.0)
     clustered = clustered_trials(2, spread=2.5)
-    rates = [
-        cluster_bootstrap_rates(f, success="ok", by=["c"], subject="s", rng=np.random.default_rng(7))
-        for f in (independent, clustered)
-    ]
+    rates = [clustered_rates(f, success="ok", by=["c"], subject="s") for f in (independent, clustered)]
     assert rates[0]["design_effect"].iloc[0] == pytest.approx(1.0, abs=0.5)
     assert rates[1]["design_effect"].iloc[0] > 2.0
-    again = cluster_bootstrap_rates(clustered, success="ok", by=["c"], subject="s", rng=np.random.default_rng(7))
-    pd.testing.assert_frame_equal(again, rates[1])
+    part = clustered[clustered["c"] == "a"]
+    wins = part.groupby("s")["ok"].sum().to_numpy(float)
+    trials = part.groupby("s")["ok"].size().to_numpy(float)
+    p = wins.sum() / trials.sum()
+    k = len(wins)
+    se = np.sqrt(k / (k - 1) * ((wins - p * trials) ** 2).sum()) / trials.sum() / (p * (1 - p))
+    logit = np.log(p / (1 - p)) + np.array([-1, 1]) * sps.t.ppf(0.975, k - 1) * se
+    row = rates[1].iloc[0]
+    assert [row["ci_low"], row["ci_high"]] == pytest.approx(1 / (1 + np.exp(-logit)), rel=1e-12)
     for r in rates:
-        assert (r["boot_ci_low"] <= r["success_rate"]).all() and (r["success_rate"] <= r["boot_ci_high"]).all()
+        assert (r["ci_low"] <= r["success_rate"]).all() and (r["success_rate"] <= r["ci_high"]).all()
+    perfect = clustered_rates(part.assign(ok=True), success="ok", by=["c"], subject="s").iloc[0]
+    assert perfect["ci_high"] == 1.0 and perfect["ci_low"] == pytest.approx(sps.beta.ppf(0.025, k, 1), rel=1e-12)
 
 
 @pytest.mark.parametrize("ties", ["efron", "breslow"])
@@ -206,7 +316,9 @@ def test_the_stratified_cox_against_statsmodels_phreg(ties):
                 t = round(rng.exponential(1 / (rate * np.exp(frailty))), 1)  # rounded: ties
                 rows.append({"s": f"P{p}", "c": c, "t": min(t, 3.0), "ok": t < 3.0})
     frame = pd.DataFrame(rows)
-    ours = cox_by_participant(frame, time="t", event="ok", condition="c", subject="s", reference="a", ties=ties)
+    ours = cox_by_participant(
+        frame, time="t", event="ok", condition="c", subject="s", reference="a", ties=ties, covariance="model"
+    )
     design = np.column_stack([(frame["c"] == level).to_numpy(float) for level in ("b", "c")])
 
     def phreg(method):
@@ -223,6 +335,54 @@ def test_the_stratified_cox_against_statsmodels_phreg(ties):
     assert np.log(ours["terms"]["hazard_ratio"]).to_numpy() == pytest.approx(theirs.params, rel=1e-8)
     assert ours["terms"]["p"].to_numpy() == pytest.approx(theirs.pvalues, rel=1e-6)
     assert np.max(np.abs(theirs.params - other.params)) > 1e-3  # the ties matter in this data
+    if ties == "efron":
+        return  # PHReg's score residuals are Breslow's whatever its ties: its Efron sandwich mixes the two
+    robust = cox_by_participant(
+        frame, time="t", event="ok", condition="c", subject="s", reference="a", ties=ties, covariance="robust"
+    )
+    clustered = PHReg(
+        frame["t"].to_numpy(), design, status=frame["ok"].to_numpy().astype(int), strata=frame["s"].to_numpy(), ties=ties
+    ).fit(groups=frame["s"].to_numpy())
+    assert robust["terms"]["p"].to_numpy() == pytest.approx(clustered.pvalues, rel=1e-6)
+    assert not np.allclose(clustered.bse, theirs.bse, rtol=1e-3)  # the sandwich is not the model's errors
+
+
+def test_bias_reduced_cox_errors_against_each_participants_leverage():
+    """The bias-reduced sandwich of the stratified Cox model against its definition computed plainly: each
+    participant's score and information from their own partial likelihood (a stratum fitted alone at the
+    joint estimate, by finite differences), then B^-1 sum (B (B - G_i)^-1 s_i)(...)' B^-1; and t on
+    participants - parameters degrees of freedom."""
+    from scipy import stats as sps
+
+    rng = np.random.default_rng(8)
+    rows = []
+    for p in range(6):
+        for c, rate in (("a", 1.0), ("b", 0.7)):
+            lift = rng.normal(0, 0.4)
+            for _ in range(7):
+                t = rng.exponential(1 / (rate * np.exp(lift)))
+                rows.append({"s": f"P{p}", "c": c, "t": min(t, 2.0), "ok": t < 2.0})
+    frame = pd.DataFrame(rows)
+    ours = cox_by_participant(frame, time="t", event="ok", condition="c", subject="s", reference="a")
+    beta = float(np.log(ours["terms"]["hazard_ratio"].iloc[0]))
+
+    def log_partial(b, part):  # no ties: continuous times
+        x = (part["c"] == "b").to_numpy(float)
+        t, ok = part["t"].to_numpy(), part["ok"].to_numpy()
+        return sum(b * x[i] - np.log(np.exp(b * x[t >= t[i]]).sum()) for i in np.flatnonzero(ok))
+
+    h = 1e-4
+    parts = [part for _, part in frame.groupby("s")]
+    score = np.array([(log_partial(beta + h, q) - log_partial(beta - h, q)) / (2 * h) for q in parts])
+    own = np.array(
+        [-(log_partial(beta + h, q) - 2 * log_partial(beta, q) + log_partial(beta - h, q)) / h**2 for q in parts]
+    )
+    bread = own.sum()
+    variance = (np.square(bread * score / (bread - own))).sum() / bread**2
+    se = float(np.sqrt(variance))
+    assert abs(score.sum()) < 1e-6
+    assert ours["terms"]["p"].iloc[0] == pytest.approx(2 * sps.t.sf(abs(beta) / se, 5), rel=1e-4)
+    assert ours["terms"]["ci_low"].iloc[0] == pytest.approx(np.exp(beta - sps.t.ppf(0.975, 5) * se), rel=1e-4)
 
 
 def test_cox_ties_are_efron_or_breslow():
@@ -272,9 +432,10 @@ def test_effect_size_bootstrap_against_recomputing_each_draw(tied):
         "time ratio a / c": [np.exp((y[i, 0] - y[i, 2]).mean()) for i in draws],
     }
     table = got.set_index("effect")
+    tail = 100 * sps.norm.sf(np.sqrt(n / (n - 1)) * sps.t.ppf(0.975, n - 1))  # Hesterberg's expanded percentile
     for effect, values in naive.items():
         assert table.loc[effect, ["ci_low", "ci_high"]].to_numpy() == pytest.approx(
-            np.percentile(values, [2.5, 97.5]), rel=1e-9
+            np.percentile(values, [tail, 100 - tail]), rel=1e-9
         ), effect
     assert table.loc["rank-biserial r a vs b", "estimate"] == pytest.approx(r(y[:, 0] - y[:, 1]))
 
@@ -284,23 +445,17 @@ def test_drawing_in_small_chunks_gives_the_same_numbers(monkeypatch):
     same intervals as one chunk for all of them (the same generator stream, the same statistics)."""
     from armcli.analysis import outcomes
 
-    clustered = clustered_trials(2, spread=2.5)
     rng = np.random.default_rng(3)
     cells = pd.DataFrame(
         [{"s": f"P{i:02d}", "c": c, "value": rng.normal()} for i in range(11) for c in ("a", "b", "c")]
     )
 
-    def both():
-        rates = cluster_bootstrap_rates(clustered, success="ok", by=["c"], subject="s", rng=np.random.default_rng(7))
-        effects = outcomes.effect_sizes(cells, subject="s", condition="c", rng=np.random.default_rng(9), replicates=500)
-        return rates, effects
+    def effects():
+        return outcomes.effect_sizes(cells, subject="s", condition="c", rng=np.random.default_rng(9), replicates=500)
 
-    whole = both()
-    subjects = clustered["s"].nunique()
-    monkeypatch.setattr(outcomes, "DRAW_CHUNK", 3 * max(subjects, 11))  # a few draws per chunk, many chunks
-    chunked = both()
-    pd.testing.assert_frame_equal(chunked[0], whole[0])
-    pd.testing.assert_frame_equal(chunked[1], whole[1])
+    whole = effects()
+    monkeypatch.setattr(outcomes, "DRAW_CHUNK", 3 * 11)  # a few draws per chunk, many chunks
+    pd.testing.assert_frame_equal(effects(), whole)
 
 
 def test_gee_without_reference_trials_is_not_estimable():
@@ -316,10 +471,11 @@ def test_distinct_risk_sets_and_their_counts(largest):
     rng = np.random.default_rng(3)
     rows = rng.integers(0, 4, size=(500, 3)).astype(float)
     rows[0, 0] = largest
-    distinct, counts = _distinct_rows(rows)
+    distinct, counts, which = _distinct_rows(rows)
     expected, expected_counts = np.unique(rows, axis=0, return_counts=True)
     order = np.lexsort(distinct.T[::-1])
     assert np.array_equal(distinct[order], expected) and np.array_equal(counts[order], expected_counts)
+    assert np.array_equal(distinct[which], rows)
 
 
 def test_two_stable_sorts_give_the_cox_fit_lexsorts_order():

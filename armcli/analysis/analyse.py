@@ -61,6 +61,7 @@ class Analysis:
     censored: pd.DataFrame | None = None
     cox: dict = field(default_factory=dict)
     success_models: dict = field(default_factory=dict)
+    success_tests: dict = field(default_factory=dict)  # per task: outcomes.success_permutation_test
     success_rates: pd.DataFrame | None = None
     order_effect: dict | None = None
     provenance: dict = field(default_factory=dict)
@@ -360,6 +361,7 @@ def _outcomes(a: Analysis, success: str, levels: dict) -> dict[tuple[str, object
         by=[c.condition, c.task],
         subject=c.subject,
     )
+    seed = a.bootstrap[1]
     jobs: dict[tuple[str, object], Callable[[], object]] = {}
     if len(present) < 2:
         return jobs
@@ -374,6 +376,13 @@ def _outcomes(a: Analysis, success: str, levels: dict) -> dict[tuple[str, object
             )
         except stats.NOT_ESTIMABLE as exc:
             a.success_models[task] = {"reason": str(exc)}
+        wins, trials, _ = outcomes.success_tables(
+            sub, success=success, condition=c.condition, subject=c.subject, reference=reference
+        )
+        if len(wins) <= outcomes.PERMUTATION_MAX_PARTICIPANTS:
+            a.success_tests[task] = outcomes.success_permutation_test(
+                wins, trials, np.random.default_rng([seed, int(task), 7])
+            )
     return jobs
 
 
@@ -488,9 +497,12 @@ def conventions(cols: Columns) -> list[str]:
         "stratified by participant (Efron ties; bias-reduced sandwich errors over participants, Mancl & "
         "DeRouen 2001, with t and F on participants - parameters df), compares the interfaces within people.",
         "Success rates: Wilson 95% CIs per cell treat trials as independent; the clustered CIs (cluster-robust "
-        "variance on the logit scale, t on participants - 1 df) and the binomial GEE (exchangeable working "
-        "correlation, bias-reduced sandwich errors, t and F on participants - parameters df) account for "
-        "clustering by participant.",
+        "variance on the logit scale, t on participants - 1 df), the permutation test (each participant's "
+        "interfaces relabelled at random, 1999 times; the pooled chi2's mid-p) and the binomial GEE "
+        "(exchangeable working correlation, bias-reduced sandwich errors, t and F on participants - "
+        "parameters df: its odds ratios) account for clustering by participant. The permutation test is the "
+        "test of the success rates: the GEE's Wald test is not calibrated when a participant's trials are "
+        "much alike (11-20% at 5% with 6-12 participants at an intraclass correlation near 0.5).",
         "Small-sample references: each of these intervals and tests was calibrated by simulating null studies "
         "of the pilot's design (armcli calibrate); with normal references and plain sandwich errors the GEE "
         "rejected 11-17% of them at 5%, the Cox model 7-10%, and the Greenwood and bootstrap intervals held "
@@ -674,8 +686,15 @@ def _outcome_sentences(a: Analysis) -> list[str]:
         )
         out.append(
             f"Task {task}, Cox model stratified by participant (timeouts censored; HR < 1: slower than "
-            f"{cox['reference']}): chi2({cox['df']}) = {cox['wald_chi2']:.2f}, {_p(cox['p'])}; {terms}."
+            f"{cox['reference']}; bias-reduced errors over participants): {_joint(cox)}; {terms}."
         )
+    for task, test in a.success_tests.items():
+        if math.isfinite(test["p"]):
+            out.append(
+                f"Task {task}, success rates by interface, tested by permuting each participant's interfaces "
+                f"({test['permutations']} permutations, mid-p; valid however alike a participant's trials "
+                f"are): pooled chi2 = {test['chi2']:.2f}, {_p(test['p'])}."
+            )
     for task, gee in a.success_models.items():
         if "reason" in gee:
             out.append(f"Task {task}, success (GEE): not estimable: {gee['reason']}.")
@@ -686,10 +705,17 @@ def _outcome_sentences(a: Analysis) -> list[str]:
         )
         out.append(
             f"Task {task}, success by interface (binomial GEE, exchangeable, clustered by participant; "
-            f"within-participant correlation {gee['within_correlation']:.2f}): chi2({gee['df']}) = "
-            f"{gee['wald_chi2']:.2f}, {_p(gee['p'])}; {terms}."
+            f"within-participant correlation {gee['within_correlation']:.2f}; bias-reduced errors): "
+            f"{_joint(gee)}; {terms}."
         )
     return out
+
+
+def _joint(model: dict) -> str:
+    """A model's joint Wald test as the sentence gives it: F on its small-sample df, else chi2."""
+    if "f" in model:
+        return f"F({model['df']}, {model['df_resid']:g}) = {model['f']:.2f}, {_p(model['p'])}"
+    return f"chi2({model['df']}) = {model['wald_chi2']:.2f}, {_p(model['p'])}"
 
 
 def _censored_headline(a: Analysis, task, ranked: pd.DataFrame) -> str:

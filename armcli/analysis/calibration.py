@@ -92,8 +92,9 @@ def fit_time_model(trials: pd.DataFrame, *, time: str = "task_time_s", success: 
     within = float(np.average(cells["var"].fillna(0), weights=cells["size"] - 1))
     per_cell = float(np.mean(1 / cells["size"]))
     person_means = cells.groupby(level="p")["mean"].mean()
-    cell_spread = float(cells["mean"].sub(person_means, level="p").var())
     cells_per_person = len(cells) / len(person_means)
+    # a cell's mean less its participant's: (1 - 1/C) of the cell's own variance and its trials' mean's
+    cell_spread = float(np.square(cells["mean"].sub(person_means, level="p")).sum()) / (len(cells) - len(person_means))
     cell_var = max(cell_spread - within * per_cell, 0.0)
     person_var = max(float(person_means.var()) - (cell_var + within * per_cell) / cells_per_person, 0.0)
     mu = float(np.mean(np.log(ok[time].to_numpy(float))))
@@ -107,14 +108,17 @@ def simulate_trials(design: Design, model: TimeModel, effect: Effect, rng: np.ra
     k, tasks, n = len(design.orders[0]), len(design.tasks), design.trials
     shape = (people, k, tasks)
     level = (
-        model.mu
-        + rng.normal(0.0, model.sd_person, size=(people, 1, 1))
-        + rng.normal(0.0, model.sd_cell, size=shape)
+        model.mu + rng.normal(0.0, model.sd_person, size=(people, 1, 1)) + rng.normal(0.0, model.sd_cell, size=shape)
     )
-    level = level + np.log(
-        [[effect.interface.get(name, 1.0) * effect.position.get(pos, 1.0) for pos, name in enumerate(order, 1)]
-         for order in design.orders]  # fmt: skip
-    )[:, :, None]
+    level = (
+        level
+        + np.log(
+            [
+                [effect.interface.get(name, 1.0) * effect.position.get(pos, 1.0) for pos, name in enumerate(order, 1)]
+                for order in design.orders
+            ]  # fmt: skip
+        )[:, :, None]
+    )
     level = level + np.log([effect.task.get(t, 1.0) for t in design.tasks])[None, None, :]
     log_time = level[..., None] + rng.normal(0.0, model.sd_trial, size=(*shape, n))
     seconds = np.exp(log_time)
@@ -176,6 +180,8 @@ def score_study(a: Analysis, tally: Tally, *, alpha: float, truth: dict[str, flo
             for _, row in pairs.iterrows():
                 tally.test(f"Wilcoxon {row['a']} vs {row['b']}, task {task}", float(row["p"]), alpha)
             tally.test(f"Wilcoxon pairs with Holm (any), task {task}", float(pairs["p_holm"].min()), alpha)
+    for task, test in a.success_tests.items():
+        tally.test(f"success rates (permutation), task {task}", float(test["p"]), alpha)
     for task, model in a.success_models.items():
         tally.test(f"success GEE, task {task}", float(model.get("p", math.nan)), alpha)
         if coverage and "terms" in model:

@@ -61,6 +61,7 @@ def stats_json(a: Analysis) -> dict:
             "censored_medians": a.censored if a.censored is not None else [],
             "cox": {str(t): v for t, v in a.cox.items()},
             "success_gee": {str(t): v for t, v in a.success_models.items()},
+            "success_permutation": {str(t): v for t, v in a.success_tests.items()},
             "success_rates": a.success_rates if a.success_rates is not None else [],
             "order_effect": a.order_effect,
             "effect_sizes": {str(t): v for t, v in a.effects.items()},

@@ -55,14 +55,15 @@ def _significant(p: float, alpha: float) -> bool:
     return bool(p < alpha) if math.isfinite(p) else False
 
 
-def array_effects(pool: CohortArrays, drawn: np.ndarray, *, primary: str, alpha: float) -> dict[str, bool]:
+def array_effects(
+    pool: CohortArrays, drawn: np.ndarray, *, primary: str, alpha: float, rng: np.random.Generator | None = None
+) -> dict[str, bool]:
     """Which effects the cohort of the pool's participants ``drawn`` (indices, repeats allowed) shows at
     ``alpha``: the interface main effect by the primary analysis (RM-ANOVA, Greenhouse-Geisser p; or
     Friedman per task), the interface x task interaction (RM-ANOVA), each pairwise interface contrast per
     task (Wilcoxon signed-rank, Holm within the task) and, with successes, the success-rate difference per
-    task (the report's binomial GEE, exchangeable within participants, robust Wald test; not significant
-    when not estimable: an interface succeeded in every trial or in none, and there is no difference the
-    test can find)."""
+    task (the report's test of record: the within-participant permutation test, 1999 permutations drawn
+    from ``rng``; not significant when no trial failed or none succeeded)."""
     out: dict[str, bool] = {}
     y = pool.times[drawn]
     if len(pool.tasks) > 1:
@@ -81,12 +82,10 @@ def array_effects(pool: CohortArrays, drawn: np.ndarray, *, primary: str, alpha:
         for pair, p_holm in zip(pairs, stats.holm([pair["p"] for pair in pairs])):
             out[f"{pair['a']} vs {pair['b']}, task {task} (Wilcoxon, Holm)"] = bool(p_holm < alpha)
     if pool.wins is not None and pool.trials is not None:
+        draws = rng if rng is not None else np.random.default_rng(0)
         for t, task in enumerate(pool.tasks):
-            try:
-                p = outcomes.success_gee_tables(pool.wins[drawn, :, t], pool.trials[drawn, :, t], pool.interfaces)["p"]
-            except stats.NOT_ESTIMABLE:
-                p = math.nan
-            out[f"success rate, task {task} (GEE)"] = _significant(p, alpha)
+            p = outcomes.success_permutation_test(pool.wins[drawn, :, t], pool.trials[drawn, :, t], draws)["p"]
+            out[f"success rate, task {task} (permutation)"] = _significant(p, alpha)
     return out
 
 
@@ -97,7 +96,8 @@ def cohort_effects(
     and task with ``value`` (the mean log time of the successful trials); ``success`` with ``wins`` and
     ``trials``."""
     arrays = cohort_arrays(cells, success)
-    return array_effects(arrays, np.arange(len(arrays.people)), primary=primary, alpha=alpha)
+    rng = np.random.default_rng(len(arrays.people))
+    return array_effects(arrays, np.arange(len(arrays.people)), primary=primary, alpha=alpha, rng=rng)
 
 
 def tally(hits: dict[int, dict[str, int]], replicates: int) -> pd.DataFrame:
@@ -151,7 +151,7 @@ def power_table(
             drawn = np.concatenate(
                 [members[group][rng.integers(0, len(members[group]), size=per)] for group in sorted(by_group)]
             )
-            for effect, significant in array_effects(arrays, drawn, primary=primary, alpha=alpha).items():
+            for effect, significant in array_effects(arrays, drawn, primary=primary, alpha=alpha, rng=rng).items():
                 counts[effect] = counts.get(effect, 0) + int(significant)
     return tally(hits, replicates)
 

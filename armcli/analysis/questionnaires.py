@@ -231,11 +231,7 @@ def demographics_summary(answers: list[dict], participants: list[str]) -> tuple[
     for question in known + sorted(set(counts) - set(known)):
         options = DEMOGRAPHIC_ANSWERS.get(question)
         tally = counts[question]
-        ordered = (
-            [a for a in options if a in tally]
-            if options
-            else sorted(tally, key=lambda a: (-tally[a], a))
-        )
+        ordered = [a for a in options if a in tally] if options else sorted(tally, key=lambda a: (-tally[a], a))
         ordered += sorted(set(tally) - set(ordered))
         table_rows += [{"question": question, "answer": a, "participants": tally[a]} for a in ordered]
         line = f"{question.replace('_', ' ')}: " + ", ".join(f"{a} {tally[a]}" for a in ordered)

@@ -179,3 +179,52 @@ def power(
             scheduler=scheduler,
         )
     print_power(make_console(), table, smallest, str(target))
+
+
+@app.command()
+def calibrate(
+    folder: StudyDir,
+    studies: Annotated[int, typer.Option("--studies", help="Null studies simulated (Type I error, coverage).")] = 2000,
+    power_studies: Annotated[
+        int, typer.Option("--power-studies", help="Studies simulated with the known effect (power; 0: none).")
+    ] = 500,
+    effect: Annotated[
+        float,
+        typer.Option("--effect", help="The known effect: each interface in the study's order this much slower."),
+    ] = 1.25,
+    timeouts: Annotated[
+        Optional[float],
+        typer.Option(
+            "--timeouts",
+            help="The share of null trials that time out (sets the time limit; exercises the censored "
+            "analyses). 0: the study's own time limit.",
+        ),
+    ] = 0.10,
+    bootstrap: Annotated[int, typer.Option("--bootstrap", help="Bootstrap replicates per simulated study.")] = 500,
+    seed: Annotated[int, typer.Option("--seed", help="The simulated studies' seed.")] = 1,
+    workers: Annotated[int, typer.Option("--workers", "-w", help="Processes in parallel.")] = 2,
+) -> None:
+    """Calibrate the report's tests and intervals on the study's own design: simulate null studies (no
+    interface, order or task effect; the study's own spread of times between participants, their cells and
+    trials) and studies with a known effect, run the report's analysis on each, and print each test's Type I
+    error (target 3.5-6.5% at 5%) and power, and each 95% interval's coverage (target 93-97%); writes
+    DIR/calibration/ (calibration.csv, calibration.md). Exit code 1 when any is outside its target."""
+    from armcli.cli.render import TrialProgress, make_console, print_calibration
+    from armcli.study.calibrate import run_calibration
+
+    with user_errors(), TrialProgress("null studies", studies) as bar:
+        result = run_calibration(
+            folder,
+            studies=studies,
+            power_studies=power_studies,
+            effect=effect,
+            timeouts=None if timeouts == 0 else timeouts,
+            bootstrap=bootstrap,
+            seed=seed,
+            workers=workers,
+            say=lambda text: typer.echo(text, err=True),
+            progress=bar.stage,
+        )
+    print_calibration(make_console(), result.table, str(result.target))
+    if not result.table["passed"].astype(bool).all():
+        raise typer.Exit(1)

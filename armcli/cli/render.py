@@ -149,6 +149,40 @@ class TrialProgress:
     def update(self, done: int, total: int) -> None:
         self.progress.update(self.task, completed=done, total=total)
 
+    def stage(self, description: str, done: int, total: int) -> None:
+        """Progress within a named stage (the bar restarts when the stage changes)."""
+        self.progress.update(self.task, description=description, completed=done, total=total)
+
+
+def print_calibration(console: Console, table, written: str) -> None:
+    """``armcli calibrate``: each test's Type I error and power, each interval's coverage, PASS or FAIL."""
+    out = _table(
+        "Calibration: null studies of the study's design",
+        ["test or interval", "rate", "95% CI", "target", "power", ""],
+        left=1,
+    )
+    for kind, title in (("type I", "Type I error at 5%"), ("coverage", "Coverage of 95% intervals")):
+        part = table[table["kind"] == kind]
+        if not len(part):
+            continue
+        out.add_row(title, "", "", "", "", "")
+        for _, row in part.iterrows():
+            power = row.get("power", float("nan"))
+            out.add_row(
+                "  " + row["name"],
+                f"{100 * row['rate']:.1f}%",
+                f"{100 * row['ci_low']:.1f}-{100 * row['ci_high']:.1f}%",
+                row["target"],
+                "" if power != power else f"{100 * power:.1f}%",
+                "PASS" if row["passed"] else "FAIL",
+            )
+    console.print(out)
+    for _, row in table[table["kind"] == "not run"].iterrows():
+        console.print(f"{row['name']}: not estimable in {row['studies']} null studies", highlight=False)
+    failed = int((~table["passed"].astype(bool)).sum())
+    verdict = "every test and interval inside its target" if not failed else f"{failed} outside their targets"
+    console.print(f"{verdict}. Written to {written}/ (calibration.md says what was assumed)", highlight=False)
+
 
 def _num(value, digits: int = 2) -> str:
     if value is None or (isinstance(value, float) and value != value):

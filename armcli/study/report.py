@@ -170,9 +170,7 @@ def _study_analyses(source: Path, target: Path, spec, data, early: FigureWorker,
             described=figures.draw,
         )
         analysis.order_overrides = {p: o for p, o in data.overrides.items() if p in whose}
-        analysis.demographics, analysis.demographic_counts = demographics_summary(
-            demographics, sorted(whose, key=str)
-        )
+        analysis.demographics, analysis.demographic_counts = demographics_summary(demographics, sorted(whose, key=str))
         if not whose & people and analysis.questionnaires == {}:
             analysis.conventions.append("Scripted participants answer no questionnaires (NASA-TLX, SUS).")
         analyses[suffix] = (analysis, figures)

@@ -204,7 +204,10 @@ def wide_table(frame, interfaces=None, scores=None, demographics=None):
         book[f"{interface}_order"] = (f"position of {interface} in the participant's order (1 = first)", "")
         for task in tasks:
             stem = f"{interface}_task{task}"
-            book[f"{stem}_time_s"] = (f"{interface}, task {task}: geometric mean task time of the successful trials", "s")
+            book[f"{stem}_time_s"] = (
+                f"{interface}, task {task}: geometric mean task time of the successful trials",
+                "s",
+            )
             book[f"{stem}_success"] = (f"{interface}, task {task}: share of trials that succeeded", "0-1")
             book[f"{stem}_trials"] = (f"{interface}, task {task}: trials run", "count")
         if scores is not None and len(scores):

@@ -196,9 +196,7 @@ def test_gee_against_statsmodels_own_formula_fit():
 def test_vectorised_gee_matches_statsmodels_on_unequal_clusters():
     """Three conditions, clusters of 3 to 40 trials: the same estimates, robust errors and correlation as
     statsmodels' cluster-by-cluster GEE."""
-    import warnings
 
-    import statsmodels.api as sm
 
     rng = np.random.default_rng(5)
     rows = []
@@ -341,7 +339,11 @@ def test_the_stratified_cox_against_statsmodels_phreg(ties):
         frame, time="t", event="ok", condition="c", subject="s", reference="a", ties=ties, covariance="robust"
     )
     clustered = PHReg(
-        frame["t"].to_numpy(), design, status=frame["ok"].to_numpy().astype(int), strata=frame["s"].to_numpy(), ties=ties
+        frame["t"].to_numpy(),
+        design,
+        status=frame["ok"].to_numpy().astype(int),
+        strata=frame["s"].to_numpy(),
+        ties=ties,
     ).fit(groups=frame["s"].to_numpy())
     assert robust["terms"]["p"].to_numpy() == pytest.approx(clustered.pvalues, rel=1e-6)
     assert not np.allclose(clustered.bse, theirs.bse, rtol=1e-3)  # the sandwich is not the model's errors
@@ -486,3 +488,34 @@ def test_two_stable_sorts_give_the_cox_fit_lexsorts_order():
     stratum = rng.integers(0, 40, 3000)
     by_time = np.argsort(-time, kind="stable")
     assert np.array_equal(by_time[np.argsort(stratum[by_time], kind="stable")], np.lexsort((-time, stratum)))
+
+
+def test_the_success_permutation_test_against_every_relabelling():
+    """Five participants, two conditions: all 2^5 within-participant relabellings enumerated give the exact
+    mid-p; the Monte Carlo p of 40,000 random ones is within 0.01 of it. A condition that fails more gives
+    a small p; identical tables a p near 1."""
+    from itertools import product
+
+    from armcli.analysis.outcomes import success_permutation_test
+
+    wins = np.array([[9, 4], [8, 6], [10, 5], [7, 7], [9, 3]], float)
+    trials = np.full_like(wins, 10.0)
+    rate = wins.sum() / trials.sum()
+
+    def chi2(w, n):
+        return (np.square(w - rate * n) / (n * rate * (1 - rate))).sum()
+
+    observed = chi2(wins.sum(0), trials.sum(0))
+    values = []
+    for flips in product([False, True], repeat=5):
+        w = np.array([row[::-1] if flip else row for row, flip in zip(wins, flips)]).sum(0)
+        values.append(chi2(w, trials.sum(0)))
+    values = np.array(values)
+    exact = (np.sum(values > observed + 1e-9) + 0.5 * np.sum(np.abs(values - observed) <= 1e-9)) / len(values)
+    got = success_permutation_test(wins, trials, np.random.default_rng(2), permutations=40_000)
+    assert got["chi2"] == pytest.approx(observed)
+    assert got["p"] == pytest.approx(exact, abs=0.01)
+    assert got["p"] < 0.1
+    same = success_permutation_test(np.tile([[7.0, 7.0]], (5, 1)), trials, np.random.default_rng(2))
+    assert same["p"] >= 0.5  # every relabelling ties: the mid-p is one half
+    assert np.isnan(success_permutation_test(trials.copy(), trials, np.random.default_rng(2))["p"])

@@ -125,11 +125,11 @@ def success_of(wins: pd.DataFrame, seed=0):
     """The success-rate effect alone: a cohort whose times carry no difference."""
     cells = wins.drop(columns=["wins", "trials"]).assign(value=np.random.default_rng(seed).normal(size=len(wins)))
     effects = cohort_effects(cells, primary="rm_anova", alpha=0.05, success=wins)
-    return effects["success rate, task 1 (GEE)"]
+    return effects["success rate, task 1 (permutation)"]
 
 
-def test_success_rate_effects_use_the_reports_gee():
-    from armcli.analysis.outcomes import success_gee
+def test_success_rate_effects_use_the_reports_permutation_test():
+    from armcli.analysis.outcomes import success_permutation_test, success_tables
 
     different = success_pool({"a": 0.95, "b": 0.6})
     assert success_of(different)
@@ -141,10 +141,10 @@ def test_success_rate_effects_use_the_reports_gee():
             for k in range(int(r.trials))
         ]
     )
-    report = success_gee(trials, success="ok", condition="interface", subject="participant", reference="a")
-    assert report["p"] < 0.05
+    wins, counts, _ = success_tables(trials, success="ok", condition="interface", subject="participant", reference="a")
+    assert success_permutation_test(wins, counts, np.random.default_rng(1))["p"] < 0.05
     every = success_pool({"a": 0.5, "b": 0.5}).assign(wins=lambda f: f["trials"])
-    assert not success_of(every)  # 100% on both: not estimable, so no difference found
+    assert not success_of(every)  # 100% on both: nothing to compare, so no difference found
 
 
 def test_the_success_rate_test_holds_its_type_one_error():
@@ -155,9 +155,11 @@ def test_the_success_rate_test_holds_its_type_one_error():
 
 def reference_effects(cells: pd.DataFrame, success: pd.DataFrame, primary: str, alpha=0.05) -> dict[str, bool]:
     """The effects of one cohort by the report's table functions (rm_anova, friedman, wilcoxon_pairwise,
-    success_gee on trial rows), one by one: what the array path must reproduce."""
+    the permutation test on trial rows), one by one: what the array path must reproduce."""
     from armcli.analysis import stats
-    from armcli.analysis.outcomes import success_gee
+    from armcli.analysis.outcomes import success_permutation_test, success_tables
+
+    draws = np.random.default_rng(0)  # the array path's generator when it is given none
 
     out = {}
     tasks = sorted(cells["task"].unique())
@@ -181,11 +183,11 @@ def reference_effects(cells: pd.DataFrame, success: pd.DataFrame, primary: str, 
                 for k in range(int(r.trials))
             ]
         )
-        try:
-            p = success_gee(trials, success="ok", condition="interface", subject="participant", reference="a")["p"]
-        except ValueError:
-            p = 1.0
-        out[f"success rate, task {task} (GEE)"] = bool(p < alpha)
+        wins, counts, _ = success_tables(
+            trials, success="ok", condition="interface", subject="participant", reference="a"
+        )
+        p = success_permutation_test(wins, counts, draws)["p"]
+        out[f"success rate, task {task} (permutation)"] = bool(p < alpha)
     return out
 
 
@@ -231,7 +233,7 @@ def test_fresh_mode_simulates_every_cohort_and_the_engines_agree(tmp_path, capsy
     assert effects == {
         "interface (RM-ANOVA)",
         "depth vs keyboard, task 1 (Wilcoxon, Holm)",
-        "success rate, task 1 (GEE)",
+        "success rate, task 1 (permutation)",
     }
 
 

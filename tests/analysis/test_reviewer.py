@@ -104,7 +104,9 @@ def test_success_is_modelled_with_clustering_or_says_why_not(pilot_report):
     """Every cell has a cluster-bootstrap interval around its rate; the GEE either fits (its two odds
     ratios) or the report says why not (the pilot's scripted operators rarely fail)."""
     boot = pd.read_csv(pilot_report / "success_rates.csv")
-    assert len(boot) == 6 and ((boot["ci_low"] <= boot["success_rate"]) & (boot["success_rate"] <= boot["ci_high"])).all()
+    assert (
+        len(boot) == 6 and ((boot["ci_low"] <= boot["success_rate"]) & (boot["success_rate"] <= boot["ci_high"])).all()
+    )
     text = (pilot_report / "report.md").read_text()
     for task in (1, 2):
         path = pilot_report / f"success_gee_task{task}.csv"
@@ -245,7 +247,10 @@ def test_effect_sizes_agree_with_the_tests_and_carry_bootstrap_cis(pilot_report)
     assert effects.loc["time ratio depth / keyboard", "estimate"] == pytest.approx(ratio, rel=1e-9)
     assert (effects["ci_low"] <= effects["estimate"] + 1e-12).all()
     assert (effects["estimate"] <= effects["ci_high"] + 1e-12).all()
-    assert "participant-bootstrap CIs (expanded percentile; 2000 replicates, seed 1)" in (pilot_report / "report.md").read_text()
+    assert (
+        "participant-bootstrap CIs (expanded percentile; 2000 replicates, seed 1)"
+        in (pilot_report / "report.md").read_text()
+    )
 
 
 def test_a_trials_csv_without_a_task_column_is_a_one_task_study(tmp_path):

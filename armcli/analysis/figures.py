@@ -531,20 +531,57 @@ def trajectory_figure(sessions: dict[str, list[dict]]) -> tuple[bytes, bytes]:
     return png.getvalue(), svg.getvalue()
 
 
-def power_figure(table) -> tuple[bytes, bytes]:
-    """Power against cohort size, a line per effect, with 95% Monte Carlo intervals and the 80% and 90%
-    lines; as (PNG, SVG) bytes."""
+def power_family(effect: str) -> str:
+    """The panel of the power figure an effect goes in: the interfaces' main effects and interaction, the
+    pairwise tests of each task, the success rates."""
+    if "(Wilcoxon" in effect:
+        return "pairs, task " + effect.split(", task ")[1].split(" (")[0]
+    if effect.startswith("success"):
+        return "success rates"
+    return "interfaces"
+
+
+POWER_MARKERS = ("o", "s", "^", "D", "v", "P", "X", "*")
+POWER_LINES = ("-", "--", ":", "-.")
+
+
+def power_axes(table):
+    """The power figure as a matplotlib figure: a panel per family of effects (see :func:`power_family`),
+    each effect its own marker and line style, 95% Monte Carlo bands, the 80% and 90% lines, and x ticks only
+    at the cohort sizes that were run (multiples of the counterbalancing)."""
     plt = _pyplot()
-    fig, ax = plt.subplots(figsize=(7.5, 4.2))
-    for effect, part in table.groupby("effect", sort=False):
-        part = part.sort_values("n")
-        (line,) = ax.plot(part["n"], part["power"], marker="o", ms=3, lw=1.2, label=effect)
-        ax.fill_between(part["n"], part["ci_low"], part["ci_high"], color=line.get_color(), alpha=0.12)
-    for level in (0.8, 0.9):
-        ax.axhline(level, color="0.6", lw=0.8, ls="--")
-    ax.set(xlabel="participants", ylabel="power", ylim=(0, 1.02))
-    ax.legend(frameon=False, fontsize=7, loc="upper left", bbox_to_anchor=(1.0, 1.0))
+    families: dict[str, list[str]] = {}
+    for effect in dict.fromkeys(table["effect"]):
+        families.setdefault(power_family(effect), []).append(effect)
+    sizes = sorted(int(n) for n in table["n"].unique())
+    fig, axes = plt.subplots(1, len(families), figsize=(4.2 * len(families), 3.8), sharey=True, squeeze=False)
+    for ax, (family, effects) in zip(axes[0], families.items()):
+        for i, effect in enumerate(effects):
+            part = table[table["effect"] == effect].sort_values("n")
+            label = (
+                effect.split(" (")[0].replace(f", task {family.split('task ')[-1]}", "")
+                if "pairs" in family
+                else effect
+            )
+            (line,) = ax.plot(
+                part["n"], part["power"], marker=POWER_MARKERS[i % len(POWER_MARKERS)], ms=4,
+                ls=POWER_LINES[i % len(POWER_LINES)], lw=1.2, label=label,
+            )  # fmt: skip
+            ax.fill_between(part["n"], part["ci_low"], part["ci_high"], color=line.get_color(), alpha=0.12)
+        for level in (0.8, 0.9):
+            ax.axhline(level, color="0.6", lw=0.8, ls="--")
+        ax.set_xticks(sizes)
+        ax.set(title=family, xlabel="participants", ylim=(0, 1.02))
+        ax.legend(frameon=False, fontsize=7, loc="lower right")
+    axes[0][0].set_ylabel("power")
     fig.tight_layout()
+    return fig
+
+
+def power_figure(table) -> tuple[bytes, bytes]:
+    """:func:`power_axes` as (PNG, SVG) bytes."""
+    plt = _pyplot()
+    fig = power_axes(table)
     png, svg = io.BytesIO(), io.BytesIO()
     fig.savefig(png, format="png", dpi=150, metadata={"Software": None}, pil_kwargs=PNG_OPTIONS)
     fig.savefig(svg, format="svg", metadata={"Date": None})

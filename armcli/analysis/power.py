@@ -6,6 +6,7 @@ comes out significant under the report's own tests. Pure: cell means in, a power
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -130,6 +131,7 @@ def power_table(
     primary: str = "rm_anova",
     alpha: float = 0.05,
     success: pd.DataFrame | None = None,
+    progress: Callable[[int, int], None] = lambda done, total: None,
 ) -> pd.DataFrame:
     """Power at each cohort size: for each of ``replicates`` cohorts of N (N / groups participants drawn
     with replacement from each group, ``groups`` mapping each pool participant to its counterbalancing
@@ -142,6 +144,7 @@ def power_table(
     position = {person: i for i, person in enumerate(arrays.people)}
     members = {group: np.array([position[p] for p in people]) for group, people in by_group.items()}
     hits: dict[int, dict[str, int]] = {}
+    done, total = 0, replicates * len(sizes)
     for n in sizes:
         if n % len(by_group):
             raise ValueError(f"a cohort of {n} is not a multiple of the {len(by_group)} counterbalancing orders")
@@ -153,6 +156,9 @@ def power_table(
             )
             for effect, significant in array_effects(arrays, drawn, primary=primary, alpha=alpha, rng=rng).items():
                 counts[effect] = counts.get(effect, 0) + int(significant)
+            done += 1
+            if done % 25 == 0 or done == total:
+                progress(done, total)
     return tally(hits, replicates)
 
 
@@ -166,3 +172,94 @@ def smallest_sizes(table: pd.DataFrame, levels=(0.8, 0.9)) -> pd.DataFrame:
             row[f"n_for_{round(100 * level)}"] = int(reached.min()) if len(reached) else math.nan
         rows.append(row)
     return pd.DataFrame(rows)
+
+
+def _mean_interval(values: np.ndarray) -> tuple[float, float, float]:
+    """A mean and its 95% t interval over participants."""
+    n = len(values)
+    mean = float(values.mean())
+    if n < 2:
+        return mean, math.nan, math.nan
+    half = float(stats.t_ppf(0.975, n - 1)) * float(values.std(ddof=1)) / math.sqrt(n)
+    return mean, mean - half, mean + half
+
+
+def simulated_effects(pool: CohortArrays) -> dict[str, str]:
+    """What each power row tests, as the simulated population holds it (from the pool's own participants,
+    with 95% CIs): the time ratio of each pair of interfaces per task (geometric means), the interfaces'
+    spread (the largest over the smallest time ratio) for the main effect and Friedman, how much the pairs'
+    ratios differ between tasks for the interaction, and the interfaces' success rates."""
+    out: dict[str, str] = {}
+    y = pool.times  # (people, interfaces, tasks): mean log times
+    names = pool.interfaces
+
+    def ratio_text(diff: np.ndarray) -> str:
+        mean, low, high = _mean_interval(diff)
+        return f"time ratio {math.exp(mean):.2f} [{math.exp(low):.2f}, {math.exp(high):.2f}]"
+
+    per_interface = y.mean(axis=(0, 2))
+    slow, fast = int(np.argmax(per_interface)), int(np.argmin(per_interface))
+    spread = ratio_text(y[:, slow, :].mean(axis=1) - y[:, fast, :].mean(axis=1))
+    out["interface (RM-ANOVA)"] = f"{names[slow]} / {names[fast]} {spread}"
+    if len(pool.tasks) > 1:
+        contrasts = (y[:, slow, -1] - y[:, fast, -1]) - (y[:, slow, 0] - y[:, fast, 0])
+        out["interface x task (RM-ANOVA)"] = (
+            f"{names[slow]} / {names[fast]} in task {pool.tasks[-1]} over task {pool.tasks[0]}: {ratio_text(contrasts)}"
+        )
+    for t, task in enumerate(pool.tasks):
+        values = y[:, :, t]
+        by = values.mean(axis=0)
+        hi, lo = int(np.argmax(by)), int(np.argmin(by))
+        out[f"interface, task {task} (Friedman)"] = (
+            f"{names[hi]} / {names[lo]} {ratio_text(values[:, hi] - values[:, lo])}"
+        )
+        for i in range(len(names)):
+            for j in range(i + 1, len(names)):
+                a, b = sorted((names[i], names[j]))
+                ia, ib = names.index(a), names.index(b)
+                out[f"{a} vs {b}, task {task} (Wilcoxon, Holm)"] = (
+                    f"{a} / {b} {ratio_text(values[:, ia] - values[:, ib])}"
+                )
+        if pool.wins is not None and pool.trials is not None:
+            rates = pool.wins[:, :, t].sum(axis=0) / pool.trials[:, :, t].sum(axis=0)
+            out[f"success rate, task {task} (permutation)"] = "success " + ", ".join(
+                f"{name} {100 * rate:.1f}%" for name, rate in zip(names, rates)
+            )
+    return out
+
+
+def smallest_p(effect: str, n: int, interfaces: int, alpha: float) -> str:
+    """Why an effect cannot be significant at cohort size ``n`` whatever the data, or "" when it can: an
+    exact signed-rank test of n pairs cannot go below 2 / 2^n, which Holm multiplies by the pairs in the
+    family; an exact Friedman test of n participants cannot go below (k!)^(1 - n)."""
+    if "(Wilcoxon, Holm)" in effect:
+        pairs = interfaces * (interfaces - 1) // 2
+        floor = pairs * 2.0 / 2.0**n
+        if floor >= alpha:
+            return (
+                f"an exact Wilcoxon test of {n} pairs cannot reach p < {alpha:g} after Holm over {pairs} pairs "
+                f"(its smallest p is {pairs} x 2 / 2^{n} = {floor:.3f})"
+            )
+    if "(Friedman)" in effect:
+        floor = float(math.factorial(interfaces)) ** (1 - n)
+        if floor >= alpha:
+            return (
+                f"an exact Friedman test of {n} participants cannot reach p < {alpha:g} (its smallest p is {floor:.3f})"
+            )
+    return ""
+
+
+def explain(table: pd.DataFrame, pool: CohortArrays | None, interfaces: int, alpha: float) -> pd.DataFrame:
+    """The power table with ``effect_size`` (what each effect row tests, see :func:`simulated_effects`) and
+    ``why`` (where power is under 5%: the test's floor at that size, else that the simulated effect is too
+    small for it there)."""
+    sizes = simulated_effects(pool) if pool is not None else {}
+    reasons = []
+    for _, row in table.iterrows():
+        reason = ""
+        if row["power"] < 0.05:
+            reason = smallest_p(row["effect"], int(row["n"]), interfaces, alpha) or (
+                "the simulated effect is too small for this test at this size"
+            )
+        reasons.append(reason)
+    return table.assign(effect_size=[sizes.get(e, "") for e in table["effect"]], why=reasons)

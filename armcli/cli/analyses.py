@@ -162,10 +162,10 @@ def power(
     drawn out of a pool of simulated participants (kept in DIR/power/pool and reused while nothing it depends
     on changes), or simulated afresh; writes DIR/power/results/ (power.csv, smallest_n.csv, power.json,
     power.md, power.png and .svg)."""
-    from armcli.cli.render import make_console, print_power
+    from armcli.cli.render import TrialProgress, make_console, print_power
     from armcli.study.power import run_power
 
-    with user_errors():
+    with user_errors(), TrialProgress("power", 1) as bar:
         table, smallest, target = run_power(
             folder,
             sizes=whole_numbers(participants, "--participants"),
@@ -177,6 +177,7 @@ def power(
             mode=mode,
             engine=engine,
             scheduler=scheduler,
+            progress=bar.stage,
         )
     print_power(make_console(), table, smallest, str(target))
 

@@ -328,12 +328,17 @@ def print_population_checks(console: Console, checks, seed: int, participants: i
 def print_power(console: Console, table, smallest, written: str) -> None:
     """``armcli power``: power per effect and cohort size, and the smallest sizes reaching 80% and 90%."""
     sizes = sorted(table["n"].unique())
-    out = _table("Power by simulated cohorts", ["effect", *(f"N={n}" for n in sizes), "80%", "90%"], left=1)
+    columns = ["effect", "simulated effect (95% CI)", *(f"N={n}" for n in sizes), "80%", "90%"]
+    out = _table("Power by simulated cohorts", columns, left=2)
     for effect, part in table.groupby("effect", sort=False):
         row = smallest[smallest["effect"] == effect].iloc[0]
         marks = ["-" if row[c] != row[c] else str(int(row[c])) for c in ("n_for_80", "n_for_90")]
-        out.add_row(effect, *(f"{p:.2f}" for p in part.sort_values("n")["power"]), *marks)
+        size = part["effect_size"].iloc[0] if "effect_size" in part else ""
+        out.add_row(effect, size, *(f"{p:.2f}" for p in part.sort_values("n")["power"]), *marks)
     console.print(out)
+    if "why" in table:
+        for _, row in table[table["why"] != ""].iterrows():
+            console.print(f"{row['effect']}, N = {row['n']}: power {row['power']:.2f}: {row['why']}", highlight=False)
     console.print(f"Written to {written}/ (power.md says what was assumed)", highlight=False)
 
 

@@ -40,11 +40,16 @@ class Calibration:
 
 def _chunk(args) -> object:
     """One worker's share: ``studies`` studies from its own seed (a process-pool job)."""
+    import warnings
+
     import numpy as np
 
     from armcli.analysis.calibration import run_studies
 
     design, model, effect, studies, seed, alpha, bootstrap, coverage = args
+    # Thousands of REML fits: scipy's finite differences warn when a trial step leaves the likelihood's
+    # domain, which the optimiser then steps back from. The fits' own checks say when one failed.
+    warnings.simplefilter("ignore", RuntimeWarning)
     return run_studies(
         design,
         model,

@@ -76,12 +76,14 @@ def _complete(cells, success, cells_per_person: int):
     return cells[cells["participant"].isin(complete)], success[success["participant"].isin(complete)], complete
 
 
-def pool_cohorts(spec, folder: Path, *, sizes, replicates, alpha, seed, primary, workers, engine, scheduler, say):
+def pool_cohorts(
+    spec, folder: Path, *, sizes, replicates, alpha, seed, primary, workers, engine, scheduler, say, progress
+):
     """Pool mode: simulate (or reuse) a pool of POOL_FACTOR x the largest N participants, then draw every
     cohort from it. Returns the power table and the assumptions to state."""
     import numpy as np
 
-    from armcli.analysis.power import power_table
+    from armcli.analysis.power import explain, power_table
     from armcli.study import run_study
     from armcli.study.table import load_study_trials
 
@@ -104,7 +106,14 @@ def pool_cohorts(spec, folder: Path, *, sizes, replicates, alpha, seed, primary,
         recordings=(),
     )
     # The pool's sessions keep their trials only: nobody replays them, and the event logs are a tenth of the cost.
-    ran = run_study(pool, workers=workers, engine=engine, scheduler=scheduler, keep_events=False)
+    ran = run_study(
+        pool,
+        workers=workers,
+        engine=engine,
+        scheduler=scheduler,
+        keep_events=False,
+        progress=lambda done, total: progress("pool sessions", done, total),
+    )
     say(f"pool: {size} simulated participants, {len(ran)} session(s) run now, the rest reused")
     stamp.write_text(json.dumps({"key": key, "participants": size}) + "\n", encoding="utf-8")
     data = load_study_trials(pool)
@@ -124,10 +133,14 @@ def pool_cohorts(spec, folder: Path, *, sizes, replicates, alpha, seed, primary,
         primary=primary,
         alpha=alpha,
         success=success,
+        progress=lambda done, total: progress("cohorts", done, total),
     )
     took = time.perf_counter() - start
     cohorts = replicates * len(sizes)
     say(f"analysis: {cohorts} cohorts in {took:.1f} s ({1000 * took / cohorts:.1f} ms per cohort)")
+    from armcli.analysis.power import cohort_arrays
+
+    result = explain(result, cohort_arrays(cells, success), len(spec.interfaces), alpha)
     return result, {
         "mode": "pool",
         "pool_participants": size,
@@ -141,11 +154,15 @@ def fresh_seed(seed: int, n: int, replicate: int) -> int:
     return zlib.crc32(f"armcli-power/{seed}/{n}/{replicate}".encode())
 
 
-def fresh_cohorts(spec, folder: Path, *, sizes, replicates, alpha, seed, primary, workers, engine, scheduler, say):
+def fresh_cohorts(
+    spec, folder: Path, *, sizes, replicates, alpha, seed, primary, workers, engine, scheduler, say, progress
+):
     """Fresh mode: every replicate is a new study of N simulated participants (its own seed, the study's
     counterbalancing), every session simulated; only each session's trials come back. Exact, and costly:
     replicates x sum(sizes) x conditions sessions."""
-    from armcli.analysis.power import cohort_effects, tally
+    import pandas as pd
+
+    from armcli.analysis.power import cohort_arrays, cohort_effects, explain, tally
     from armcli.formats.trials import parse_trials_csv
     from armcli.study.runner import map_jobs, plan_runs, simulate_trials
 
@@ -169,6 +186,7 @@ def fresh_cohorts(spec, folder: Path, *, sizes, replicates, alpha, seed, primary
             jobs += planned
     say(f"fresh: {len(jobs)} sessions to simulate ({replicates} replicates of {', '.join(map(str, sizes))})")
     collected: dict[tuple[int, int], list[dict]] = {}
+    largest: list = []
     hits: dict[int, dict[str, int]] = {n: {} for n in sizes}
     done = 0
     for job, text in map_jobs(simulate_trials, jobs, engine=engine, workers=workers, scheduler=scheduler):
@@ -178,19 +196,24 @@ def fresh_cohorts(spec, folder: Path, *, sizes, replicates, alpha, seed, primary
         )
         expected[(n, r)] -= 1
         done += 1
-        if done % 500 == 0:
-            say(f"fresh: {done} of {len(jobs)} sessions")
+        progress("sessions", done, len(jobs))
         if expected[(n, r)]:
             continue  # a session of this replicate is still running
         cells, success = cohort_tables(_trials_frame(collected.pop((n, r)), f"replicate {r} of N = {n}"))
         cells, success, _ = _complete(cells, success, len(spec.interfaces) * len(spec.tasks))
+        if n == max(sizes):  # the largest cohorts, pooled, say what the effects are
+            largest.append((cells.assign(participant=f"r{r}-" + cells["participant"].astype(str)),
+                            success.assign(participant=f"r{r}-" + success["participant"].astype(str))))  # fmt: skip
         if cells["participant"].nunique() < 2:
             effects = {}
         else:
             effects = cohort_effects(cells, primary=primary, alpha=alpha, success=success)
         for effect, significant in effects.items():
             hits[n][effect] = hits[n].get(effect, 0) + int(significant)
-    return tally(hits, replicates), {
+    pooled = None
+    if largest:
+        pooled = cohort_arrays(pd.concat([c for c, _ in largest]), pd.concat([w for _, w in largest]))
+    return explain(tally(hits, replicates), pooled, len(spec.interfaces), alpha), {
         "mode": "fresh",
         "sessions_simulated": len(jobs),
         "cohorts": "every replicate a new study of N simulated participants (its own seed), counterbalanced",
@@ -209,6 +232,7 @@ def run_power(
     mode: str = "pool",
     engine: str = "local",
     scheduler: str | None = None,
+    progress: Callable[[str, int, int], None] = lambda stage, done, total: None,
 ):
     """Power at each cohort size (``sizes``) for every effect the report tests, from ``replicates``
     simulated cohorts per size (``mode``: ``pool`` or ``fresh``); writes ``DIR/power/results/`` and returns
@@ -245,6 +269,7 @@ def run_power(
         engine=engine,
         scheduler=scheduler,
         say=say,
+        progress=progress,
     )
     smallest = smallest_sizes(result)
     assumptions = {
@@ -297,6 +322,13 @@ def _write_results(target: Path, result, smallest, assumptions: dict, sizes: lis
             cells_text = [f"{p:.2f}" for p in part.sort_values("n")["power"]]
             n80, n90 = (("-" if math.isnan(row[c]) else str(int(row[c]))) for c in ("n_for_80", "n_for_90"))
             lines.append(f"| {effect} | " + " | ".join(cells_text) + f" | {n80} | {n90} |")
+        lines += ["", "What each effect is in the simulated population (95% CIs over its participants):", ""]
+        for effect, part in result.groupby("effect", sort=False):
+            lines.append(f"- {effect}: {part['effect_size'].iloc[0] or 'not measured'}")
+        why = result[result["why"] != ""]
+        if len(why):
+            lines += ["", "Where power is under 5%:", ""]
+            lines += [f"- {row['effect']}, N = {row['n']}: {row['why']}" for _, row in why.iterrows()]
         lines += ["", "![power](power.png)"]
         (staging / "power.md").write_text("\n".join(lines) + "\n", encoding="utf-8")
     return target

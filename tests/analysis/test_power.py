@@ -62,7 +62,12 @@ def test_the_pool_is_reused_and_simulated_again_when_the_population_changes(tmp_
     assert invoke(args) == 0
     first = capsys.readouterr()
     assert "pool: 24 simulated participants, 72 session(s) run now" in first.err
-    assert "Power by simulated cohorts" in first.out
+    assert "Power by simulated cohorts" in first.out and "simulated effect (95% CI)" in first.out
+    # at N = 6 the exact Wilcoxon cannot reach .05 after Holm: every pairwise row says so
+    assert "cannot reach" in first.out
+    text = (study / "power" / "results" / "power.md").read_text()
+    assert "What each effect is in the simulated population" in text and "time ratio" in text
+    assert "an exact Wilcoxon test of 6 pairs cannot reach p < 0.05 after Holm over 3 pairs" in text
     results = study / "power" / "results"
     assert {p.name for p in results.iterdir()} == {
         "power.csv",
@@ -242,3 +247,44 @@ def test_fresh_replicates_are_new_participants():
 
     seeds = {fresh_seed(1, n, r) for n in (6, 12) for r in range(500)}
     assert len(seeds) == 1000
+
+
+def test_each_row_says_what_it_tests_and_why_it_cannot_succeed():
+    from armcli.analysis.power import cohort_arrays, explain, simulated_effects, smallest_p
+
+    cells, groups = pool(np.log(1.5), people=60, seed=4)
+    arrays = cohort_arrays(cells)
+    sizes = simulated_effects(arrays)
+    ratio = sizes["a vs b, task 1 (Wilcoxon, Holm)"]
+    low, high = (float(v) for v in ratio.split("[")[1].rstrip("]").split(", "))
+    assert ratio.startswith("a / b time ratio 0.") and low < 1 / 1.5 < high  # b is 1.5x slower
+    assert sizes["interface (RM-ANOVA)"].startswith("b / ")
+    # the floors: 3 pairs at N = 6 cannot reach .05 (3 x 2 / 64 = 0.094); at N = 8 they can (0.023)
+    assert "cannot reach" in smallest_p("a vs b, task 1 (Wilcoxon, Holm)", 6, 3, 0.05)
+    assert smallest_p("a vs b, task 1 (Wilcoxon, Holm)", 8, 3, 0.05) == ""
+    assert smallest_p("interface (RM-ANOVA)", 3, 3, 0.05) == ""
+    table = power_table(cells, groups, sizes=[6, 12], replicates=20, rng=np.random.default_rng(2))
+    explained = explain(table, arrays, 3, 0.05).set_index(["effect", "n"])
+    assert "cannot reach" in explained.loc[("a vs c, task 1 (Wilcoxon, Holm)", 6), "why"]
+    assert explained.loc[("interface (RM-ANOVA)", 12), "why"] == ""  # power is high: nothing to explain
+
+
+def test_the_power_figure_has_a_panel_per_family_and_ticks_only_at_the_sizes_run():
+    """Ticks at 6, 12, 24 only (not 10, 15, 20: sizes that cannot be run with 3 orders); within a panel each
+    effect has its own marker."""
+    import matplotlib.pyplot as plt
+
+    from armcli.analysis.figures import power_axes
+
+    cells, groups = pool(0.2, people=30, seed=5)
+    table = power_table(cells, groups, sizes=[6, 12, 24], replicates=10, rng=np.random.default_rng(3))
+    fig = power_axes(table)
+    try:
+        titles = [ax.get_title() for ax in fig.axes]
+        assert titles == ["interfaces", "pairs, task 1", "pairs, task 2"]
+        for ax in fig.axes:
+            assert list(ax.get_xticks()) == [6, 12, 24]
+            markers = [line.get_marker() for line in ax.get_lines() if line.get_marker() not in ("None", None, "")]
+            assert len(markers) == len(set(markers)) >= 2
+    finally:
+        plt.close(fig)

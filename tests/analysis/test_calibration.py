@@ -145,3 +145,43 @@ def test_the_suite_fails_a_test_that_is_not_calibrated():
         verdicts[covariance] = table[table["kind"] == "type I"].set_index("name").loc["success GEE"]
     assert verdicts["robust"]["rate"] > 0.09 and not verdicts["robust"]["passed"]
     assert verdicts["bias_reduced"]["rate"] <= verdicts["robust"]["rate"] / 2
+
+
+def test_armcli_calibrate_writes_its_table_and_refuses_bad_input(tmp_path, capsys):
+    import shutil
+
+    from helpers import ROOT
+
+    from armcli.cli.app import invoke
+
+    study = tmp_path / "pilot"
+    shutil.copytree(ROOT / "studies" / "pilot", study, ignore=shutil.ignore_patterns("report", "power", "calibration"))
+    args = ["calibrate", str(study), "--studies", "100", "--power-studies", "10", "--bootstrap", "100"]
+    code = invoke(args)
+    out = capsys.readouterr()
+    assert code in (0, 1)  # 1: some line outside its target, as 100 studies allow by chance
+    assert "Type I error at 5%" in out.out and "Coverage of 95% intervals" in out.out
+    assert "10.0% of null trials time out" in out.err
+    table = pd.read_csv(study / "calibration" / "calibration.csv")
+    assert set(table["kind"]) >= {"type I", "coverage"}
+    assert (table.loc[table["kind"] == "type I", "studies"] <= 100).all()
+    assert code == (0 if table["passed"].all() else 1)
+    text = (study / "calibration" / "calibration.md").read_text()
+    assert "- null studies: 100" in text and "| type I | RM-ANOVA interface |" in text
+    for bad, message in (
+        (["--studies", "5"], "--studies must be from 100 to 1000000, got 5"),
+        (["--effect", "0.5"], "--effect must be a time ratio above 1"),
+        (["--timeouts", "0.7"], "--timeouts must be a share above 0 and below 0.5"),
+        (["--workers", "0"], "--workers must be from 1 to 256"),
+    ):
+        assert invoke(["calibrate", str(study), *bad]) == 2
+        assert message in capsys.readouterr().err
+    assert invoke(["calibrate", str(tmp_path / "nowhere")]) == 2
+    assert "Traceback" not in capsys.readouterr().err
+    from armcli.study.template import init_study
+
+    empty = tmp_path / "empty"
+    init_study(empty, interfaces=["keyboard", "depth"], tasks=[1], trials=2, participants=2, simulated=True)
+    assert invoke(["calibrate", str(empty)]) == 2
+    assert "no trials yet; run the study first" in capsys.readouterr().err
+    assert not (empty / "calibration").exists()

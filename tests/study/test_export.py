@@ -49,3 +49,75 @@ def test_spss_gets_the_wide_table_with_variable_labels(tmp_path):
     csv = tmp_path / "wide.csv"
     assert invoke(["study", "export", str(PILOT), "--format", "wide", "--out", str(csv)]) == 0
     pd.testing.assert_frame_equal(frame, pd.read_csv(csv), check_dtype=False)
+
+
+def pilot_with_answers(tmp_path):
+    """The pilot with two participants' demographics, P01's TLX and SUS after the keyboard, and one session
+    of P02's recorded out of its order."""
+    import json
+    import shutil
+
+    from armcli.formats.questionnaires import TLX_SUBSCALES, save_answers
+
+    study = tmp_path / "pilot"
+    shutil.copytree(PILOT, study, ignore=shutil.ignore_patterns("report", "power", "calibration"))
+    save_answers(study, "demographics", [{"participant": "P01", "question": "age_band", "answer": "25-34"},
+                                         {"participant": "P01", "question": "handedness", "answer": "left"}])  # fmt: skip
+    save_answers(study, "demographics", [{"participant": "P02", "question": "age_band", "answer": "18-24"}])
+    ratings = dict(zip(TLX_SUBSCALES, (70, 20, 55, 30, 65, 40)))
+    save_answers(
+        study,
+        "tlx",
+        [{"participant": "P01", "interface": "keyboard", "subscale": k, "rating": v} for k, v in ratings.items()],
+    )
+    sus = (4, 2, 3, 3, 5, 1, 4, 2, 5, 4)  # 72.5
+    save_answers(
+        study,
+        "sus",
+        [{"participant": "P01", "interface": "keyboard", "item": i, "rating": r} for i, r in enumerate(sus, 1)],
+    )
+    meta_path = study / "sessions" / "P02" / "joystick-task1" / "session.json"
+    meta_path.write_text(json.dumps({**json.loads(meta_path.read_text()), "order_override": True}))
+    return study
+
+
+def test_the_exports_carry_demographics_and_questionnaire_scores_in_a_documented_order(tmp_path):
+    study = pilot_with_answers(tmp_path)
+    out = tmp_path / "wide.csv"
+    assert invoke(["study", "export", str(study), "--format", "wide", "--out", str(out)]) == 0
+    wide = pd.read_csv(out, keep_default_na=False, na_values=[""]).set_index("participant")
+    head = ["source", "age_band", "handedness", "keyboard_order", "keyboard_task1_time_s", "keyboard_task1_success"]
+    assert list(wide.columns[: len(head)]) == head
+    keyboard = [c for c in wide.columns if c.startswith("keyboard_")]
+    assert keyboard[-3:] == ["keyboard_tlx_raw", "keyboard_tlx_weighted", "keyboard_sus"]
+    interfaces = [c.split("_")[0] for c in wide.columns if c.endswith("_order")]
+    assert interfaces == ["keyboard", "joystick", "depth"]  # the study's order, each interface's columns together
+    assert wide.loc["P01", "age_band"] == "25-34" and wide.loc["P01", "handedness"] == "left"
+    assert wide.loc["P01", "keyboard_tlx_raw"] == pytest.approx(280 / 6) and wide.loc["P01", "keyboard_sus"] == 72.5
+    assert np.isnan(wide.loc["P03", "keyboard_sus"]) and pd.isna(wide.loc["P03", "age_band"])
+    codebook = (tmp_path / "wide.csv.codebook.md").read_text()
+    assert "| keyboard_sus | keyboard: System Usability Scale score (Brooke 1996) | 0-100 |" in codebook
+    long_out = tmp_path / "long.csv"
+    assert invoke(["study", "export", str(study), "--out", str(long_out)]) == 0
+    long = pd.read_csv(long_out)
+    rows = long[(long.participant == "P01") & (long.interface == "keyboard")]
+    assert (rows["age_band"] == "25-34").all() and (rows["sus"] == 72.5).all()
+    assert long[(long.participant == "P01") & (long.interface == "depth")]["sus"].isna().all()
+    # without answers there are no such columns (the pilot as shipped)
+    plain = tmp_path / "plain.csv"
+    assert invoke(["study", "export", str(PILOT), "--format", "wide", "--out", str(plain)]) == 0
+    assert not {"age_band", "keyboard_sus"} & set(pd.read_csv(plain).columns)
+
+
+def test_the_report_summarises_demographics_and_shows_sessions_out_of_order(tmp_path):
+    study = pilot_with_answers(tmp_path)
+    assert invoke(["report", str(study), "--out", str(tmp_path / "r")]) == 0
+    text = (tmp_path / "r" / "report.md").read_text()
+    assert "- 2 of 12 participants answered the demographic questions." in text
+    assert "- age band: 18-24 1, 25-34 1 (ages 18 to 34)." in text and "- handedness: left 1." in text
+    assert "| participant | interface order | recorded out of order |" in text
+    assert "| P02 | " in text and "| joystick task 1 |" in text
+    counts = pd.read_csv(tmp_path / "r" / "demographics.csv")
+    assert counts.to_dict("records")[0] == {"question": "age_band", "answer": "18-24", "participants": 1}
+    html = (tmp_path / "r" / "report.html").read_text()
+    assert "<th>recorded out of order</th>" in html and "ages 18 to 34" in html

@@ -488,8 +488,7 @@ def conventions(cols: Columns) -> list[str]:
         "The linear mixed model is log time ~ interface x task + trial with a random intercept and, where "
         "estimable, random interface slopes per participant (REML; the sentence says which were fitted); "
         "coefficients are shown as time ratios exp(b) with 95% Wald CIs on t: the interface and task terms "
-        "with their error stratum's degrees of freedom ((participants - 1) x (levels - 1) of each factor), trial "
-        "with the residual ones.",
+        "on participants - 1 degrees of freedom, trial on the residual ones.",
         "The Holm family is the pairwise Wilcoxon comparisons of the interfaces within one task.",
         "Timeouts are censored observations, not dropped: Kaplan-Meier median times (95% CI, Brookmeyer-Crowley "
         "with the log-log transform, the variance cluster-robust over participants, t on participants - 1 df) "
@@ -515,7 +514,8 @@ def conventions(cols: Columns) -> list[str]:
         "Learning: T = a * trial^(-b) per interface and task, least squares on log time and log trial over "
         "successful trials; R^2 is that of the fit on the per-trial geometric means the figure shows.",
         "p values below .001 are written p < .001; Greenhouse-Geisser-corrected tests give their corrected df; "
-        "Friedman's p is exact below 10 participants.",
+        "Friedman's p is exact below 30 participants for 3 interfaces (below 10 for 4; a 20,000-draw "
+        "permutation p below 10 for more).",
     ]
 
 

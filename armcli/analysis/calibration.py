@@ -147,6 +147,7 @@ class Tally:
     rejections: dict[str, list[int]] = field(default_factory=dict)  # name -> [rejected, tested]
     covered: dict[str, list[int]] = field(default_factory=dict)  # name -> [covered, estimated]
     not_tested: dict[str, int] = field(default_factory=dict)  # name -> studies where it could not run
+    attainable: dict[str, float] = field(default_factory=dict)  # name -> an exact discrete test's true size
 
     def test(self, name: str, p: float, alpha: float) -> None:
         if not math.isfinite(p):
@@ -178,7 +179,10 @@ def score_study(a: Analysis, tally: Tally, *, alpha: float, truth: dict[str, flo
         if "wilcoxon" in entry:
             pairs = entry["wilcoxon"]
             for _, row in pairs.iterrows():
-                tally.test(f"Wilcoxon {row['a']} vs {row['b']}, task {task}", float(row["p"]), alpha)
+                name = f"Wilcoxon {row['a']} vs {row['b']}, task {task}"
+                tally.test(name, float(row["p"]), alpha)
+                if int(row["n"]) <= 50:  # exact below 50 pairs: it rejects at its attainable size, not alpha
+                    tally.attainable.setdefault(name, stats.signed_rank_size(int(row["n"]), alpha))
             tally.test(f"Wilcoxon pairs with Holm (any), task {task}", float(pairs["p_holm"].min()), alpha)
     for task, test in a.success_tests.items():
         tally.test(f"success rates (permutation), task {task}", float(test["p"]), alpha)
@@ -261,4 +265,6 @@ def merge(tallies: Iterable[Tally]) -> Tally:
                 counts[1] += n
         for name, n in tally.not_tested.items():
             out.not_tested[name] = out.not_tested.get(name, 0) + n
+        for name, size in tally.attainable.items():
+            out.attainable.setdefault(name, size)
     return out

@@ -221,10 +221,11 @@ def demographics_summary(answers: list[dict], participants: list[str]) -> tuple[
     given = [row for row in answers if row["participant"] in whose]
     counts: dict[str, dict[str, int]] = {}
     for row in given:
-        question = counts.setdefault(row["question"], {})
-        question[row["answer"]] = question.get(row["answer"], 0) + 1
+        answered_as = counts.setdefault(row["question"], {})
+        answered_as[row["answer"]] = answered_as.get(row["answer"], 0) + 1
     known = [q for q in DEMOGRAPHIC_ANSWERS if q in counts]
-    table_rows, lines = [], []
+    table_rows: list[dict] = []
+    lines: list[str] = []
     answered = len({row["participant"] for row in given})
     if counts:
         lines.append(f"{answered} of {len(participants)} participants answered the demographic questions.")

@@ -351,9 +351,10 @@ def _effect_row(name, ss, df1, ss_err, df2, scores, all_error, scale) -> dict:
 def friedman(df: pd.DataFrame, *, dv: str, subject: str, within: str) -> dict:
     """Friedman's test (with the tie correction, as R's ``friedman.test``) and Kendall's W = chi2 / (n (k - 1)).
 
-    Below :data:`FRIEDMAN_EXACT_N` participants (and up to 5 conditions) ``p`` is exact: the share of the
-    (k!)^n equally likely rank permutations whose statistic is at least the one seen (``p_method``
-    ``"exact"``); above it, the chi-square approximation (``"chi2"``).
+    Below :data:`FRIEDMAN_EXACT_N` participants (30 for 2 or 3 conditions, 10 for 4) ``p`` is exact: the
+    share of the (k!)^n equally likely rank permutations whose statistic is at least the one seen
+    (``p_method`` ``"exact"``); with more conditions and fewer than 10 participants, a seeded Monte Carlo
+    permutation p (``"permutation (20,000 draws)"``); otherwise the chi-square approximation (``"chi2"``).
 
     Returns ``{"chi2", "df", "p", "p_method", "kendall_w", "n"}``.
     """
@@ -372,8 +373,10 @@ def friedman_array(values: np.ndarray) -> dict:
         1 - float(ties.sum()) / (n * (k**3 - k))
     )
     p, method = float(special.chdtrc(k - 1, chi2)), "chi2"
-    if n < FRIEDMAN_EXACT_N and k <= 5:
+    if n < FRIEDMAN_EXACT_N.get(k, 0):
         p, method = _friedman_exact_p(ranks, chi2), "exact"
+    elif n < FRIEDMAN_SMALL_N:
+        p, method = _friedman_monte_carlo_p(ranks, chi2), f"permutation ({FRIEDMAN_PERMUTATIONS:,} draws)"
     return {
         "chi2": float(chi2),
         "df": k - 1,
@@ -384,9 +387,29 @@ def friedman_array(values: np.ndarray) -> dict:
     }
 
 
-#: Friedman's p is exact for fewer participants than this (the chi-square p is poor there: at n = 3 it is
-#: 0.097 where the exact p is 0.194).
-FRIEDMAN_EXACT_N = 10
+#: Friedman's p is exact for fewer participants than this, by the number of conditions (the chi-square p is
+#: poor with few: at n = 3 it is 0.097 where the exact p is 0.194; with 12 participants and 3 interfaces it
+#: rejected 5.6% of null studies at 5%). The exact distribution's cost grows steeply with the conditions:
+#: 0.07 s for 3 conditions and 24 participants, 0.6 s for 4 and 9, 10 s for 5 and 5.
+FRIEDMAN_EXACT_N = {2: 30, 3: 30, 4: 10}
+#: Below this many participants, with more conditions than the exact p handles, the p is a Monte Carlo
+#: permutation p (each participant's ranks permuted, a fixed seed: the same p every time).
+FRIEDMAN_SMALL_N = 10
+FRIEDMAN_PERMUTATIONS = 20_000
+
+
+def _friedman_monte_carlo_p(ranks: np.ndarray, chi2: float) -> float:
+    """The permutation p of Friedman's statistic from :data:`FRIEDMAN_PERMUTATIONS` random permutations of
+    each participant's ranks (seeded: reproducible), the observed statistic counted among them."""
+    n, k = ranks.shape
+    rng = np.random.default_rng(20_000)
+    order = np.argsort(rng.random((FRIEDMAN_PERMUTATIONS, n, k)), axis=-1)
+    sums = np.take_along_axis(np.broadcast_to(ranks, order.shape), order, axis=-1).sum(axis=1)  # (draws, k)
+    ties = sum(float((c**3 - c).sum()) for c in (np.unique(row, return_counts=True)[1] for row in ranks))
+    denominator = n * k * (k + 1) / 12 * (1 - ties / (n * (k**3 - k)))
+    statistic = np.square(sums - n * (k + 1) / 2).sum(axis=1) / denominator
+    hits = int((statistic >= chi2 - 1e-9 * max(1.0, chi2)).sum())
+    return (hits + 1) / (FRIEDMAN_PERMUTATIONS + 1)
 
 
 def _friedman_exact_p(ranks: np.ndarray, chi2: float) -> float:
@@ -514,6 +537,15 @@ def _signed_rank_null(n: int) -> np.ndarray:
     for rank in range(1, n + 1):
         counts[rank:] = counts[rank:] + counts[:-rank].copy()
     return counts / 2.0**n
+
+
+def signed_rank_size(n: int, alpha: float) -> float:
+    """The exact signed-rank test's attainable size: how often its two-sided p falls below ``alpha`` under
+    the null with ``n`` untied differences (4.25% at 5% for 12 pairs: the test cannot reject 5% exactly)."""
+    null = _signed_rank_null(n)
+    below, above = np.cumsum(null), np.cumsum(null[::-1])[::-1]
+    p = np.minimum(1.0, 2 * np.minimum(below, above))
+    return float(null[p < alpha].sum())
 
 
 def _signed_rank_p(d: np.ndarray, t_plus: float, ties: float) -> float:

@@ -11,10 +11,13 @@ from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 
+from armcli.analysis.calibration import Tally
 from armcli.errors import ArmcliError
 
 #: A 5% test passes when it rejects 3.5-6.5% of null studies; a 95% interval when it holds its true value in
-#: 93-97% of them. With 2,000 studies a test that is exactly right lands outside its band once in ~500.
+#: 93-97% of them. With 2,000 studies a test that is exactly right lands outside its band once in ~500. An
+#: exact discrete test (the signed-rank test of 12 pairs can reach 4.25%, not 5%) gets the same band around
+#: its attainable size.
 TYPE_I_TARGET = (0.035, 0.065)
 COVERAGE_TARGET = (0.93, 0.97)
 #: Effect sizes and rank statistics with no population value under the model, so no coverage to count.
@@ -38,7 +41,7 @@ class Calibration:
     target: Path
 
 
-def _chunk(args) -> object:
+def _chunk(args) -> Tally:
     """One worker's share: ``studies`` studies from its own seed (a process-pool job)."""
     import warnings
 
@@ -62,7 +65,7 @@ def _chunk(args) -> object:
     )
 
 
-def _run(design, model, effect, studies: int, seeds, alpha, bootstrap, coverage, workers, say) -> object:
+def _run(design, model, effect, studies: int, seeds, alpha, bootstrap, coverage, workers, say) -> Tally:
     from armcli.analysis.calibration import merge
 
     parts = max(1, min(workers * 4, studies // 25 or 1))
@@ -70,7 +73,8 @@ def _run(design, model, effect, studies: int, seeds, alpha, bootstrap, coverage,
     jobs = [
         (design, model, effect, n, seed, alpha, bootstrap, coverage) for n, seed in zip(sizes, seeds.spawn(parts)) if n
     ]
-    done, tallies = 0, []
+    done = 0
+    tallies: list[Tally] = []
     if workers <= 1:
         results = map(_chunk, jobs)
         for job, tally in zip(jobs, results):
@@ -210,11 +214,16 @@ def results_table(null, powered, alpha: float):
 
     from armcli.analysis import stats
 
-    low, high = TYPE_I_TARGET if abs(alpha - 0.05) < 1e-12 else (alpha * 0.7, alpha * 1.3)
+    band = TYPE_I_TARGET if abs(alpha - 0.05) < 1e-12 else (alpha * 0.7, alpha * 1.3)
     rows = []
     for name, (hits, n) in null.rejections.items():
         ci = stats.wilson_ci(hits, n)
         row = {"kind": "type I", "name": name, "rate": hits / n, "ci_low": ci[0], "ci_high": ci[1], "studies": n}
+        low, high = band
+        size = null.attainable.get(name)
+        if size is not None and size < alpha:  # an exact discrete test: the band around what it can reach
+            low, high = size - (alpha - band[0]), size + (band[1] - alpha)
+            row["attainable"] = size
         row |= {"target": f"{100 * low:.1f}-{100 * high:.1f}%", "passed": low <= hits / n <= high}
         if powered is not None and name in powered.rejections:
             got, m = powered.rejections[name]

@@ -197,7 +197,6 @@ def test_vectorised_gee_matches_statsmodels_on_unequal_clusters():
     """Three conditions, clusters of 3 to 40 trials: the same estimates, robust errors and correlation as
     statsmodels' cluster-by-cluster GEE."""
 
-
     rng = np.random.default_rng(5)
     rows = []
     for p in range(40):

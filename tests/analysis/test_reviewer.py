@@ -295,3 +295,18 @@ def test_figures_stay_small_whatever_the_size(tmp_path):
     assert invoke(["report", str(path), "--out", str(tmp_path / "r")]) == 0
     for figure in [*(tmp_path / "r").glob("*.svg"), *(tmp_path / "r").glob("*.png")]:
         assert figure.stat().st_size < 2_000_000, figure.name
+
+
+def test_friedman_with_many_conditions_and_few_participants_is_a_permutation_p():
+    """Five interfaces and six participants: the exact distribution would take half a minute, so the p is a
+    seeded 20,000-draw permutation p; on four conditions it agrees with the exact p to 0.01."""
+    from armcli.analysis.stats import _friedman_exact_p, _friedman_monte_carlo_p, average_ranks
+
+    rng = np.random.default_rng(3)
+    five = stats.friedman_array(rng.normal(size=(6, 5)) + np.arange(5) * 0.4)
+    assert five["p_method"] == "permutation (20,000 draws)" and 0 < five["p"] < 1
+    assert stats.friedman_array(rng.normal(size=(12, 3)))["p_method"] == "exact"
+    values = rng.normal(size=(6, 4)) + np.arange(4) * 0.5
+    ranks, _ = average_ranks(values)
+    chi2 = stats.friedman_array(values)["chi2"]
+    assert _friedman_monte_carlo_p(ranks, chi2) == pytest.approx(_friedman_exact_p(ranks, chi2), abs=0.01)

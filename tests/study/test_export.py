@@ -61,8 +61,8 @@ def pilot_with_answers(tmp_path):
 
     study = tmp_path / "pilot"
     shutil.copytree(PILOT, study, ignore=shutil.ignore_patterns("report", "power", "calibration"))
-    save_answers(study, "demographics", [{"participant": "P01", "question": "age_band", "answer": "25-34"},
-                                         {"participant": "P01", "question": "handedness", "answer": "left"}])  # fmt: skip
+    first = [("age_band", "25-34"), ("handedness", "left")]
+    save_answers(study, "demographics", [{"participant": "P01", "question": q, "answer": a} for q, a in first])
     save_answers(study, "demographics", [{"participant": "P02", "question": "age_band", "answer": "18-24"}])
     ratings = dict(zip(TLX_SUBSCALES, (70, 20, 55, 30, 65, 40)))
     save_answers(

@@ -494,12 +494,12 @@ def conventions(cols: Columns) -> list[str]:
         "with the log-log transform, the variance cluster-robust over participants, t on participants - 1 df) "
         "count a timed-out trial as still running at the time limit; a Cox model of the time to success, "
         "stratified by participant (Efron ties; bias-reduced sandwich errors over participants, Mancl & "
-        "DeRouen 2001, with t and F on participants - parameters df), compares the interfaces within people.",
+        "DeRouen 2001, with t and F on participants - hazard ratios df), compares the interfaces within people.",
         "Success rates: Wilson 95% CIs per cell treat trials as independent; the clustered CIs (cluster-robust "
         "variance on the logit scale, t on participants - 1 df), the permutation test (each participant's "
         "interfaces relabelled at random, 1999 times; the pooled chi2's mid-p) and the binomial GEE "
-        "(exchangeable working correlation, bias-reduced sandwich errors, t and F on participants - "
-        "parameters df: its odds ratios) account for clustering by participant. The permutation test is the "
+        "(exchangeable working correlation, bias-reduced sandwich errors, t and F on participants - odds "
+        "ratios df: its odds ratios) account for clustering by participant. The permutation test is the "
         "test of the success rates: the GEE's Wald test is not calibrated when a participant's trials are "
         "much alike (11-20% at 5% with 6-12 participants at an intraclass correlation near 0.5).",
         "Small-sample references: each of these intervals and tests was calibrated by simulating null studies "

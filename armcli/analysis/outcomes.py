@@ -268,7 +268,7 @@ def cox_by_participant(
     device), which the model's own information takes for independent evidence: in null studies of 12
     participants its Wald test rejected 7-10% at 5%. So the errors are by default the bias-reduced
     sandwich over participants (``covariance="bias_reduced"``, see :func:`bias_reduced_sandwich`) with t
-    and F references on participants - parameters degrees of freedom; ``robust`` is the plain sandwich
+    and F references on participants - hazard ratios degrees of freedom; ``robust`` is the plain sandwich
     (statsmodels' PHReg with ``groups``) and ``model`` the inverse information (PHReg's default), both on
     the normal and chi-squared.
 
@@ -373,12 +373,25 @@ def _stratified_cox(
             break
     if covariance == "model":
         return beta, np.linalg.inv(information)
-    # Stratified by participant, the partial likelihood is a sum over participants: each one's score and
-    # information are its own events' terms, and the sandwich over them is the cluster-robust covariance
-    # (statsmodels' PHReg with groups = the strata).
-    who = s[e]
-    strata = int(s.max()) + 1 if len(s) else 0
-    residual = x[e] - mean[which]  # (events, k): each event's score term
+    return beta, _stratum_sandwich(information, x[e], mean, which, s[e], int(s.max()) + 1, covariance)
+
+
+def _stratum_sandwich(
+    information: np.ndarray,
+    x_events: np.ndarray,
+    mean: np.ndarray,
+    which: np.ndarray,
+    who: np.ndarray,
+    strata: int,
+    covariance: str,
+) -> np.ndarray:
+    """The sandwich over strata of a stratified Cox fit (plain, or ``bias_reduced``). Stratified by
+    participant, the partial likelihood is a sum over participants: each one's score and information are
+    its own events' terms (x less its risk set's mean; the risk set's information), and the sandwich over
+    them is the cluster-robust covariance (statsmodels' PHReg with groups = the strata). ``mean``: each
+    distinct risk set's mean of x; ``which``: each event's risk set; ``who``: each event's stratum."""
+    k = x_events.shape[1]
+    residual = x_events - mean[which]  # (events, k): each event's score term
     scores = np.column_stack([np.bincount(who, weights=residual[:, j], minlength=strata) for j in range(k)])
     set_information = mean[:, :, None] * -mean[:, None, :]
     set_information[:, np.arange(k), np.arange(k)] += mean  # exclusive dummies: E[x x'] is diag(mean)
@@ -386,9 +399,9 @@ def _stratified_cox(
     own = np.column_stack([np.bincount(who, weights=per_event[:, j], minlength=strata) for j in range(k * k)])
     own = own.reshape(strata, k, k)
     if covariance == "bias_reduced":
-        return beta, bias_reduced_sandwich(information, scores, own)
+        return bias_reduced_sandwich(information, scores, own)
     inverse = np.linalg.inv(information)
-    return beta, inverse @ (scores.T @ scores) @ inverse
+    return inverse @ (scores.T @ scores) @ inverse
 
 
 def _efron_risk_sets(at_risk: np.ndarray, group: np.ndarray, events: np.ndarray) -> np.ndarray:
@@ -466,7 +479,9 @@ def success_gee_tables(
 ) -> dict:
     """:func:`success_gee` from (clusters x conditions) tables of successes and trials, the first column
     the reference; ``levels`` names the columns. ``covariance``: ``bias_reduced`` (Mancl & DeRouen, with t
-    and F references on clusters - parameters degrees of freedom: what the report uses) or ``robust`` (the
+    and F references on clusters - odds ratios degrees of freedom, as the Cox model's: what the report uses;
+    with clusters - all parameters the calibration's null studies of 12 participants found its intervals a
+    little wide, 96.1-97.2%) or ``robust`` (the
     plain sandwich on the normal and chi-squared, as statsmodels' default gives it)."""
     if trials[:, 0].sum() == 0:
         raise ValueError(f"no trial of {levels[0]} here: the odds ratios have no reference")
@@ -476,8 +491,9 @@ def success_gee_tables(
     # start where statsmodels starts, at the independence (GLM) fit; with condition dummies only, that is the
     # logit of each condition's success rate
     clusters = int((trials.sum(axis=1) > 0).sum())
-    if clusters - trials.shape[1] < 1:
-        raise ValueError(f"{clusters} participant(s) cannot estimate {trials.shape[1]} success rates' errors")
+    compared = trials.shape[1] - 1  # the odds ratios; as the Cox model's hazard ratios, beside each baseline
+    if clusters - compared < 2:
+        raise ValueError(f"{clusters} participant(s) cannot estimate {compared} odds ratios' errors")
     logit = np.log(rates / (1 - rates))
     params, cov_full, rho = exchangeable_logit_gee(
         wins, trials, np.r_[logit[0], logit[1:] - logit[0]], covariance=covariance
@@ -491,7 +507,7 @@ def success_gee_tables(
             "odds_ratio",
             0.95,
             "the odds ratios are not estimable (the success rates separate)",
-            df_resid=float(clusters - trials.shape[1]) if covariance == "bias_reduced" else None,
+            df_resid=float(clusters - compared) if covariance == "bias_reduced" else None,
         ),
         "within_correlation": rho,
         "reference": levels[0],

@@ -145,22 +145,7 @@ def run_calibration(
     from armcli.study.table import load_study_trials
 
     folder = Path(folder)
-    if not 100 <= studies <= 1_000_000:
-        raise ArmcliError(f"--studies must be from 100 to 1000000, got {studies}")
-    if not 0 <= power_studies <= 1_000_000:
-        raise ArmcliError(f"--power-studies must be from 0 to 1000000, got {power_studies}")
-    if not (math.isfinite(effect) and 1 < effect <= 10):
-        raise ArmcliError(f"--effect must be a time ratio above 1 and at most 10, got {effect}")
-    if timeouts is not None and not (math.isfinite(timeouts) and 0 < timeouts < 0.5):
-        raise ArmcliError(f"--timeouts must be a share above 0 and below 0.5, got {timeouts}")
-    if not 0 < alpha < 1:
-        raise ArmcliError(f"--alpha must be between 0 and 1, got {alpha}")
-    if not 100 <= bootstrap <= 100_000:
-        raise ArmcliError(f"--bootstrap must be from 100 to 100000, got {bootstrap}")
-    if not 1 <= workers <= 256:
-        raise ArmcliError(f"--workers must be from 1 to 256, got {workers}")
-    if seed < 0:
-        raise ArmcliError(f"--seed must be 0 or more, got {seed}")
+    _check_options(studies, power_studies, effect, timeouts, alpha, bootstrap, workers, seed)
     spec = load_study(folder)
     data = load_study_trials(spec)
     if data.trials.empty:
@@ -206,6 +191,26 @@ def run_calibration(
     }
     target = _write(folder / "calibration", table, assumptions)
     return Calibration(table, assumptions, target)
+
+
+def _check_options(studies, power_studies, effect, timeouts, alpha, bootstrap, workers, seed) -> None:
+    """Refuse an option out of its range, naming it and the value."""
+    if not 100 <= studies <= 1_000_000:
+        raise ArmcliError(f"--studies must be from 100 to 1000000, got {studies}")
+    if not 0 <= power_studies <= 1_000_000:
+        raise ArmcliError(f"--power-studies must be from 0 to 1000000, got {power_studies}")
+    if not (math.isfinite(effect) and 1 < effect <= 10):
+        raise ArmcliError(f"--effect must be a time ratio above 1 and at most 10, got {effect}")
+    if timeouts is not None and not (math.isfinite(timeouts) and 0 < timeouts < 0.5):
+        raise ArmcliError(f"--timeouts must be a share above 0 and below 0.5, got {timeouts}")
+    if not 0 < alpha < 1:
+        raise ArmcliError(f"--alpha must be between 0 and 1, got {alpha}")
+    if not 100 <= bootstrap <= 100_000:
+        raise ArmcliError(f"--bootstrap must be from 100 to 100000, got {bootstrap}")
+    if not 1 <= workers <= 256:
+        raise ArmcliError(f"--workers must be from 1 to 256, got {workers}")
+    if seed < 0:
+        raise ArmcliError(f"--seed must be 0 or more, got {seed}")
 
 
 def results_table(null, powered, alpha: float):

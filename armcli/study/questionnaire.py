@@ -195,3 +195,17 @@ def import_answers(study, source, kind: str) -> tuple[int, int]:
     for form in forms.values():
         save_answers(study, kind, form)
     return len(rows), len(forms)
+
+
+def study_questionnaires(study):
+    """The questionnaire scores of a study's participants and their TLX subscale answers (None, None when
+    nobody answered any)."""
+    import pandas as pd
+
+    from armcli.analysis.questionnaires import questionnaire_scores
+
+    rows = {kind: read_answers(answers_path(study, kind), kind) for kind in ("tlx", "tlx_weights", "sus")}
+    if not any(rows.values()):
+        return None, None
+    ratings = pd.DataFrame(rows["tlx"], columns=["participant", "interface", "subscale", "rating"])
+    return questionnaire_scores(rows["tlx"], rows["tlx_weights"], rows["sus"]), ratings

@@ -134,6 +134,7 @@ def _study_analyses(source: Path, target: Path, spec, data, early: FigureWorker,
     from armcli.analysis.questionnaires import demographics_summary
     from armcli.analysis.report_folder import check_report_folder
     from armcli.formats.questionnaires import answers_path, read_answers
+    from armcli.study.questionnaire import study_questionnaires
 
     left_out = _left_out(source, spec, data)
     cols = Columns()
@@ -406,21 +407,6 @@ class _Forked:
             data = got.read()
         os.waitpid(self._pid, 0)
         return pickle.loads(data) if data else None
-
-
-def study_questionnaires(study: Path):
-    """The questionnaire scores of a study's participants and their TLX subscale answers (None, None when
-    nobody answered any)."""
-    import pandas as pd
-
-    from armcli.analysis.questionnaires import questionnaire_scores
-    from armcli.formats.questionnaires import answers_path, read_answers
-
-    rows = {kind: read_answers(answers_path(study, kind), kind) for kind in ("tlx", "tlx_weights", "sus")}
-    if not any(rows.values()):
-        return None, None
-    ratings = pd.DataFrame(rows["tlx"], columns=["participant", "interface", "subscale", "rating"])
-    return questionnaire_scores(rows["tlx"], rows["tlx_weights"], rows["sus"]), ratings
 
 
 def session_replays(spec, participants: set[str]) -> tuple[dict[str, str], tuple[bytes, bytes]]:

@@ -340,7 +340,7 @@ def export_study(folder: str | Path, fmt: str = "csv", out: str | Path | None = 
     target = Path(out) if out is not None else folder / DEFAULT_EXPORT_NAMES[fmt]
     lines = export_lines(provenance(folder, data.sources, spec.seed), folder, spec.seed)
     from armcli.formats.questionnaires import answers_path, read_answers
-    from armcli.study.report import study_questionnaires
+    from armcli.study.questionnaire import study_questionnaires
 
     scores, _ = study_questionnaires(folder)
     demographics = read_answers(answers_path(folder, "demographics"), "demographics")

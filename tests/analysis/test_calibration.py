@@ -119,32 +119,37 @@ def test_every_test_and_interval_the_report_prints_is_counted():
 
 
 def test_the_suite_fails_a_test_that_is_not_calibrated():
-    """With 6 participants the plain sandwich GEE on the normal rejects far more than 5% of null studies: the
-    suite's verdict is FAIL; the bias-reduced one with t and F, on the very same studies, rejects at most
-    half as often. (A check that cannot fail is no check.)"""
+    """With 6 participants whose trials are much alike, the plain sandwich GEE on the normal rejects far more
+    than 5% of null studies: the suite's verdict is FAIL. The permutation test the report relies on, on the
+    very same studies, stays within 6.5%. (A check that cannot fail is no check.)"""
     from armcli.analysis.calibration import Tally
 
     design = small_design(people=6, trials=10, limit=math.exp(2.0 + 0.4 * 1.2815515655446004))
     model = TimeModel(mu=2.0, sd_person=0.3, sd_cell=0.0, sd_trial=0.3)
     rng = np.random.default_rng(5)
-    tallies = {"robust": Tally(), "bias_reduced": Tally()}
+    gee, permutation = Tally(), Tally()
     for _ in range(400):
         trials = simulate_trials(design, model, Effect(), rng)
-        for covariance, tally in tallies.items():
-            try:
-                p = outcomes.success_gee(
-                    trials, success="success", condition="interface", subject="participant", reference="depth",
-                    covariance=covariance,
-                )["p"]  # fmt: skip
-            except ValueError:
-                p = math.nan
-            tally.test("success GEE", p, 0.05)
-    verdicts = {}
-    for covariance, tally in tallies.items():
+        try:
+            p = outcomes.success_gee(
+                trials, success="success", condition="interface", subject="participant", reference="depth",
+                covariance="robust",
+            )["p"]  # fmt: skip
+        except ValueError:
+            p = math.nan
+        gee.test("success", p, 0.05)
+        wins, counts, _ = outcomes.success_tables(
+            trials, success="success", condition="interface", subject="participant", reference="depth"
+        )
+        permutation.test("success", outcomes.success_permutation_test(wins, counts, rng, permutations=499)["p"], 0.05)
+
+    def verdict(tally):
         table = results_table(tally, None, 0.05)
-        verdicts[covariance] = table[table["kind"] == "type I"].set_index("name").loc["success GEE"]
-    assert verdicts["robust"]["rate"] > 0.09 and not verdicts["robust"]["passed"]
-    assert verdicts["bias_reduced"]["rate"] <= verdicts["robust"]["rate"] / 2
+        return table[table["kind"] == "type I"].set_index("name").loc["success"]
+
+    plain, permuted = verdict(gee), verdict(permutation)
+    assert plain["rate"] > 0.09 and not plain["passed"]
+    assert permuted["rate"] <= 0.065
 
 
 def test_armcli_calibrate_writes_its_table_and_refuses_bad_input(tmp_path, capsys):

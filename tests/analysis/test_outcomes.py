@@ -258,12 +258,12 @@ def test_bias_reduced_gee_errors_against_statsmodels():
     se = np.sqrt(np.diag(cov))
     terms = ours["terms"]
     assert np.log(terms["odds_ratio"]).to_numpy() == pytest.approx(theirs.params[1:], rel=1e-7)
-    assert ours["df_resid"] == 12 - 3
-    assert terms["p"].to_numpy() == pytest.approx(2 * sps.t.sf(np.abs(theirs.params[1:] / se), 9), rel=1e-6)
-    upper = np.exp(theirs.params[1:] + sps.t.ppf(0.975, 9) * se)
+    assert ours["df_resid"] == 12 - 2  # participants less the odds ratios
+    assert terms["p"].to_numpy() == pytest.approx(2 * sps.t.sf(np.abs(theirs.params[1:] / se), 10), rel=1e-6)
+    upper = np.exp(theirs.params[1:] + sps.t.ppf(0.975, 10) * se)
     assert terms["ci_high"].to_numpy() == pytest.approx(upper, rel=1e-6)
     chi2 = theirs.params[1:] @ np.linalg.solve(cov, theirs.params[1:])
-    assert ours["p"] == pytest.approx(sps.f.sf(chi2 / 2, 2, 9), rel=1e-6)
+    assert ours["p"] == pytest.approx(sps.f.sf(chi2 / 2, 2, 10), rel=1e-6)
     assert (terms["ci_high"] > plain["terms"]["ci_high"]).all()
 
 

@@ -107,19 +107,18 @@ def simulate_trials(design: Design, model: TimeModel, effect: Effect, rng: np.ra
     width = max(2, len(str(people)))
     k, tasks, n = len(design.orders[0]), len(design.tasks), design.trials
     shape = (people, k, tasks)
+    # each participant's interfaces in their order: the interface's and the position's ratios together
+    ratios = np.array(
+        [
+            [effect.interface.get(name, 1.0) * effect.position.get(pos, 1.0) for pos, name in enumerate(order, 1)]
+            for order in design.orders
+        ]  # fmt: skip
+    )
+    task_ratios = np.array([effect.task.get(t, 1.0) for t in design.tasks])
     level = (
         model.mu + rng.normal(0.0, model.sd_person, size=(people, 1, 1)) + rng.normal(0.0, model.sd_cell, size=shape)
     )
-    level = (
-        level
-        + np.log(
-            [
-                [effect.interface.get(name, 1.0) * effect.position.get(pos, 1.0) for pos, name in enumerate(order, 1)]
-                for order in design.orders
-            ]  # fmt: skip
-        )[:, :, None]
-    )
-    level = level + np.log([effect.task.get(t, 1.0) for t in design.tasks])[None, None, :]
+    level = level + np.log(ratios)[:, :, None] + np.log(task_ratios)[None, None, :]
     log_time = level[..., None] + rng.normal(0.0, model.sd_trial, size=(*shape, n))
     seconds = np.exp(log_time)
     success = seconds <= design.time_limit_s

@@ -65,3 +65,29 @@ def offline_page(path, viewport=(1280, 900), webgl: bool = False):
             yield page, errors, requests
         finally:
             browser.close()
+
+
+def study_for_people(tmp_path, trials: int) -> Path:
+    """A new study for people: the three interfaces, task 1, ``trials`` trials, six participants."""
+    folder = tmp_path / "lab"
+    from armcli.study.template import init_study
+
+    init_study(
+        folder, interfaces=["keyboard", "joystick", "depth"], tasks=[1], trials=trials, participants=6, simulated=False
+    )
+    return folder
+
+
+def rehearsal(tmp_path, interface, task, trials, seed):
+    """What a person's session looks like without one: a scripted participant's recording."""
+    from armcli.formats.population import load_population
+    from armcli.formats.recording import session_header, write_recording
+    from armcli.formats.toml_files import load_arm, load_world
+    from armcli.sim.session import SessionConfig, run_session
+    from armcli.sim.tasks import TaskRules
+
+    config = SessionConfig(interface, TaskRules(task, trials, 60.0), "P01", seed)
+    result = run_session(load_arm(), load_world(), config, population=load_population())
+    path = tmp_path / f"{interface}-{task}.jsonl"
+    write_recording(path, session_header(result), result.events, result.camera)
+    return path

@@ -189,7 +189,10 @@ def run_calibration(
         "targets": f"type I {100 * TYPE_I_TARGET[0]:.1f}-{100 * TYPE_I_TARGET[1]:.1f}% at 5%; coverage "
         f"{100 * COVERAGE_TARGET[0]:.0f}-{100 * COVERAGE_TARGET[1]:.0f}% for 95%",
     }
-    target = _write(folder / "calibration", table, assumptions)
+    from armcli.study.lock import study_lock
+
+    with study_lock(folder, "calibrate", wait_s=30.0):
+        target = _write(folder / "calibration", table, assumptions)
     return Calibration(table, assumptions, target)
 
 

@@ -255,36 +255,39 @@ def run_power(
         raise ArmcliError(f"--alpha must be between 0 and 1, got {alpha}")
     if mode not in MODES:
         raise ArmcliError(f"--mode {mode!r}: choose one of {', '.join(MODES)}")
-    primary = spec.primary if spec.primary in ("rm_anova", "friedman") else "rm_anova"
-    make = pool_cohorts if mode == "pool" else fresh_cohorts
-    result, how = make(
-        spec,
-        folder,
-        sizes=sizes,
-        replicates=replicates,
-        alpha=alpha,
-        seed=seed,
-        primary=primary,
-        workers=workers,
-        engine=engine,
-        scheduler=scheduler,
-        say=say,
-        progress=progress,
-    )
-    smallest = smallest_sizes(result)
-    assumptions = {
-        "study": str(folder),
-        **{k: v for k, v in how.items() if k != "cohorts"},
-        "population": str(spec.population_path or "the shipped population table (armcli/data/population.toml)"),
-        "primary": primary + (" (the LMM's power is estimated with the RM-ANOVA)" if spec.primary == "lmm" else ""),
-        "alpha": alpha,
-        "replicates": replicates,
-        "seed": seed,
-        "engine": engine,
-        "cohorts": how["cohorts"],
-    }
-    target = _write_results(folder / "power" / "results", result, smallest, assumptions, sizes)
-    return result, smallest, target
+    from armcli.study.lock import study_lock
+
+    with study_lock(folder, "power"):  # the pool and the results are written into the study
+        primary = spec.primary if spec.primary in ("rm_anova", "friedman") else "rm_anova"
+        make = pool_cohorts if mode == "pool" else fresh_cohorts
+        result, how = make(
+            spec,
+            folder,
+            sizes=sizes,
+            replicates=replicates,
+            alpha=alpha,
+            seed=seed,
+            primary=primary,
+            workers=workers,
+            engine=engine,
+            scheduler=scheduler,
+            say=say,
+            progress=progress,
+        )
+        smallest = smallest_sizes(result)
+        assumptions = {
+            "study": str(folder),
+            **{k: v for k, v in how.items() if k != "cohorts"},
+            "population": str(spec.population_path or "the shipped population table (armcli/data/population.toml)"),
+            "primary": primary + (" (the LMM's power is estimated with the RM-ANOVA)" if spec.primary == "lmm" else ""),
+            "alpha": alpha,
+            "replicates": replicates,
+            "seed": seed,
+            "engine": engine,
+            "cohorts": how["cohorts"],
+        }
+        target = _write_results(folder / "power" / "results", result, smallest, assumptions, sizes)
+        return result, smallest, target
 
 
 def _write_results(target: Path, result, smallest, assumptions: dict, sizes: list[int]) -> Path:

@@ -8,6 +8,10 @@ from collections.abc import Callable
 
 from armcli.analysis.questionnaires import TLX_PAIRS, raw_tlx, sus_adjective, sus_score, tlx_weights
 from armcli.formats.questionnaires import DEMOGRAPHIC_ANSWERS, TLX_SUBSCALES, answers_path, read_answers, save_answers
+from armcli.study.lock import study_lock
+
+#: How long a short write (questionnaire answers, a session's filing) waits for another command's, s.
+LOCK_WAIT_S = 30.0
 
 TLX_QUESTIONS = {
     "mental": "Mental demand: how mentally demanding was the task?",
@@ -134,7 +138,13 @@ def run_questionnaire(study, participant: str, interface: str, settings: dict, p
 
 
 def save_all(study, participant: str, interface: str, answers: dict) -> str:
-    """Store checked answers (question key -> value) as today's questionnaire files; a one-line summary."""
+    """Store checked answers (question key -> value) as today's questionnaire files, holding the study's
+    lock; a one-line summary."""
+    with study_lock(study, f"study questionnaire {participant}", wait_s=LOCK_WAIT_S):
+        return _save_all(study, participant, interface, answers)
+
+
+def _save_all(study, participant: str, interface: str, answers: dict) -> str:
     whose = {"participant": participant, "interface": interface}
     ratings = {k[1]: v for k, v in answers.items() if k[0] == "tlx"}
     items_sus = [answers[("sus", n)] for n in range(1, 11)] if ("sus", 1) in answers else []
@@ -189,11 +199,11 @@ def import_answers(study, source, kind: str) -> tuple[int, int]:
     if strangers:
         raise ArmcliError(f"{source}: {strangers[0]!r} is not a participant of {study}")
     owner = KINDS[kind][2]
-    forms: dict = {}
-    for row in rows:
-        forms.setdefault(tuple(row[c] for c in owner), []).append(row)
-    for form in forms.values():
-        save_answers(study, kind, form)
+    forms = {tuple(row[c] for c in owner) for row in rows}
+    # One write for every form (each one's answers replace its owner's): all of the file or none of it, in
+    # the time of one rewrite (a rewrite and fsync per form took 73 s for 600 forms).
+    with study_lock(study, "study import-questionnaires", wait_s=LOCK_WAIT_S):
+        save_answers(study, kind, rows)
     return len(rows), len(forms)
 
 

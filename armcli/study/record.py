@@ -9,8 +9,11 @@ segment (who made which trials, with which device, when), so it replays alone to
 from __future__ import annotations
 
 import dataclasses
+import os
+import tempfile
 from collections.abc import Callable
 from dataclasses import dataclass
+from datetime import UTC
 from pathlib import Path
 from typing import Any
 
@@ -159,19 +162,75 @@ def record_participant(
     earlier, rows = _earlier(spec, target, condition) if resume and state == PARTIAL else (None, [])
     abandoned = _abandoned(target) if redo and state == PARTIAL else _kept(target) if earlier else ()
     first_trial = len(rows) + 1
+    _check_writable(target.parent)  # before anyone starts: a session that cannot be filed is not run
+    before = _fingerprint(target)
     run, lost, interrupted, audio = _run_condition(spec, participant, condition, source, first_trial, live, say)
     if run is None:  # stopped in the practice block: there is nothing to file
         what = f"{participant}, {condition.interface} task {condition.task}"
         return f"{what}: stopped during the practice block; nothing filed", interrupted
     whole = continue_run(earlier, run)
     partial = lost or interrupted or len(whole.trials) < spec.trials
-    _file(target, whole, condition, partial, keep_beside=earlier is not None, abandoned=abandoned, audio=audio)
+    from armcli.study.lock import study_lock
+
+    with study_lock(spec.folder, f"study record {participant}", wait_s=60.0):
+        if _fingerprint(target) != before:  # another command filed this session while this one ran
+            kept = _unfiled_folder(spec.folder, participant, condition)
+            _file(kept, whole, condition, partial, keep_beside=False, audio=audio)
+            raise ArmcliError(
+                f"{target}: another armcli command filed this session while this one ran; this session is kept "
+                f"whole in {kept} (not in the study: compare the two and move one in by hand)"
+            )
+        try:
+            _file(target, whole, condition, partial, keep_beside=earlier is not None, abandoned=abandoned, audio=audio)
+        except OSError as exc:  # the disk filled or went read-only during the session: keep it elsewhere
+            kept = _unfiled_folder(Path(tempfile.gettempdir()) / "armcli", participant, condition)
+            _file(kept, whole, condition, partial, keep_beside=False, audio=audio)
+            raise ArmcliError(
+                f"{target}: cannot be written ({exc.strerror or exc}); the session is kept whole in {kept}"
+            ) from None
     done = sum(r.success for r in run.trials)
     asked_about = _questionnaires(spec, participant, condition, ask) if ask is not None and not partial else ""
     status = "partial: " if partial else ""
     trials = f"{len(run.trials)} trial(s), {done} succeeded" + (f" (from trial {first_trial})" if rows else "")
     filed = f"{participant}, {condition.interface} task {condition.task}: {status}{trials}; filed in {target}"
     return filed + (f"; questionnaires: {asked_about}" if asked_about else ""), interrupted
+
+
+def _check_writable(folder: Path) -> None:
+    """Refuse to start a session whose folder cannot be written (a read-only or full disk), naming it; the
+    probe goes in the nearest folder that exists (nothing is created for a session that is then refused)."""
+    while not folder.exists() and folder.parent != folder:
+        folder = folder.parent
+    try:
+        with tempfile.NamedTemporaryFile(dir=folder, prefix=".armcli-write-check.", suffix=".tmp") as probe:
+            probe.write(b"\0" * 65536)  # room for a session's first write, not only for a name
+            probe.flush()
+            os.fsync(probe.fileno())
+    except OSError as exc:
+        raise ArmcliError(f"{folder}: cannot be written ({exc.strerror or exc}); nothing was run") from None
+
+
+def _fingerprint(target: Path) -> bytes | None:
+    """What a session folder's session.json holds (None: no session there): what filing checks has not
+    changed since the session started."""
+    try:
+        return (target / "session.json").read_bytes()
+    except FileNotFoundError:
+        return None
+
+
+def _unfiled_folder(study: Path, participant: str, condition: Condition) -> Path:
+    """Where a session that cannot go into its folder is kept whole: ``<study>/unfiled/``, a name that says
+    whose it is and when, never one already used."""
+    from datetime import datetime
+
+    stamp = datetime.now(UTC).strftime("%Y%m%dT%H%M%SZ")
+    base = study / "unfiled" / f"{participant}-{condition.interface}-task{condition.task}-{stamp}"
+    folder, n = base, 1
+    while folder.exists():
+        n += 1
+        folder = base.with_name(f"{base.name}-{n}")
+    return folder
 
 
 def _questionnaires(spec, participant: str, condition: Condition, ask) -> str:

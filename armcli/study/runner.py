@@ -11,10 +11,8 @@ number of workers.
 from __future__ import annotations
 
 import dataclasses
-import fcntl
 import functools
 import multiprocessing
-import os
 import shutil
 import tempfile
 import uuid
@@ -23,7 +21,7 @@ from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 
-from armcli.errors import ArmcliError, StudyError
+from armcli.errors import ArmcliError
 from armcli.formats.atomic import atomic_folder
 from armcli.formats.session_meta import SESSION_META
 from armcli.formats.toml_files import load_arm, load_interface_settings, load_world
@@ -31,7 +29,7 @@ from armcli.formats.trials import session_damage, trials_csv_text, write_session
 from armcli.sim.participants import ParticipantParams
 from armcli.study.build import SessionPlan, build_session, plan_replay, run_plan
 from armcli.study.processes import worker_start
-from armcli.study.spec import LOCK_FILE, SESSION_DIR, StudySpec, participant_params, session_folder, session_seed
+from armcli.study.spec import SESSION_DIR, StudySpec, participant_params, session_folder, session_seed
 
 
 @dataclass(frozen=True)
@@ -197,26 +195,12 @@ def clean_staging(spec: StudySpec) -> int:
 
 @contextmanager
 def study_lock(spec: StudySpec) -> Iterator[None]:
-    """Hold the study's lock (``.armcli-lock`` in its folder) for a run; a second run on the same study
-    does not wait but says who holds it (flock: released by the system when the holder dies)."""
-    path = spec.folder / LOCK_FILE
-    handle = open(path, "a+")  # held for the whole run
-    try:
-        try:
-            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError:
-            handle.seek(0)
-            holder = handle.read().strip() or "another process"
-            raise StudyError(
-                f"{spec.folder}: another armcli run holds the study ({holder}); wait for it to finish"
-            ) from None
-        handle.seek(0)
-        handle.truncate()
-        handle.write(f"pid {os.getpid()}\n")
-        handle.flush()
+    """Hold the study's lock for a run (see :func:`armcli.study.lock.study_lock`): a second run on the
+    same study does not wait but says who holds it."""
+    from armcli.study.lock import study_lock as lock
+
+    with lock(spec.folder, "study run"):
         yield
-    finally:
-        handle.close()
 
 
 #: Where sessions run: ``local`` (processes on this machine) or ``dask`` (a Dask cluster; the dask extra).

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -344,8 +345,12 @@ def export_study(folder: str | Path, fmt: str = "csv", out: str | Path | None = 
 
     scores, _ = study_questionnaires(folder)
     demographics = read_answers(answers_path(folder, "demographics"), "demographics")
-    codebook = export_trials(
-        data.trials, target, fmt, lines, interfaces=list(spec.interfaces), scores=scores, demographics=demographics
-    )
+    from armcli.study.lock import study_lock
+
+    inside = target.resolve().is_relative_to(folder.resolve())
+    with study_lock(folder, "study export", wait_s=30.0) if inside else contextlib.nullcontext():
+        codebook = export_trials(
+            data.trials, target, fmt, lines, interfaces=list(spec.interfaces), scores=scores, demographics=demographics
+        )
     rows = len(data.trials) if fmt in ("csv", "parquet") else data.trials["participant"].nunique()
     return Export(target, codebook, rows, data, spec)

@@ -75,7 +75,7 @@ def test_the_cli_says_which_sessions_it_repairs(study):
 def test_a_second_run_on_a_held_study_is_refused(study):
     spec = load_study(study)
     with study_lock(spec):
-        with pytest.raises(StudyError, match=r"another armcli run holds the study \(pid \d+\)"):
+        with pytest.raises(StudyError, match=r"held by pid \d+ \(armcli study run\)"):
             run_study(spec, force=True)
     run_study(spec, force=True)  # released
 
@@ -95,7 +95,7 @@ def test_concurrent_runs_never_break_the_study(tmp_path):
     ]
     outcomes = [(r.wait(), r.stderr.read()) for r in runs]
     for code, err in outcomes:
-        assert code == 0 or (code == 2 and "another armcli run holds the study" in err), err
+        assert code == 0 or (code == 2 and "held by pid" in err), err
         assert "Traceback" not in err
     spec = load_study(folder)
     assert all(

@@ -7,6 +7,8 @@ import json
 from pathlib import Path
 
 import pytest
+from helpers import rehearsal
+from helpers import study_for_people as lab
 
 from armcli.cli.app import invoke
 from armcli.formats.population import load_population
@@ -17,25 +19,6 @@ from armcli.sim.session import SessionConfig, run_session
 from armcli.sim.tasks import TaskRules
 from armcli.study import load_study
 from armcli.study.progress import next_condition
-from armcli.study.template import init_study
-
-
-def lab(tmp_path, trials: int) -> Path:
-    """A new study for people: the three interfaces, task 1, ``trials`` trials, six participants."""
-    folder = tmp_path / "lab"
-    init_study(
-        folder, interfaces=["keyboard", "joystick", "depth"], tasks=[1], trials=trials, participants=6, simulated=False
-    )
-    return folder
-
-
-def rehearsal(tmp_path, interface, task, trials, seed):
-    """What a person's session looks like without one: a scripted participant's recording."""
-    config = SessionConfig(interface, TaskRules(task, trials, 60.0), "P01", seed)
-    result = run_session(load_arm(), load_world(), config, population=load_population())
-    path = tmp_path / f"{interface}-{task}.jsonl"
-    write_recording(path, session_header(result), result.events, result.camera)
-    return path
 
 
 def test_record_files_the_next_condition_and_moves_on(tmp_path, capsys):

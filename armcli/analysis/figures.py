@@ -104,7 +104,9 @@ def figure_data(a: Analysis, names: tuple[str, ...] = FIGURE_NAMES) -> dict[str,
     }
     present = {
         "learning": a.curve is not None and a.fits is not None,
-        "questionnaires": bool(a.questionnaires),
+        # a score to draw: only incomplete forms give none (a figure of no panels would not draw)
+        "questionnaires": bool(a.questionnaires)
+        and any(a.questionnaires["scores"][m].notna().any() for m in ("tlx_raw", "sus")),
     }
     return {name: builders[name]() for name in FIGURE_NAMES if name in names and present.get(name, True)}
 

@@ -174,7 +174,8 @@ def analyse_questionnaires(
                     "adjective": "",
                 }
             )
-    return {"summary": pd.DataFrame(rows), "tests": tests}
+    columns = ["measure", condition, "n", "median", "q1", "q3", "adjective"]  # the same when no form is complete
+    return {"summary": pd.DataFrame(rows, columns=columns), "tests": tests}
 
 
 def repeated_measures_correlation(frame: pd.DataFrame, x: str, y: str, subject: str = "participant") -> dict:

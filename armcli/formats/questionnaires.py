@@ -14,6 +14,7 @@ from __future__ import annotations
 import csv
 import io
 import os
+import re
 from pathlib import Path
 
 from armcli.errors import FormatError
@@ -55,7 +56,7 @@ def read_answers(path: str | os.PathLike, kind: str) -> list[dict]:
         return []
     columns = KINDS[kind][1]
     try:
-        text = path.read_text(encoding="utf-8")
+        text = path.read_text(encoding="utf-8-sig")  # Excel's "CSV UTF-8" starts with a byte-order mark
     except (OSError, UnicodeDecodeError) as exc:
         raise FormatError(f"{path}: cannot read ({exc})") from None
     reader = csv.DictReader(io.StringIO(text))
@@ -97,10 +98,14 @@ def _checked(raw: dict, kind: str, where: str) -> dict:
     return row
 
 
+_WHOLE = re.compile(r"-?[0-9]+", re.ASCII)
+
+
 def _whole_text(fields: Fields, name: str, low: int, high: int, step: int = 1) -> int:
     """A whole number written as text, from ``low`` to ``high`` in steps of ``step``."""
     text = fields.data[name]
-    value = int(text) if text.lstrip("-").isdigit() and len(text) < 10 else None
+    # ASCII digits only: int() would take "٣", "0_3" and "+3" as 3, which no form's mark says
+    value = int(text) if _WHOLE.fullmatch(text) and len(text) < 10 else None
     if value is None or not low <= value <= high or value % step:
         steps = f" in steps of {step}" if step > 1 else ""
         raise fields.fail(name, f"must be a whole number from {low} to {high}{steps}, got {text[:40]!r}")

@@ -41,6 +41,8 @@ def pool_key(spec, size: int) -> str:
     return digest.hexdigest()
 
 
+#: The largest cohort power simulates (its pool is 4x as many participants, each with every session).
+MAX_COHORT = 10_000
 #: How cohorts are made: ``pool`` (drawn from one simulated pool) or ``fresh`` (new participants each time).
 MODES = ("pool", "fresh")
 
@@ -121,6 +123,12 @@ def pool_cohorts(
 
     cells, success = cohort_tables(prepare_table(data.trials, Columns(), str(pool_folder)))
     cells, success, complete = _complete(cells, success, len(spec.interfaces) * len(spec.tasks))
+    if len(complete) < 2:
+        raise ArmcliError(
+            f"{folder}: {len(complete)} of the pool's {size} simulated participants succeeded at least once in "
+            f"every interface and task (time limit {spec.time_limit_s:g} s), so no cohort can be analysed; check "
+            "the time limit and the population"
+        )
     orders = pool.orders()
     groups = {p: " > ".join(orders[p]) for p in complete}
     start = time.perf_counter()
@@ -249,8 +257,12 @@ def run_power(
         raise ArmcliError("--participants: give at least one cohort size")
     if bad:
         raise ArmcliError(f"--participants {bad[0]}: cohorts must be multiples of the {cycle} counterbalancing orders")
+    if sizes[-1] > MAX_COHORT:
+        raise ArmcliError(f"--participants {sizes[-1]}: a cohort is at most {MAX_COHORT:,} participants")
     if not 10 <= replicates <= 100_000:
         raise ArmcliError(f"--replicates must be from 10 to 100000, got {replicates}")
+    if seed < 0:
+        raise ArmcliError(f"--seed must be 0 or more, got {seed}")
     if not 0 < alpha < 1:
         raise ArmcliError(f"--alpha must be between 0 and 1, got {alpha}")
     if mode not in MODES:

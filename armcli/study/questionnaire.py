@@ -7,6 +7,7 @@ from __future__ import annotations
 from collections.abc import Callable
 
 from armcli.analysis.questionnaires import TLX_PAIRS, raw_tlx, sus_adjective, sus_score, tlx_weights
+from armcli.errors import ArmcliError
 from armcli.formats.questionnaires import DEMOGRAPHIC_ANSWERS, TLX_SUBSCALES, answers_path, read_answers, save_answers
 from armcli.study.lock import study_lock
 
@@ -184,7 +185,6 @@ def import_answers(study, source, kind: str) -> tuple[int, int]:
     interface's) answers replace any already stored. Returns (answers, forms) imported."""
     from pathlib import Path
 
-    from armcli.errors import ArmcliError
     from armcli.formats.questionnaires import KINDS
     from armcli.study import load_study
 
@@ -200,11 +200,26 @@ def import_answers(study, source, kind: str) -> tuple[int, int]:
         raise ArmcliError(f"{source}: {strangers[0]!r} is not a participant of {study}")
     owner = KINDS[kind][2]
     forms = {tuple(row[c] for c in owner) for row in rows}
+    if kind == "tlx_weights":
+        _check_weights(source, rows)
     # One write for every form (each one's answers replace its owner's): all of the file or none of it, in
     # the time of one rewrite (a rewrite and fsync per form took 73 s for 600 forms).
     with study_lock(study, "study import-questionnaires", wait_s=LOCK_WAIT_S):
         save_answers(study, kind, rows)
     return len(rows), len(forms)
+
+
+def _check_weights(source, rows: list[dict]) -> None:
+    """Each form's TLX weights: the six subscales, 15 choices in all (the pairwise comparisons)."""
+    forms: dict[tuple, dict] = {}
+    for row in rows:
+        forms.setdefault((row["participant"], row["interface"]), {})[row["subscale"]] = row["weight"]
+    for (participant, interface), weights in forms.items():
+        if set(weights) != set(TLX_SUBSCALES) or sum(weights.values()) != len(TLX_PAIRS):
+            raise ArmcliError(
+                f"{source}: {participant}, {interface}: TLX weights must give each of the six subscales a count, "
+                f"{len(TLX_PAIRS)} in all; got {sum(weights.values())} over {len(weights)} subscale(s)"
+            )
 
 
 def study_questionnaires(study):

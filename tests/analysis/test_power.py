@@ -288,3 +288,24 @@ def test_the_power_figure_has_a_panel_per_family_and_ticks_only_at_the_sizes_run
             assert len(markers) == len(set(markers)) >= 2
     finally:
         plt.close(fig)
+
+
+def test_power_refuses_what_it_cannot_run(tmp_path, capsys):
+    """A time limit no trial can meet (it raised ZeroDivisionError), a cohort past the limit (MemoryError)
+    and a negative seed (a traceback): each a one-line error, exit 2."""
+    from armcli.study.template import init_study
+
+    study = tmp_path / "s"
+    init_study(study, interfaces=["keyboard", "depth"], tasks=[1], trials=2, participants=2, simulated=True)
+    toml = (study / "study.toml").read_text()
+    (study / "study.toml").write_text(
+        "\n".join("time_limit_s = 0.5" if line.startswith("time_limit_s") else line for line in toml.splitlines())
+    )
+    assert invoke(["power", str(study), "--participants", "2", "--replicates", "10", "-w", "1"]) == 2
+    err = capsys.readouterr().err
+    assert "0 of the pool's 8 simulated participants succeeded at least once in every interface" in err
+    assert "Traceback" not in err
+    assert invoke(["power", str(study), "--participants", "2,99999998"]) == 2
+    assert "a cohort is at most 10,000 participants" in capsys.readouterr().err
+    assert invoke(["power", str(study), "--participants", "2", "--seed", "-1"]) == 2
+    assert "--seed must be 0 or more, got -1" in capsys.readouterr().err

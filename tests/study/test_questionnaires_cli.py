@@ -114,3 +114,51 @@ def test_the_report_summarises_and_tests_the_questionnaires(tmp_path):
     for interface in scores:
         own = ratings[(ratings["interface"] == interface) & (ratings["subscale"] == "mental")]["rating"]
         assert mental.loc[interface, "median"] == pytest.approx(own.median())
+
+
+def test_imported_forms_take_a_byte_order_mark_and_only_plain_whole_numbers(lab, tmp_path, capsys):
+    """Excel's "CSV UTF-8" (a byte-order mark first) imports; "٣", "0_3" and "+3" are not 3 (int() took
+    them) and TLX weights that do not add up to the 15 comparisons are refused, naming the file."""
+    rows = "".join(f"P01,depth,{item},3\n" for item in range(1, 11))
+    good = tmp_path / "sus.csv"
+    good.write_bytes(b"\xef\xbb\xbf" + f"participant,interface,item,rating\n{rows}".encode())
+    assert invoke(["study", "import-questionnaires", str(lab), str(good), "--kind", "sus"]) == 0
+    assert len(read_answers(answers_path(lab, "sus"), "sus")) == 10
+    for odd in ("٣", "0_3", "+3"):
+        bad = tmp_path / "odd.csv"
+        bad.write_text("participant,interface,item,rating\n" + rows.replace("P01,depth,1,3", f"P01,depth,1,{odd}"))
+        assert invoke(["study", "import-questionnaires", str(lab), str(bad), "--kind", "sus"]) == 2
+        err = capsys.readouterr().err
+        assert f"{bad}: line 2: field 'rating': must be a whole number from 1 to 5" in err, odd
+    weights = tmp_path / "weights.csv"
+    doubled = {"mental": 5, "physical": 5, "temporal": 5, "performance": 5, "effort": 5, "frustration": 5}
+    weights.write_text(
+        "participant,interface,subscale,weight\n" + "".join(f"P01,depth,{s},{w}\n" for s, w in doubled.items())
+    )
+    assert invoke(["study", "import-questionnaires", str(lab), str(weights), "--kind", "tlx_weights"]) == 2
+    assert "P01, depth: TLX weights must give each of the six subscales a count, 15 in all; got 30" in (
+        capsys.readouterr().err
+    )
+
+
+@pytest.mark.parametrize("kind", ["tlx", "tlx_weights", "sus"])
+def test_a_report_whose_forms_are_all_incomplete(kind, tmp_path, capsys):
+    """Only incomplete forms (no score can be computed): the report is written, without a questionnaire
+    figure (it raised ValueError drawing one of no panels, or KeyError summarising none)."""
+    import shutil
+
+    from helpers import ROOT
+
+    from armcli.formats.questionnaires import save_answers
+
+    study = tmp_path / "pilot"
+    shutil.copytree(ROOT / "studies" / "pilot", study, ignore=shutil.ignore_patterns("report", "power", "calibration"))
+    column, value = {"tlx": ("subscale", 50), "tlx_weights": ("subscale", 3), "sus": ("item", 3)}[kind]
+    keys = ["mental", "physical"] if column == "subscale" else [1, 2, 3]
+    measure = {"tlx": "rating", "tlx_weights": "weight", "sus": "rating"}[kind]
+    save_answers(
+        study, kind, [{"participant": "P01", "interface": "keyboard", column: k, measure: value} for k in keys]
+    )
+    assert invoke(["report", str(study), "--out", str(tmp_path / "r")]) == 0
+    assert "Traceback" not in capsys.readouterr().err
+    assert not (tmp_path / "r" / "questionnaires.png").exists()

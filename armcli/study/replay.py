@@ -12,6 +12,7 @@ Examples
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 from armcli.errors import ArmcliError
@@ -59,6 +60,15 @@ def write_replay_outputs(
 
     if html is None and png is None and animation is None:
         raise ArmcliError("name what to write: --html, --png, --gif or --mp4")
+    from armcli.formats.outputs import check_output
+
+    session = recording.parent if (recording.parent / "session.json").exists() else None
+    inputs = [recording, *([session] if session else []), *([settings] if settings else [])]
+    for option, out in (("--html", html), ("--png", png), ("--gif/--mp4", animation)):
+        if out is not None:
+            check_output(option, out, inputs)
+    if not math.isfinite(at_s) or at_s < 0:
+        raise ArmcliError(f"--at must be a time of 0 s or more, got {at_s}")
     data, title = replayed_frames(recording, fps, settings)
     if trial is not None and trial not in {t["trial"] for t in data["trials"]}:
         raise ArmcliError(

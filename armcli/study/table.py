@@ -339,6 +339,10 @@ def export_study(folder: str | Path, fmt: str = "csv", out: str | Path | None = 
         raise ArmcliError(f"unknown export format {fmt!r}; choose {', '.join(EXPORT_FORMATS)}")
     data = load_study_trials(spec)
     target = Path(out) if out is not None else folder / DEFAULT_EXPORT_NAMES[fmt]
+    from armcli.formats.outputs import check_output
+
+    check_output("--out", target, study=folder)
+    check_output("--out", target.with_name(target.name + ".codebook.md"), study=folder)
     lines = export_lines(provenance(folder, data.sources, spec.seed), folder, spec.seed)
     from armcli.formats.questionnaires import answers_path, read_answers
     from armcli.study.questionnaire import study_questionnaires

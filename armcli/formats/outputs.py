@@ -1,0 +1,42 @@
+"""Where a command may write: never over its own inputs, a study's own files or a special file."""
+
+from __future__ import annotations
+
+import os
+import stat
+from collections.abc import Sequence
+from pathlib import Path
+
+from armcli.errors import ArmcliError
+
+#: A study folder's own files and folders, which no output may replace or go into.
+STUDY_OWN = ("study.toml", "sessions", "questionnaires", "unfiled", ".armcli-lock")
+
+
+def check_output(option: str, path: Path, inputs: Sequence[Path] = (), study: Path | None = None) -> None:
+    """Refuse an output path that would destroy what the command reads or a study holds: an empty name, a
+    folder, a device, FIFO or socket, one of ``inputs`` (or inside an input folder such as a session), or a
+    study's own file or folder (``study``: its folder). Raises ArmcliError naming ``option`` and the path."""
+    if not str(path).strip():
+        raise ArmcliError(f"{option}: give a file name")
+    try:
+        mode = os.stat(path).st_mode
+    except FileNotFoundError:
+        mode = None
+    except OSError as exc:
+        raise ArmcliError(f"{option} {path}: cannot be written ({exc.strerror or exc})") from None
+    if mode is not None and stat.S_ISDIR(mode):
+        raise ArmcliError(f"{option} {path}: is a folder; give a file name")
+    if mode is not None and not stat.S_ISREG(mode):
+        raise ArmcliError(f"{option} {path}: is not a regular file (a device, FIFO or socket); give a file name")
+    where = path.resolve()
+    for source in inputs:
+        source = Path(source).resolve()
+        if where == source or (source.is_dir() and where.is_relative_to(source)):
+            raise ArmcliError(f"{option} {path}: is this command's input ({source}); write it elsewhere")
+    if study is not None:
+        root = Path(study).resolve()
+        for name in STUDY_OWN:
+            own = root / name
+            if where == own or where.is_relative_to(own):
+                raise ArmcliError(f"{option} {path}: is the study's own {name}; write it elsewhere")

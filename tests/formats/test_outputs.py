@@ -1,0 +1,55 @@
+"""Outputs never overwrite inputs or special files (issue 39): each refusal is one line naming the option and
+the path, and the input is still whole afterwards."""
+
+from __future__ import annotations
+
+import shutil
+
+import pytest
+from helpers import ROOT
+
+from armcli.cli.app import invoke
+
+
+@pytest.fixture
+def study(tmp_path):
+    copy = tmp_path / "pilot"
+    shutil.copytree(ROOT / "studies" / "pilot", copy, ignore=shutil.ignore_patterns("report", "power", "calibration"))
+    return copy
+
+
+def test_replay_never_writes_over_its_recording_or_into_its_session(study, tmp_path, capsys):
+    session = study / "sessions" / "P01" / "keyboard-task1"
+    recording = session / "events.jsonl.gz"
+    before = recording.read_bytes()
+    loose = tmp_path / "rec.jsonl.gz"
+    shutil.copy(recording, loose)
+    cases = [
+        ([str(loose), "--html", str(loose)], f"--html {loose}: is this command's input"),
+        ([str(session), "--png", str(recording)], f"--png {recording}: is this command's input"),
+        ([str(session), "--html", str(session / "trials.csv")], "is this command's input"),
+        ([str(loose), "--html", "/dev/null"], "--html /dev/null: is not a regular file"),
+        ([str(loose), "--html", ""], "--html .: is a folder; give a file name"),  # typer reads "" as "."
+        ([str(loose), "--html", str(tmp_path)], f"--html {tmp_path}: is a folder"),
+    ]
+    for args, message in cases:
+        assert invoke(["replay", *args]) == 2, args
+        assert message in capsys.readouterr().err, args
+    assert recording.read_bytes() == before and loose.read_bytes() == before
+
+
+@pytest.mark.parametrize("at", ["nan", "inf", "-1"])
+def test_a_still_at_no_time_is_refused(study, tmp_path, capsys, at):
+    session = study / "sessions" / "P01" / "keyboard-task1"
+    assert invoke(["replay", str(session), "--png", str(tmp_path / "s.png"), "--at", at]) == 2
+    assert "--at must be a time of 0 s or more" in capsys.readouterr().err
+    assert not (tmp_path / "s.png").exists()
+
+
+def test_export_never_writes_over_the_studys_own_files(study, capsys):
+    toml = (study / "study.toml").read_bytes()
+    for target in (study / "study.toml", study / "sessions" / "P01" / "x.csv", study / "questionnaires" / "sus.csv"):
+        assert invoke(["study", "export", str(study), "--out", str(target)]) == 2
+        assert "is the study's own" in capsys.readouterr().err
+    assert (study / "study.toml").read_bytes() == toml
+    assert invoke(["study", "export", str(study), "--out", str(study / "export.csv")]) == 0  # beside them: fine

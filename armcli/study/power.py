@@ -78,6 +78,15 @@ def _complete(cells, success, cells_per_person: int):
     return cells[cells["participant"].isin(complete)], success[success["participant"].isin(complete)], complete
 
 
+def _pool_key(stamp: Path) -> str | None:
+    """The key a pool was simulated for (None: a damaged pool.json, which makes the pool be simulated again)."""
+    try:
+        key = json.loads(stamp.read_text(encoding="utf-8")).get("key")
+    except (OSError, UnicodeDecodeError, ValueError, AttributeError):
+        return None
+    return key if isinstance(key, str) else None
+
+
 def pool_cohorts(
     spec, folder: Path, *, sizes, replicates, alpha, seed, primary, workers, engine, scheduler, say, progress
 ):
@@ -94,7 +103,10 @@ def pool_cohorts(
     pool_folder = folder / "power" / "pool"
     key = pool_key(spec, size)
     stamp = pool_folder / "pool.json"
-    if stamp.exists() and json.loads(stamp.read_text(encoding="utf-8")).get("key") != key:
+    for inside in (folder / "power", pool_folder):
+        if inside.is_symlink():  # deleting through it would delete a folder outside the study
+            raise ArmcliError(f"{inside}: is a symbolic link; power keeps its pool inside the study, remove the link")
+    if stamp.exists() and _pool_key(stamp) != key:
         say(f"{pool_folder}: the study, population, arm or world changed: simulating the pool again")
         shutil.rmtree(pool_folder)
     pool_folder.mkdir(parents=True, exist_ok=True)
@@ -117,7 +129,10 @@ def pool_cohorts(
         progress=lambda done, total: progress("pool sessions", done, total),
     )
     say(f"pool: {size} simulated participants, {len(ran)} session(s) run now, the rest reused")
-    stamp.write_text(json.dumps({"key": key, "participants": size}) + "\n", encoding="utf-8")
+    from armcli.formats.atomic import atomic_write
+
+    with atomic_write(stamp) as handle:  # a half-written stamp would make the next run unable to read it
+        handle.write(json.dumps({"key": key, "participants": size}) + "\n")
     data = load_study_trials(pool)
     from armcli.analysis.analyse import Columns, prepare_table
 

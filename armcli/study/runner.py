@@ -181,15 +181,19 @@ def run_job(job: SessionJob) -> str:
 
 
 def clean_staging(spec: StudySpec) -> int:
-    """Remove what a killed run left half-written (temporary session folders); returns how many."""
+    """Remove what a killed run left half-written (temporary session folders); returns how many. Only what
+    is really inside the study: a participant's folder that is a symbolic link to elsewhere is left alone
+    (its hidden folders were deleted outside the study)."""
     root = spec.folder / SESSION_DIR
     removed = 0
-    if root.exists():
-        for path in root.glob("*/.*.tmp"):
-            shutil.rmtree(path, ignore_errors=True)
-            removed += 1
-        for path in root.glob("*/.*.old"):
-            shutil.rmtree(path, ignore_errors=True)
+    if root.exists() and not root.is_symlink():
+        for person in root.iterdir():
+            if person.is_symlink() or not person.is_dir():
+                continue
+            for path in [*person.glob(".*.tmp"), *person.glob(".*.old")]:
+                if path.is_dir() and not path.is_symlink():
+                    shutil.rmtree(path, ignore_errors=True)
+                    removed += path.name.endswith(".tmp")
     return removed
 
 

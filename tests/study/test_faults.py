@@ -183,3 +183,42 @@ def test_folders_get_the_permissions_of_the_umask(tmp_path):
         os.umask(old)
     assert done.returncode == 0, done.stderr
     assert (tmp_path / "r").stat().st_mode & 0o777 == 0o755
+
+
+def test_cleaning_never_follows_a_link_out_of_the_study(study, tmp_path):
+    """A participant's folder that links elsewhere: the hidden staging folders there are not the study's, and
+    stay (study run deleted them); the study's own are removed."""
+    from armcli.study import clean_staging
+
+    outside = tmp_path / "elsewhere"
+    (outside / ".keep.tmp").mkdir(parents=True)
+    (outside / ".keep.old").mkdir()
+    sessions = study / "sessions"
+    (outside / "joined").mkdir()
+    (sessions / "P99").symlink_to(outside, target_is_directory=True)  # a participant's folder kept elsewhere
+    (sessions / "P01" / ".half.tmp").mkdir()
+    assert clean_staging(load_study(study)) == 1
+    assert (outside / ".keep.tmp").exists() and (outside / ".keep.old").exists()
+    assert not (sessions / "P01" / ".half.tmp").exists()
+
+
+def test_power_never_deletes_through_a_link_and_survives_a_damaged_stamp(tmp_path, capsys):
+    from armcli.cli.app import invoke
+    from armcli.study.template import init_study
+
+    folder = tmp_path / "s"
+    init_study(folder, interfaces=["keyboard", "depth"], tasks=[1], trials=2, participants=2, simulated=True)
+    args = ["power", str(folder), "--participants", "2", "--replicates", "10", "-w", "1"]
+    outside = tmp_path / "precious"
+    (outside / "pool").mkdir(parents=True)
+    (outside / "pool" / "pool.json").write_text('{"key": "old"}')
+    (folder / "power").symlink_to(outside, target_is_directory=True)
+    assert invoke(args) == 2
+    assert f"{folder / 'power'}: is a symbolic link" in capsys.readouterr().err
+    assert (outside / "pool" / "pool.json").exists()
+    (folder / "power").unlink()
+    assert invoke(args) == 0
+    capsys.readouterr()
+    (folder / "power" / "pool" / "pool.json").write_text("{not json")  # damaged: simulated again, no traceback
+    assert invoke(args) == 0
+    assert "simulating the pool again" in capsys.readouterr().err

@@ -61,9 +61,12 @@ def spreadsheet_safe(value: object) -> object:
 
 def spreadsheet_frame(frame):
     """A copy of a pandas DataFrame whose text cells cannot run as spreadsheet formulas
-    (:func:`spreadsheet_safe` on every text or categorical column); numbers are left as they are."""
+    (:func:`spreadsheet_safe` on every column but the numbers and flags: text of any dtype, categories)."""
+    import pandas as pd
+
     out = frame.copy()
     for col in out.columns:
-        if out[col].dtype == object or str(out[col].dtype) == "category":
+        # object, category, and pandas 3's string dtypes ("str", "string"): every column that holds text
+        if not (pd.api.types.is_numeric_dtype(out[col]) or pd.api.types.is_bool_dtype(out[col])):
             out[col] = out[col].astype(object).map(spreadsheet_safe)
     return out

@@ -53,3 +53,27 @@ def test_export_never_writes_over_the_studys_own_files(study, capsys):
         assert "is the study's own" in capsys.readouterr().err
     assert (study / "study.toml").read_bytes() == toml
     assert invoke(["study", "export", str(study), "--out", str(study / "export.csv")]) == 0  # beside them: fine
+
+
+def test_report_tables_from_a_trials_csv_never_carry_a_formula(tmp_path):
+    """Interface names that a spreadsheet runs (=HYPERLINK(...), @b) reach the report's CSVs quoted, whatever
+    pandas' dtype for text (pandas 3 reads it as "str", which the guard skipped)."""
+    import pandas as pd
+
+    from armcli.formats.names import spreadsheet_frame
+
+    frame = pd.DataFrame({"name": pd.array(["=HYPERLINK(1)", "@b", "ok"], dtype="str"), "n": [1, 2, 3]})
+    safe = spreadsheet_frame(frame)
+    assert list(safe["name"]) == ["'=HYPERLINK(1)", "'@b", "ok"] and list(safe["n"]) == [1, 2, 3]
+    rows = [
+        {"participant": f"P{p}", "interface": name, "task": 1, "task_time_s": 2.0 + p + i}
+        for p in range(4)
+        for i, name in enumerate(['=HYPERLINK("x")', "@b"])
+    ]
+    csv = tmp_path / "t.csv"
+    pd.DataFrame(rows).to_csv(csv, index=False)
+    assert invoke(["report", str(csv), "--out", str(tmp_path / "r")]) == 0
+    for table in (tmp_path / "r").glob("*.csv"):
+        for line in table.read_text().splitlines():
+            for cell in line.split(","):
+                assert not cell.strip('"').startswith(("=", "@")), (table.name, line)

@@ -82,6 +82,10 @@ PRIMARY = {
 }
 
 
+#: The times a trials table may hold, s.
+MIN_TIME_S, MAX_TIME_S = 1e-6, 1e7
+
+
 def prepare_table(df: pd.DataFrame, cols: Columns, source: str) -> pd.DataFrame:
     """Check and normalise a trials table: the named columns exist, times are positive where successful,
     success is boolean. Raises ArmcliError naming ``source`` and the column."""
@@ -127,7 +131,7 @@ def prepare_table(df: pd.DataFrame, cols: Columns, source: str) -> pd.DataFrame:
             )
             if mapped.isna().any():
                 bad = values[mapped.isna()].iloc[0]
-                raise ArmcliError(f"{source}: column '{cols_success}' has a value {bad!r} that is not true/false")
+                raise ArmcliError(f"{source}: column '{cols_success}' has a value {_shown(bad)} that is not true/false")
             out[cols_success] = mapped.astype(bool)
     ok = out[cols_success].astype(bool)
     bad_time = ok & ~(out[cols.time] > 0) | ok & ~np.isfinite(out[cols.time].fillna(np.nan))
@@ -135,7 +139,17 @@ def prepare_table(df: pd.DataFrame, cols: Columns, source: str) -> pd.DataFrame:
         row = int(np.flatnonzero(bad_time.to_numpy())[0])
         raise ArmcliError(
             f"{source}: row {row + 2}: column '{cols.time}' must be a positive time for a "
-            f"successful trial, got {df[cols.time].iloc[row]!r}"
+            f"successful trial, got {_shown(df[cols.time].iloc[row])}"
+        )
+    given = out[cols.time].notna()
+    # A trial takes more than a microsecond and less than four months: 1e308 s and 1e-300 s are not times,
+    # and their logs and squares overflow the statistics.
+    beyond = given & ~out[cols.time].between(MIN_TIME_S, MAX_TIME_S)
+    if beyond.any():
+        row = int(np.flatnonzero(beyond.to_numpy())[0])
+        raise ArmcliError(
+            f"{source}: row {row + 2}: column '{cols.time}' must be a time from {MIN_TIME_S:g} to "
+            f"{MAX_TIME_S:g} s, got {_shown(df[cols.time].iloc[row])}"
         )
     if cols.trial:
         out[cols.trial] = _whole_numbers(out[cols.trial], cols.trial, source)
@@ -149,6 +163,12 @@ def prepare_table(df: pd.DataFrame, cols: Columns, source: str) -> pd.DataFrame:
                 f"({', '.join(key)}): each trial is one row"
             )
     return out
+
+
+def _shown(value: object) -> str:
+    """A cell as a message shows it: its Python value's repr, not numpy's (``1e+308``, not
+    ``np.float64(1e+308)``)."""
+    return repr(value.item() if isinstance(value, np.generic) else value)
 
 
 def _ids(column: pd.Series) -> pd.Categorical:
@@ -172,7 +192,7 @@ def _whole_numbers(column: pd.Series, name: str, source: str) -> pd.Series:
     if bad.any():
         row = int(np.flatnonzero(bad.to_numpy())[0])
         raise ArmcliError(
-            f"{source}: row {row + 2}: column '{name}' must be a whole number >= 1, got {column.iloc[row]!r}"
+            f"{source}: row {row + 2}: column '{name}' must be a whole number >= 1, got {_shown(column.iloc[row])}"
         )
     return numbers.astype(int)
 

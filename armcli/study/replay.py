@@ -27,7 +27,15 @@ def recording_of(source: Path, participant: str | None, interface: str | None, t
             raise ArmcliError(f"{source} is a study: name the session with --participant, --interface and --task")
         from armcli.study import load_study, session_folder
 
-        source = session_folder(load_study(source), participant, interface, task)
+        spec = load_study(source)
+        # names of the study's own, never a path: --participant ../.. read sessions outside the study
+        if participant not in spec.participants:
+            raise ArmcliError(f"--participant {participant[:80]!r}: not a participant of {source}")
+        if interface not in spec.interfaces:
+            raise ArmcliError(f"--interface {interface[:80]!r}: not an interface of {source}")
+        if task not in spec.tasks:
+            raise ArmcliError(f"--task {task}: not a task of {source}")
+        source = session_folder(spec, participant, interface, task)
         if not source.is_dir():
             raise ArmcliError(f"{source}: no such session in the study")
     if source.is_dir():

@@ -77,3 +77,34 @@ def test_report_tables_from_a_trials_csv_never_carry_a_formula(tmp_path):
         for line in table.read_text().splitlines():
             for cell in line.split(","):
                 assert not cell.strip('"').startswith(("=", "@")), (table.name, line)
+
+
+def test_replay_names_a_session_by_the_studys_own_names(study, capsys):
+    for args, message in (
+        (["--participant", "../..", "--interface", "keyboard", "--task", "1"], "--participant '../..': not a"),
+        (["--participant", "P01", "--interface", "../../x", "--task", "1"], "--interface '../../x': not an"),
+        (["--participant", "P01", "--interface", "keyboard", "--task", "7"], "--task 7: not a task"),
+    ):
+        assert invoke(["replay", str(study), "--html", str(study.parent / "x.html"), *args]) == 2
+        assert message in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(
+    ("times", "shown"), [((1e-300, 1e308), "1e-300"), ((1e308, 1e308), "1e+308"), ((2.0, 3e7), "30000000.0")]
+)
+def test_times_beyond_any_trial_are_refused_with_the_value_as_written(tmp_path, capsys, times, shown):
+    """1e308 and 1e-300 s overflowed the statistics (OverflowError); all 1e308 gave a median of inf. The
+    message shows the value, not numpy's repr of it (np.float64(...))."""
+    import pandas as pd
+
+    rows = [
+        {"participant": f"P{p}", "interface": c, "task": 1, "task_time_s": times[(p + i) % 2]}
+        for p in range(4)
+        for i, c in enumerate("ab")
+    ]
+    csv = tmp_path / "t.csv"
+    pd.DataFrame(rows).to_csv(csv, index=False)
+    assert invoke(["report", str(csv), "--out", str(tmp_path / "r")]) == 2
+    err = capsys.readouterr().err
+    assert f"must be a time from 1e-06 to 1e+07 s, got {shown}" in err and "np.float64" not in err
+    assert not (tmp_path / "r").exists()

@@ -230,20 +230,25 @@ def _from_v1(data: dict, where: str) -> SessionMeta:
     """session.json as armcli wrote it before version 2: one segment, its source named the old way (a
     ``rehearsal`` was a scripted participant or a recording, which its ``device`` says)."""
     fields = Fields(data, where)
-    old = data.get("source", "scripted")
+    old = fields.text("source", "scripted")
     source = _V1_SOURCES.get(old, "recorded")
-    device = str(data.get("device") or {"scripted": "scripted participant"}.get(old, str(old)))
+    named = fields.text("device") if data.get("device") not in (None, "") else None
+    device = named or {"scripted": "scripted participant"}.get(old, old)
     if source is None:
         source = "scripted" if device == "scripted participant" else "recorded"
-    before = data.get("practice_trials_before") or {}
+    earlier = data.get("practice_trials_before") or {}
+    if not isinstance(earlier, dict):
+        raise fields.fail("practice_trials_before", "must be a table of trial counts")
+    before = Fields(earlier, f"{where}: practice_trials_before")
     return SessionMeta(
         participant=fields.text("participant"),
         interface=fields.text("interface"),
         task=fields.whole("task", low=1),
         order=fields.whole("order", 1, low=1),
-        practice=(int(before.get("study", 0)), int(before.get("interface", 0))),
+        practice=(before.whole("study", 0, low=0), before.whole("interface", 0, low=0)),
         seed=fields.whole("seed", 0, low=0),
-        segments=(Segment(source, device, ended_utc=data.get("recorded_utc")),),  # v1 stamped it when filed
+        # v1 stamped it when filed
+        segments=(Segment(source, device, ended_utc=fields.text("recorded_utc", None, optional=True)),),
         simulated_s=fields.number("simulated_s", 0.0, low=0),
         armcli_version=str(data.get("armcli_version", "unknown")),
         tick_hz=fields.number("tick_hz", 60.0, low=0, low_open=True),

@@ -108,3 +108,23 @@ def test_times_beyond_any_trial_are_refused_with_the_value_as_written(tmp_path, 
     err = capsys.readouterr().err
     assert f"must be a time from 1e-06 to 1e+07 s, got {shown}" in err and "np.float64" not in err
     assert not (tmp_path / "r").exists()
+
+
+@pytest.mark.parametrize(
+    "meta",
+    [
+        {"participant": "P01", "interface": "keyboard", "task": 1, "source": ["scripted"]},
+        {"participant": "P01", "interface": "keyboard", "task": 1, "practice_trials_before": [3]},
+        {"participant": "P01", "interface": "keyboard", "task": 1, "practice_trials_before": {"study": "x"}},
+    ],
+)
+def test_a_damaged_session_json_is_named_not_a_traceback(study, tmp_path, capsys, meta):
+    import json
+
+    path = study / "sessions" / "P01" / "keyboard-task1" / "session.json"
+    path.write_text(json.dumps(meta))
+    code = invoke(["report", str(study), "--out", str(tmp_path / "r")])
+    err = capsys.readouterr().err
+    assert "Traceback" not in err and "TypeError" not in err and "AttributeError" not in err
+    text = (tmp_path / "r" / "report.md").read_text() if code == 0 else err
+    assert f"{path.parent}: session.json unreadable" in text  # the session is left out, and the report says why

@@ -44,7 +44,8 @@ class NextCondition:
 
 def participant_sessions(spec: StudySpec, participant: str) -> list[tuple[str, int]]:
     """The participant's (interface, task) sessions in their counterbalanced order."""
-    return [(i, t) for p, i, t in spec.sessions() if p == participant]
+    orders, tasks = spec.orders(), spec.task_orders()
+    return [(i, t) for i in orders[participant] for t in tasks[participant]]
 
 
 def next_condition(spec: StudySpec, participant: str | None = None) -> NextCondition | None:
@@ -75,17 +76,21 @@ def next_condition(spec: StudySpec, participant: str | None = None) -> NextCondi
 
 def study_progress(spec: StudySpec) -> list[dict]:
     """One row per participant: sessions done, partial and to do, and the next condition (or None)."""
+    # The orders once for everyone (asking them per participant made 2,000 participants take 42 s and the
+    # allowed 10,000 never end): linear in the participants' sessions.
+    orders, tasks = spec.orders(), spec.task_orders()
     rows = []
     for person in spec.participants:
-        states = [session_state(spec, person, i, t) for i, t in participant_sessions(spec, person)]
-        upcoming = next_condition(spec, person)
+        order = [(i, t) for i in orders[person] for t in tasks[person]]
+        states = [session_state(spec, person, i, t) for i, t in order]
+        upcoming = next((session for session, state in zip(order, states) if state != DONE), None)
         rows.append(
             {
                 "participant": person,
                 DONE: states.count(DONE),
                 PARTIAL: states.count(PARTIAL),
                 TO_DO: states.count(TO_DO),
-                "next": None if upcoming is None else f"{upcoming.interface} task {upcoming.task}",
+                "next": None if upcoming is None else f"{upcoming[0]} task {upcoming[1]}",
             }
         )
     return rows

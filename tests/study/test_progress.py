@@ -84,3 +84,24 @@ def test_the_commands(tmp_path, capsys):
     assert "0 of 36 sessions done" in capsys.readouterr().out
     assert invoke(["study", "next", str(folder), "--participant", "P99"]) == 2
     assert "'P99' is not a participant" in capsys.readouterr().err
+
+
+def test_status_asks_for_the_orders_once_whatever_the_participants(tmp_path, monkeypatch):
+    """study status was quadratic (every participant's row rebuilt everyone's orders: 2,000 participants took
+    42 s, 10,000 never ended): the orders are asked for once, and each row is the same as next_condition's."""
+    from armcli.study.spec import StudySpec
+
+    folder = tmp_path / "lab"
+    init_study(
+        folder, interfaces=["keyboard", "joystick", "depth"], tasks=[1, 2], trials=2, participants=60, simulated=False
+    )
+    spec = load_study(folder)
+    calls = []
+    original = StudySpec.orders
+    monkeypatch.setattr(StudySpec, "orders", lambda self: calls.append(1) or original(self))
+    rows = study_progress(spec)
+    assert len(rows) == 60 and len(calls) == 1
+    monkeypatch.setattr(StudySpec, "orders", original)
+    for row in rows[:7]:
+        upcoming = next_condition(spec, row["participant"])
+        assert row["next"] == f"{upcoming.interface} task {upcoming.task}" and row["to do"] == 6

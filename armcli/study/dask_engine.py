@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import logging
 import os
+import re
 from collections.abc import Callable, Iterable, Iterator
 from contextlib import contextmanager
 
@@ -20,16 +21,25 @@ from armcli.errors import ArmcliError, StudyError
 SCHEDULER_VARIABLE = "ARMCLI_DASK_SCHEDULER"
 #: What to install when dask is missing.
 INSTALL_HINT = "the dask engine needs the dask extra: pip install 'armcli[dask]'"
-#: How long to try to reach an existing scheduler.
+#: How long to try to reach an existing scheduler, and then for it to have a worker.
 CONNECT_TIMEOUT = "10s"
+WORKERS_TIMEOUT_S = 10.0
+
+
+_ADDRESS = re.compile(r"(?:tcp://)?(\[[0-9A-Fa-f:.]+\]|[A-Za-z0-9][A-Za-z0-9.\-]*):([0-9]{1,5})", re.ASCII)
 
 
 def scheduler_address(given: str | None) -> str | None:
-    """The scheduler to use: ``given``, else ``$ARMCLI_DASK_SCHEDULER``, else None (start a LocalCluster)."""
+    """The scheduler to use: ``given``, else ``$ARMCLI_DASK_SCHEDULER``, else None (start a LocalCluster).
+    An address is ``tcp://HOST:PORT`` (or ``HOST:PORT``): other protocols (tls, ucx, inproc) and a missing
+    or impossible port are refused here, where Dask raised a traceback or waited."""
     address = given if given else os.environ.get(SCHEDULER_VARIABLE) or None
-    if address is not None and "://" not in address and ":" not in address:
-        raise ArmcliError(f"--scheduler {address!r}: give the scheduler's address as tcp://HOST:PORT")
-    return address
+    if address is None:
+        return None
+    match = _ADDRESS.fullmatch(address.strip())
+    if match is None or not 1 <= int(match.group(2)) <= 65535:
+        raise ArmcliError(f"--scheduler {address[:80]!r}: give the scheduler's address as tcp://HOST:PORT")
+    return f"tcp://{match.group(1)}:{int(match.group(2))}"
 
 
 def _armcli_version() -> str:
@@ -65,8 +75,16 @@ def dask_client(workers: int, scheduler: str | None = None) -> Iterator[object]:
         else:
             try:
                 client = Client(scheduler, timeout=CONNECT_TIMEOUT)
-            except (OSError, TimeoutError) as exc:
+            except (OSError, TimeoutError, ValueError) as exc:
                 raise StudyError(f"cannot reach the Dask scheduler at {scheduler}: {exc}") from None
+            try:  # a scheduler with no workers would take the sessions and run none of them
+                client.wait_for_workers(1, timeout=WORKERS_TIMEOUT_S)
+            except (OSError, TimeoutError):
+                client.close()
+                raise StudyError(
+                    f"the Dask scheduler at {scheduler} has no workers (waited {WORKERS_TIMEOUT_S:g} s): start some "
+                    f"with dask worker {scheduler}"
+                ) from None
         try:
             versions = set(client.run(_armcli_version).values())
             mine = _armcli_version()
@@ -96,6 +114,7 @@ def stream(client, function: Callable, items: Iterable[tuple[str, object]]) -> I
     that kept killing its workers raises a StudyError."""
     from dask.distributed import as_completed
     from distributed import KilledWorker
+    from distributed.comm.core import CommClosedError
 
     threads = sum(client.nthreads().values()) or 1
     window = max(8, IN_FLIGHT_PER_THREAD * threads)
@@ -118,6 +137,11 @@ def stream(client, function: Callable, items: Iterable[tuple[str, object]]) -> I
                 result = future.result()
             except KilledWorker as exc:
                 raise StudyError(f"{keys[future]}: its Dask workers died every time it ran ({exc})") from None
+            except (OSError, TimeoutError, CommClosedError) as exc:  # the scheduler went away mid-run
+                raise StudyError(
+                    f"lost the Dask scheduler while {keys[future]} ran ({type(exc).__name__}: {exc}); the sessions "
+                    "filed so far are kept: run the command again to finish"
+                ) from None
             yield keys.pop(future), result
             future.release()
             submit_next()

@@ -159,3 +159,26 @@ def test_tasks_are_submitted_as_earlier_ones_finish():
             results[key] = value
     assert in_flight == 8  # the window (8 for one worker thread), not all 60
     assert results == {f"task-{i}": i for i in range(60)}
+
+
+@pytest.mark.parametrize(
+    "address",
+    ["tcp://127.0.0.1", "http://127.0.0.1:8786", "ucx://127.0.0.1:8786", "tls://127.0.0.1:8786", "tcp://x:0",
+     "tcp://x:99999", "inproc://x", "tcp://:8786"],
+)  # fmt: skip
+def test_a_malformed_scheduler_address_is_one_line(tmp_path, capsys, address):
+    study = make_study(tmp_path / "s")
+    assert invoke(["study", "run", str(study), "--engine", "dask", "--scheduler", address]) == 2
+    err = capsys.readouterr().err
+    assert "give the scheduler's address as tcp://HOST:PORT" in err and "Traceback" not in err
+
+
+def test_a_scheduler_without_workers_is_one_line_not_a_wait(tmp_path, monkeypatch):
+    pytest.importorskip("distributed", reason="the dask extra is not installed")
+    from distributed import LocalCluster
+
+    monkeypatch.setattr(dask_engine, "WORKERS_TIMEOUT_S", 1.0)
+    study = make_study(tmp_path / "s")
+    with LocalCluster(n_workers=0, host="127.0.0.1", dashboard_address=None, silence_logs=40) as cluster:
+        with pytest.raises(StudyError, match="has no workers"):
+            run_study(load_study(study), engine="dask", scheduler=cluster.scheduler_address)

@@ -113,6 +113,13 @@ def prepare_table(df: pd.DataFrame, cols: Columns, source: str) -> pd.DataFrame:
         if (ids.codes < 0).any():
             row = int(np.flatnonzero(ids.codes < 0)[0])
             raise ArmcliError(f"{source}: row {row + 2}: column '{name}' is empty")
+        unprintable = [str(c) for c in ids.categories if not str(c).isprintable()]
+        if unprintable:  # an escape sequence would reach the terminal and the pages as commands, not text
+            row = int(np.flatnonzero(np.asarray(ids.astype(str)) == unprintable[0])[0])
+            raise ArmcliError(
+                f"{source}: row {row + 2}: column '{name}' holds a control character ({unprintable[0][:40]!r}); "
+                "ids are printable text"
+            )
         out[name] = ids
     out[cols.task] = _whole_numbers(out[cols.task], cols.task, source)
     out[cols.time] = pd.to_numeric(out[cols.time], errors="coerce")

@@ -92,8 +92,11 @@ _MARKUP = re.compile(r"<(?=[A-Za-z/!?])|&(?=#?\w+;)")
 def _md(value: object) -> str:
     """A line for report.md, read as plain text in any Markdown viewer: a tag or entity that came from the
     data (a name such as ``<script>`` or ``<img onerror=...>``) is escaped and stays text; table pipes are
-    escaped; the rest, the report's own ``p < .001`` and ``keyboard -> joystick``, stays as written."""
-    return _MARKUP.sub(lambda m: "&lt;" if m.group() == "<" else "&amp;", str(value)).replace("|", "\\|")
+    escaped, and so is a link's ``](`` (``]\\(``), so that no ``[text](javascript:...)`` link or ``![image](url)``
+    from the data becomes one; the rest, the report's own ``p < .001``, ``keyboard -> joystick`` and
+    ``[1.19, 1.40]``, stays as written."""
+    text = _MARKUP.sub(lambda m: "&lt;" if m.group() == "<" else "&amp;", str(value))
+    return text.replace("|", "\\|").replace("](", "]\\(")
 
 
 def _markdown_table(frame: pd.DataFrame) -> str:

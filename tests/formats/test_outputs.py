@@ -128,3 +128,34 @@ def test_a_damaged_session_json_is_named_not_a_traceback(study, tmp_path, capsys
     assert "Traceback" not in err and "TypeError" not in err and "AttributeError" not in err
     text = (tmp_path / "r" / "report.md").read_text() if code == 0 else err
     assert f"{path.parent}: session.json unreadable" in text  # the session is left out, and the report says why
+
+
+def test_names_from_a_csv_never_become_links_images_or_terminal_commands(tmp_path, capsys):
+    """A Markdown link or image as an interface name stays text in report.md; an escape sequence in an id
+    is refused (it reached the terminal: a colour, a window title)."""
+    import pandas as pd
+
+    names = ["[x](javascript:alert(1))", "![i](http://example.invalid/x.png)"]
+    rows = [
+        {"participant": f"P{p}", "interface": name, "task": 1, "task_time_s": 2.0 + p + i}
+        for p in range(4)
+        for i, name in enumerate(names)
+    ]
+    csv = tmp_path / "t.csv"
+    pd.DataFrame(rows).to_csv(csv, index=False)
+    assert invoke(["report", str(csv), "--out", str(tmp_path / "r")]) == 0
+    text = (tmp_path / "r" / "report.md").read_text()
+    assert "[x]\\(javascript:alert(1))" in text and "[x](javascript" not in text
+    assert "![i]\\(http" in text and "![i](http" not in text
+    assert "95% CI [" in text  # the report's own brackets stay as written
+    for bad in ("\x1b[31mRED\x1b[0m", "b\x1b]0;title\x07"):
+        rows = [
+            {"participant": f"P{p}", "interface": n, "task": 1, "task_time_s": 2.0 + p}
+            for p in range(4)
+            for n in (bad, "ok")
+        ]
+        pd.DataFrame(rows).to_csv(csv, index=False)
+        capsys.readouterr()
+        assert invoke(["report", str(csv), "--out", str(tmp_path / "r2")]) == 2
+        captured = capsys.readouterr()
+        assert "holds a control character" in captured.err and "\x1b" not in captured.out + captured.err

@@ -82,6 +82,8 @@ PRIMARY = {
 }
 
 
+#: The longest participant or interface id a trials table may hold, characters.
+MAX_ID = 200
 #: The times a trials table may hold, s.
 MIN_TIME_S, MAX_TIME_S = 1e-6, 1e7
 
@@ -113,6 +115,12 @@ def prepare_table(df: pd.DataFrame, cols: Columns, source: str) -> pd.DataFrame:
         if (ids.codes < 0).any():
             row = int(np.flatnonzero(ids.codes < 0)[0])
             raise ArmcliError(f"{source}: row {row + 2}: column '{name}' is empty")
+        long = [str(c) for c in ids.categories if len(str(c)) > MAX_ID]
+        if long:  # a 100 kB id made a report take a minute: every table, page and figure repeats it
+            row = int(np.flatnonzero(np.asarray(ids.astype(str)) == long[0])[0])
+            raise ArmcliError(
+                f"{source}: row {row + 2}: column '{name}' is {len(long[0]):,} characters; ids are at most {MAX_ID}"
+            )
         unprintable = [str(c) for c in ids.categories if not str(c).isprintable()]
         if unprintable:  # an escape sequence would reach the terminal and the pages as commands, not text
             row = int(np.flatnonzero(np.asarray(ids.astype(str)) == unprintable[0])[0])

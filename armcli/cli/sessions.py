@@ -352,6 +352,9 @@ def replay(
             return
         if gif is not None and mp4 is not None:
             raise fail("name one animation: --gif or --mp4")
+        for option, path, suffix in (("--gif", gif, ".gif"), ("--mp4", mp4, ".mp4")):
+            if path is not None and path.suffix.lower() != suffix:  # x.webm as --gif asked for ffmpeg
+                raise fail(f"{option} {path}: the file's name must end in {suffix}")
         lines = write_replay_outputs(
             recording_of(source, participant, interface, task),
             fps=fps,

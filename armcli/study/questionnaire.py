@@ -198,6 +198,11 @@ def import_answers(study, source, kind: str) -> tuple[int, int]:
     strangers = sorted({r["participant"] for r in rows} - set(spec.participants))
     if strangers:
         raise ArmcliError(f"{source}: {strangers[0]!r} is not a participant of {study}")
+    unknown = sorted({r["interface"] for r in rows if "interface" in r} - set(spec.interfaces))
+    if unknown:  # it would reach the report's tables as an interface of its own
+        raise ArmcliError(
+            f"{source}: {unknown[0][:80]!r} is not an interface of {study} ({', '.join(spec.interfaces)})"
+        )
     owner = KINDS[kind][2]
     forms = {tuple(row[c] for c in owner) for row in rows}
     if kind == "tlx_weights":

@@ -43,6 +43,8 @@ def recording_of(source: Path, participant: str | None, interface: str | None, t
             if (source / name).exists():
                 return source / name
         raise ArmcliError(f"{source}: a folder without a recording (events.jsonl.gz)")
+    if not source.is_file():  # a FIFO or a device would block the read forever
+        raise ArmcliError(f"{source}: not a regular file (a FIFO, device or socket); give a recording")
     return source
 
 

@@ -159,3 +159,29 @@ def test_names_from_a_csv_never_become_links_images_or_terminal_commands(tmp_pat
         assert invoke(["report", str(csv), "--out", str(tmp_path / "r2")]) == 2
         captured = capsys.readouterr()
         assert "holds a control character" in captured.err and "\x1b" not in captured.out + captured.err
+
+
+def test_more_hostile_names_each_one_line(study, tmp_path, capsys):
+    """An interface the study has not in imported forms; a 100 kB id; a FIFO as a recording; an animation
+    whose name says another format (x.webm as --gif asked for ffmpeg)."""
+    import os
+
+    import pandas as pd
+
+    forms = tmp_path / "sus.csv"
+    forms.write_text("participant,interface,item,rating\n" + "".join(f"P01,@evil,{i},3\n" for i in range(1, 11)))
+    assert invoke(["study", "import-questionnaires", str(study), str(forms), "--kind", "sus"]) == 2
+    assert "'@evil' is not an interface of" in capsys.readouterr().err
+    csv = tmp_path / "t.csv"
+    rows = [{"participant": "P" * 100_000 if p == 0 else f"P{p}", "interface": c, "task": 1, "task_time_s": 2.0 + p}
+            for p in range(4) for c in "ab"]  # fmt: skip
+    pd.DataFrame(rows).to_csv(csv, index=False)
+    assert invoke(["report", str(csv), "--out", str(tmp_path / "r")]) == 2
+    assert "column 'participant' is 100,000 characters; ids are at most 200" in capsys.readouterr().err
+    fifo = tmp_path / "rec.fifo"
+    os.mkfifo(fifo)
+    assert invoke(["replay", str(fifo), "--html", str(tmp_path / "x.html")]) == 2
+    assert "not a regular file" in capsys.readouterr().err
+    session = study / "sessions" / "P01" / "keyboard-task1"
+    assert invoke(["replay", str(session), "--gif", str(tmp_path / "x.webm")]) == 2
+    assert "--gif" in (err := capsys.readouterr().err) and "must end in .gif" in err and "ffmpeg" not in err

@@ -19,6 +19,8 @@ from armcli.analysis.stats import NOT_ESTIMABLE, t_ppf, t_two_sided_p, text_cate
 #: Random slopes are fitted for up to this many participants: the fit takes about 0.3 s at 1,000 and 2.5 s
 #: at 5,000 on one core, and grows faster than the study, so a larger one gets the random intercept.
 MAX_SLOPE_GROUPS = 5_000
+#: The most random effects (an intercept and the condition's slopes) the model attempts.
+MAX_SLOPE_EFFECTS = 8
 
 
 def mixed_model(
@@ -80,6 +82,13 @@ def mixed_model(
         random = (
             f"a random intercept per participant ({condition} slopes not attempted above {MAX_SLOPE_GROUPS:,} "
             "participants, to keep the report fast: the fit's time grows with them)"
+        )
+    elif slopes and len(random_columns) > min(groups - 1, MAX_SLOPE_EFFECTS):
+        # k random effects need more than k participants, and the fit's search grows as k^2: with 20
+        # interfaces and 4 participants it ran a minute, with 30 it never ended
+        random = (
+            f"a random intercept per participant ({condition} slopes not attempted: {len(random_columns)} random "
+            f"effects need more than that many participants and at most {MAX_SLOPE_EFFECTS}; {groups} here)"
         )
     elif slopes and rows["_condition"].nunique() > 1:
         why = None

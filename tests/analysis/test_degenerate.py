@@ -99,3 +99,28 @@ def test_friedman_with_every_participant_tied():
     frame = pd.DataFrame({"s": [1, 1, 2, 2, 3, 3], "c": list("abababab")[:6], "v": [1.0] * 6})
     result = stats.friedman(frame, dv="v", subject="s", within="c")
     assert math.isnan(result["chi2"]) and result["n"] == 3
+
+
+def test_many_interfaces_and_few_participants_fit_no_slopes():
+    """20 interfaces and 4 participants: 20 random effects cannot come from 4 people, and the search for
+    them ran a minute (30 never ended); the model fits a random intercept and says why."""
+    from armcli.analysis.mixed import mixed_model
+
+    rng = np.random.default_rng(1)
+    rows = [
+        {"p": f"P{p}", "c": f"i{c:02d}", "t": 1, "n": n, "y": float(np.exp(rng.normal(1, 0.3))), "ok": True}
+        for p in range(4)
+        for c in range(20)
+        for n in range(1, 4)
+    ]
+    fit = mixed_model(pd.DataFrame(rows), dv="y", subject="p", condition="c", task="t", trial="n", success="ok")
+    assert fit["random"].startswith("a random intercept per participant (c slopes not attempted: 20 random effects")
+    few = [r for r in rows if r["c"] in ("i00", "i01")] + [
+        dict(r, p=f"Q{r['p']}") for r in rows if r["c"] in ("i00", "i01")
+    ]
+    assert (
+        "not attempted"
+        not in mixed_model(pd.DataFrame(few), dv="y", subject="p", condition="c", task="t", trial="n", success="ok")[
+            "random"
+        ]
+    )

@@ -8,8 +8,8 @@ import os
 import tempfile
 from pathlib import Path
 
-from armcli.errors import StudyError
-from armcli.formats.atomic import atomic_write
+from armcli.errors import ArmcliError, StudyError
+from armcli.formats.atomic import atomic_folder, atomic_write
 from armcli.study.spec import load_study
 
 STUDY_TEMPLATE = """# armcli study file, format version 1. Every key is optional unless marked; the values shown are the
@@ -99,7 +99,7 @@ def init_study(
         raise StudyError(f"{folder / 'study.toml'}: already exists; `armcli study init` starts a new study")
     name = folder.resolve().name or "study"
     values = {
-        "name": json.dumps(name),
+        "name": json.dumps(name, ensure_ascii=False),  # \ud83d-style escapes are not TOML
         "interfaces": "[" + ", ".join(f'"{i}"' for i in interfaces) + "]",
         "tasks": "[" + ", ".join(str(t) for t in tasks) + "]",
         "trials": trials,
@@ -113,9 +113,8 @@ def init_study(
         (Path(probe) / "study.toml").write_text(text, encoding="utf-8")
         try:
             load_study(probe)
-        except StudyError as exc:
+        except ArmcliError as exc:  # named as the user's file, not the probe's (deleted as the error is read)
             raise StudyError(str(exc).replace(str(Path(probe) / "study.toml"), str(folder / "study.toml"))) from None
-    folder.mkdir(parents=True, exist_ok=True)
     readme = README_TEMPLATE.format(
         name=name,
         participants=participants,
@@ -125,14 +124,25 @@ def init_study(
         trials=trials,
         practice_note=f", after {practice_trials} practice trials" if practice_trials else "",
     )
+    try:
+        if not folder.exists():  # a new study is built aside and renamed into place: a full disk leaves nothing
+            with atomic_folder(folder) as staging:
+                _fill(staging, readme, text)
+            return [folder / "README.md", folder / "study.toml"]
+        return [folder / name for name in _fill(folder, readme, text)]
+    except OSError as exc:
+        raise StudyError(f"{folder}: cannot be written ({exc.strerror or exc}); no study.toml was written") from None
+
+
+def _fill(folder: Path, readme: str, text: str) -> list[str]:
+    """A study's folders, its README (unless there is one) and study.toml last; the names written."""
     written = []
     for sub in ("sessions", "questionnaires", "recordings"):
         (folder / sub).mkdir(exist_ok=True)
     if not (folder / "README.md").exists():
         with atomic_write(folder / "README.md") as handle:
             handle.write(readme)
-        written.append(folder / "README.md")
+        written.append("README.md")
     with atomic_write(folder / "study.toml") as handle:
         handle.write(text)
-    written.append(folder / "study.toml")
-    return written
+    return [*written, "study.toml"]

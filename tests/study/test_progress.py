@@ -105,3 +105,28 @@ def test_status_asks_for_the_orders_once_whatever_the_participants(tmp_path, mon
     for row in rows[:7]:
         upcoming = next_condition(spec, row["participant"])
         assert row["next"] == f"{upcoming.interface} task {upcoming.task}" and row["to do"] == 6
+
+
+def test_study_init_takes_any_name_and_leaves_nothing_on_a_full_disk(tmp_path, monkeypatch, capsys):
+    """A name with an emoji was written as a \\ud83d escape, which is not TOML, and the error named a deleted
+    temporary file; a full disk left the folders without a study.toml."""
+    import errno
+
+    from armcli.formats import atomic
+
+    folder = tmp_path / "st😀"
+    assert invoke(["study", "init", str(folder)]) == 0
+    assert 'name = "st😀"' in (folder / "study.toml").read_text(encoding="utf-8")
+    assert load_study(folder).name == "st😀"
+    original = atomic.atomic_write
+
+    def full(path, *args, **kwargs):
+        if str(path).endswith("study.toml"):
+            raise OSError(errno.ENOSPC, "No space left on device")
+        return original(path, *args, **kwargs)
+
+    monkeypatch.setattr("armcli.study.template.atomic_write", full)
+    other = tmp_path / "other"
+    with pytest.raises(StudyError, match="cannot be written \\(No space left on device\\); no study.toml was written"):
+        init_study(other, interfaces=["keyboard", "depth"], tasks=[1], trials=2, participants=2, simulated=True)
+    assert not other.exists() and not list(tmp_path.glob(".other*"))

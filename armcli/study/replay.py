@@ -48,6 +48,9 @@ def recording_of(source: Path, participant: str | None, interface: str | None, t
     return source
 
 
+#: The most frames a replay may draw (two hours of session at 30 frames/s; the pilot's sessions, 15 trials of
+#: up to 60 s, at most 27,000).
+MAX_REPLAY_FRAMES = 216_000
 #: The most frames an animation draws (a GIF of a whole session would take minutes: cut a trial, or lower
 #: the rate).
 MAX_ANIMATION_FRAMES = 1500
@@ -133,6 +136,14 @@ def replayed_frames(recording: Path, fps: float, settings=None) -> tuple[dict, s
     from armcli.analysis.replay import replay_frames
 
     plan = replay_plan(recording, settings)
+    rules = plan.config.rules
+    most = rules.trials * rules.time_limit_s * fps  # every trial to its time limit: the frames it may draw
+    if most > MAX_REPLAY_FRAMES:
+        # a header-only recording of 24 one-hour trials replayed for 8 minutes into 5.2 GB
+        raise ArmcliError(
+            f"{recording}: {rules.trials} trials of up to {rules.time_limit_s:g} s at {fps:g} frames/s may be "
+            f"{most:,.0f} frames; a replay draws at most {MAX_REPLAY_FRAMES:,}: lower --fps"
+        )
     try:
         data = replay_frames(plan, fps)
     except ValueError as exc:

@@ -185,3 +185,21 @@ def test_more_hostile_names_each_one_line(study, tmp_path, capsys):
     session = study / "sessions" / "P01" / "keyboard-task1"
     assert invoke(["replay", str(session), "--gif", str(tmp_path / "x.webm")]) == 2
     assert "--gif" in (err := capsys.readouterr().err) and "must end in .gif" in err and "ffmpeg" not in err
+
+
+def test_a_header_only_recording_of_a_day_is_refused_at_once(study, tmp_path, capsys):
+    """24 trials of up to an hour and no events: its replay ran 8 minutes into a 5.2 GB page; the most frames
+    it may draw are known from its header, and past the limit it is refused before replaying."""
+    import gzip
+    import json
+
+    lines = gzip.decompress((study / "sessions" / "P01" / "keyboard-task1" / "events.jsonl.gz").read_bytes())
+    header = json.loads(lines.decode().splitlines()[0])
+    header |= {"trials": 24, "time_limit_s": 3600.0}
+    header.get("segments", [{}])[0].pop("trials", None)
+    loose = tmp_path / "long.jsonl"
+    loose.write_text(json.dumps(header) + "\n")
+    assert invoke(["replay", str(loose), "--html", str(tmp_path / "x.html")]) == 2
+    err = capsys.readouterr().err
+    assert "24 trials of up to 3600 s at 30 frames/s may be 2,592,000 frames; a replay draws at most 216,000" in err
+    assert not (tmp_path / "x.html").exists()

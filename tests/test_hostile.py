@@ -708,6 +708,23 @@ def cases() -> list[Case]:
         )
     )
     add(Case("study-no-command", ["study", "launch"], 2, "No such command"))
+    for name, args, message in (
+        ("power-seed", ["--participants", "6", "--seed", "-1"], "--seed must be 0 or more"),
+        ("power-cohort-huge", ["--participants", "6,99999996"], "a cohort is at most 10,000 participants"),
+        ("calibrate-studies", ["--studies", "5"], "--studies must be from 100"),
+    ):
+        command = "calibrate" if name.startswith("calibrate") else "power"
+        add(Case(name, [command, "{d}/s", *args], 2, message, {"s/study.toml": STUDY}))
+    for address in ("tcp://127.0.0.1", "http://127.0.0.1:8786", "tls://127.0.0.1:8786", "tcp://x:99999"):
+        add(
+            Case(
+                f"study-run-scheduler-{address}",
+                ["study", "run", "{d}/s", "--engine", "dask", "--scheduler", address],
+                2,
+                "give the scheduler's address as tcp://HOST:PORT",
+                {"s/study.toml": STUDY},
+            )
+        )
 
     # -- armcli report ---------------------------------------------------------------------------------
     head_row = "participant,interface,task,trial,task_time_s,success\n"
@@ -735,6 +752,10 @@ def cases() -> list[Case]:
         "duplicate-row": (head_row + good + good.splitlines(keepends=True)[0], "a second row for"),
         "ragged": (head_row + good + "P9,a,1\n", "not true/false"),
         "binary": ("\x00\x01\x02\x03", "no column"),
+        "time-huge": (head_row + good.replace("3.10,True", "1e308,True", 1), "must be a time from 1e-06 to 1e+07 s"),
+        "time-tiny": (head_row + good.replace("3.10,True", "1e-300,True", 1), "must be a time from 1e-06 to 1e+07 s"),
+        "id-escape": (head_row + good.replace("P1,a,", "P1,\x1b[31ma,"), "holds a control character"),
+        "id-long": (head_row + good.replace("P1,", "P" * 100_000 + ",", 1), "ids are at most 200"),
     }
     for name, (text, message) in csv_variants.items():
         add(Case(f"report-csv-{name}", ["report", "{d}/t.csv", "--out", "{d}/out"], 2, message, {"t.csv": text}))

@@ -50,8 +50,9 @@ def test_the_readme_is_an_entry_page():
 
 
 def broken_links(path) -> list[str]:
-    """The local links of a markdown page whose target does not exist."""
-    targets = re.findall(r"\]\(([^)#:]+)(?:#[^)]*)?\)", path.read_text(encoding="utf-8"))
+    """The local links of a markdown page whose target does not exist (code spans hold no links)."""
+    text = re.sub(r"`[^`\n]*`", "", path.read_text(encoding="utf-8"))
+    targets = re.findall(r"\]\(([^)#:]+)(?:#[^)]*)?\)", text)
     return [target for target in targets if not (path.parent / target).exists()]
 
 
@@ -65,5 +66,5 @@ def test_every_link_to_a_page_resolves(page):
 
 def test_the_link_check_can_fail(tmp_path):
     page = tmp_path / "page.md"
-    page.write_text("[there](there.md) and [here](page.md#top) and [web](https://example.org)\n")
+    page.write_text("[there](there.md) and [here](page.md#top) and [web](https://example.org), `](`, (`x`)\n")
     assert broken_links(page) == ["there.md"]

@@ -91,6 +91,35 @@ MIN_TIME_S, MAX_TIME_S = 1e-6, 1e7
 def prepare_table(df: pd.DataFrame, cols: Columns, source: str) -> pd.DataFrame:
     """Check and normalise a trials table: the named columns exist, times are positive where successful,
     success is boolean. Raises ArmcliError naming ``source`` and the column."""
+    _check_roles(df, cols, source)
+    out = df.copy(deep=False)  # columns are replaced, never written into: the caller's frame stays as it was
+    for name in (cols.subject, cols.condition):
+        out[name] = _checked_ids(out[name], name, source)
+    out[cols.task] = _whole_numbers(out[cols.task], cols.task, source)
+    out[cols.time] = pd.to_numeric(out[cols.time], errors="coerce")
+    if cols.success is None:
+        out["_success"] = out[cols.time].notna()
+        cols_success = "_success"
+    else:
+        cols_success = cols.success
+        out[cols_success] = _checked_success(out[cols_success], cols_success, source)
+    _check_times(out[cols.time], out[cols_success].astype(bool), df[cols.time], cols.time, source)
+    if cols.trial:
+        out[cols.trial] = _whole_numbers(out[cols.trial], cols.trial, source)
+        key = [cols.subject, cols.condition, cols.task, cols.trial]
+        duplicated = out.duplicated(subset=key)
+        if duplicated.any():
+            row = int(np.flatnonzero(duplicated.to_numpy())[0])
+            first = out[key].iloc[row].tolist()
+            raise ArmcliError(
+                f"{source}: row {row + 2}: a second row for {', '.join(map(str, first))} "
+                f"({', '.join(key)}): each trial is one row"
+            )
+    return out
+
+
+def _check_roles(df: pd.DataFrame, cols: Columns, source: str) -> None:
+    """Every named column exists, none is named for two roles, and the table has rows."""
     roles = {
         "subject": cols.subject,
         "condition": cols.condition,
@@ -109,75 +138,61 @@ def prepare_table(df: pd.DataFrame, cols: Columns, source: str) -> pd.DataFrame:
         raise ArmcliError(f"{source}: column '{twice[0]}' is given for two roles ({' and '.join(both)})")
     if df.empty:
         raise ArmcliError(f"{source}: no trials (the table has a header and no rows)")
-    out = df.copy(deep=False)  # columns are replaced, never written into: the caller's frame stays as it was
-    for name in (cols.subject, cols.condition):
-        ids = _ids(out[name])
-        if (ids.codes < 0).any():
-            row = int(np.flatnonzero(ids.codes < 0)[0])
-            raise ArmcliError(f"{source}: row {row + 2}: column '{name}' is empty")
-        long = [str(c) for c in ids.categories if len(str(c)) > MAX_ID]
-        if long:  # a 100 kB id made a report take a minute: every table, page and figure repeats it
-            row = int(np.flatnonzero(np.asarray(ids.astype(str)) == long[0])[0])
-            raise ArmcliError(
-                f"{source}: row {row + 2}: column '{name}' is {len(long[0]):,} characters; ids are at most {MAX_ID}"
-            )
-        unprintable = [str(c) for c in ids.categories if not str(c).isprintable()]
-        if unprintable:  # an escape sequence would reach the terminal and the pages as commands, not text
-            row = int(np.flatnonzero(np.asarray(ids.astype(str)) == unprintable[0])[0])
-            raise ArmcliError(
-                f"{source}: row {row + 2}: column '{name}' holds a control character ({unprintable[0][:40]!r}); "
-                "ids are printable text"
-            )
-        out[name] = ids
-    out[cols.task] = _whole_numbers(out[cols.task], cols.task, source)
-    out[cols.time] = pd.to_numeric(out[cols.time], errors="coerce")
-    if cols.success is None:
-        out["_success"] = out[cols.time].notna()
-        cols_success = "_success"
-    else:
-        cols_success = cols.success
-        values = out[cols_success]
-        if values.dtype != bool:
-            mapped = (
-                values.astype(str)
-                .str.strip()
-                .str.lower()
-                .map({"true": True, "false": False, "1": True, "0": False, "yes": True, "no": False})
-            )
-            if mapped.isna().any():
-                bad = values[mapped.isna()].iloc[0]
-                raise ArmcliError(f"{source}: column '{cols_success}' has a value {_shown(bad)} that is not true/false")
-            out[cols_success] = mapped.astype(bool)
-    ok = out[cols_success].astype(bool)
-    bad_time = ok & ~(out[cols.time] > 0) | ok & ~np.isfinite(out[cols.time].fillna(np.nan))
+
+
+def _checked_ids(column: pd.Series, name: str, source: str) -> pd.Categorical:
+    """A participant or interface column as categories: none empty, none over MAX_ID characters, none
+    holding a control character."""
+    ids = _ids(column)
+    if (ids.codes < 0).any():
+        row = int(np.flatnonzero(ids.codes < 0)[0])
+        raise ArmcliError(f"{source}: row {row + 2}: column '{name}' is empty")
+    long = [str(c) for c in ids.categories if len(str(c)) > MAX_ID]
+    if long:  # a 100 kB id made a report take a minute: every table, page and figure repeats it
+        row = int(np.flatnonzero(np.asarray(ids.astype(str)) == long[0])[0])
+        raise ArmcliError(
+            f"{source}: row {row + 2}: column '{name}' is {len(long[0]):,} characters; ids are at most {MAX_ID}"
+        )
+    unprintable = [str(c) for c in ids.categories if not str(c).isprintable()]
+    if unprintable:  # an escape sequence would reach the terminal and the pages as commands, not text
+        row = int(np.flatnonzero(np.asarray(ids.astype(str)) == unprintable[0])[0])
+        raise ArmcliError(
+            f"{source}: row {row + 2}: column '{name}' holds a control character ({unprintable[0][:40]!r}); "
+            "ids are printable text"
+        )
+    return ids
+
+
+def _checked_success(values: pd.Series, name: str, source: str) -> pd.Series:
+    """A success column as booleans (true/false, 1/0, yes/no in any case)."""
+    if values.dtype == bool:
+        return values
+    words = {"true": True, "false": False, "1": True, "0": False, "yes": True, "no": False}
+    mapped = values.astype(str).str.strip().str.lower().map(words)
+    if mapped.isna().any():
+        bad = values[mapped.isna()].iloc[0]
+        raise ArmcliError(f"{source}: column '{name}' has a value {_shown(bad)} that is not true/false")
+    return mapped.astype(bool)
+
+
+def _check_times(times: pd.Series, ok: pd.Series, raw: pd.Series, name: str, source: str) -> None:
+    """A successful trial has a positive, finite time; any time given lies in MIN_TIME_S..MAX_TIME_S."""
+    bad_time = ok & ~(times > 0) | ok & ~np.isfinite(times.fillna(np.nan))
     if bad_time.any():
         row = int(np.flatnonzero(bad_time.to_numpy())[0])
         raise ArmcliError(
-            f"{source}: row {row + 2}: column '{cols.time}' must be a positive time for a "
-            f"successful trial, got {_shown(df[cols.time].iloc[row])}"
+            f"{source}: row {row + 2}: column '{name}' must be a positive time for a "
+            f"successful trial, got {_shown(raw.iloc[row])}"
         )
-    given = out[cols.time].notna()
     # A trial takes more than a microsecond and less than four months: 1e308 s and 1e-300 s are not times,
     # and their logs and squares overflow the statistics.
-    beyond = given & ~out[cols.time].between(MIN_TIME_S, MAX_TIME_S)
+    beyond = times.notna() & ~times.between(MIN_TIME_S, MAX_TIME_S)
     if beyond.any():
         row = int(np.flatnonzero(beyond.to_numpy())[0])
         raise ArmcliError(
-            f"{source}: row {row + 2}: column '{cols.time}' must be a time from {MIN_TIME_S:g} to "
-            f"{MAX_TIME_S:g} s, got {_shown(df[cols.time].iloc[row])}"
+            f"{source}: row {row + 2}: column '{name}' must be a time from {MIN_TIME_S:g} to "
+            f"{MAX_TIME_S:g} s, got {_shown(raw.iloc[row])}"
         )
-    if cols.trial:
-        out[cols.trial] = _whole_numbers(out[cols.trial], cols.trial, source)
-        key = [cols.subject, cols.condition, cols.task, cols.trial]
-        duplicated = out.duplicated(subset=key)
-        if duplicated.any():
-            row = int(np.flatnonzero(duplicated.to_numpy())[0])
-            first = out[key].iloc[row].tolist()
-            raise ArmcliError(
-                f"{source}: row {row + 2}: a second row for {', '.join(map(str, first))} "
-                f"({', '.join(key)}): each trial is one row"
-            )
-    return out
 
 
 def _shown(value: object) -> str:

@@ -128,7 +128,11 @@ class WithQuitKeys(LiveDevice):
 
 def record_live(plan, out: Path, microphone: bool) -> LiveOutcome:
     """``armcli record``: a live session written as a recording (the microphone's audio, with
-    ``microphone``, beside it as ``OUT.wav``), however it ended."""
+    ``microphone``, beside it as ``OUT.wav``), however it ended; a recording that cannot be written there
+    is kept whole in the user's temporary folder. A folder that cannot be written is refused first."""
+    from armcli.formats.outputs import check_writable
+
+    check_writable(out.parent)
     outcome = run_live(plan, microphone=microphone)
     run, audio = outcome.run, outcome.audio
     if audio is not None:
@@ -136,10 +140,15 @@ def record_live(plan, out: Path, microphone: bool) -> LiveOutcome:
 
         stem = out.name.removesuffix(".gz").removesuffix(".jsonl")
         wav = out.with_name(stem + ".wav")
-        write_wav(wav, audio)
-        # For listening again or re-analysis; replay uses the recognised speech events themselves.
-        run.segments[-1] = dataclasses.replace(run.segments[-1], microphone_audio=wav.name)
-    run.write_recording(out)
+        try:
+            write_wav(wav, audio)
+            # For listening again or re-analysis; replay uses the recognised speech events themselves.
+            run.segments[-1] = dataclasses.replace(run.segments[-1], microphone_audio=wav.name)
+        except OSError as exc:
+            run.write_or_keep(out)  # the session's events matter more than its audio
+            why = exc.strerror or exc
+            raise ArmcliError(f"{wav}: cannot write the audio ({why}); the recording is in {out}") from None
+    run.write_or_keep(out)
     return outcome
 
 

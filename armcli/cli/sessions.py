@@ -175,7 +175,7 @@ def session(
     """Run one session (scripted participant, replayed recording, or live) and print its trials."""
     from armcli.cli.live import run_prepared
     from armcli.cli.render import make_console, print_session
-    from armcli.study.single import finish_session, prepare_session, render_session_json
+    from armcli.study.single import check_session_outputs, finish_session, prepare_session, render_session_json
 
     with user_errors():
         if live and recording is not None:
@@ -197,8 +197,9 @@ def session(
         )
         if browser and not live:
             raise ArmcliError("--browser is the live view of --live")
+        check_session_outputs(out, save_recording, live)  # before a person starts: can the session be kept?
         run, outcome = run_prepared(plan, live, browser, port, input_lag_ms)
-        finish_session(run, out, save_recording)
+        finish_session(run, out, save_recording, live)
     if outcome is not None and (outcome.lost_at is not None or outcome.interrupted):
         saved = [str(p) for p in (out, save_recording) if p is not None]
         kept = (

@@ -41,10 +41,17 @@ def atomic_folder(path: str | os.PathLike) -> Iterator[Path]:
             old = path.with_name(f".{path.name}.old")
             shutil.rmtree(old, ignore_errors=True)
             os.replace(path, old)
-            os.replace(staging, path)
+            try:
+                os.replace(staging, path)
+            except BaseException:
+                os.replace(old, path)  # the old folder back where it was: never neither of the two
+                raise
             shutil.rmtree(old, ignore_errors=True)
         else:
             os.replace(staging, path)
+    except OSError as exc:
+        shutil.rmtree(staging, ignore_errors=True)
+        raise naming(exc, path, staging) from None
     except BaseException:
         shutil.rmtree(staging, ignore_errors=True)
         raise
@@ -68,9 +75,24 @@ def atomic_write(path: str | os.PathLike, mode: str = "w") -> Iterator[Any]:
             handle.flush()
             os.fsync(handle.fileno())
         os.replace(tmp, path)
-    except BaseException:
+    except BaseException as exc:
         try:
             os.unlink(tmp)
-        except FileNotFoundError:
+        except OSError:  # gone already, or the disk will not even let it go: the error that matters is exc
             pass
+        if isinstance(exc, OSError):
+            raise naming(exc, path, Path(tmp)) from None
         raise
+
+
+def naming(exc: OSError, path: Path, staging: Path) -> OSError:
+    """``exc`` as the user should read it: about ``path``, not the staging file or folder it was written
+    through (a failed write or fsync names no file at all; a rename names the staging one)."""
+    named = Path(exc.filename) if isinstance(exc.filename, str | os.PathLike) else None
+    if named is None or named == staging:
+        where = path
+    elif named.is_relative_to(staging):
+        where = path / named.relative_to(staging)
+    else:
+        return exc
+    return OSError(exc.errno, exc.strerror, os.fspath(where))

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import os
 import stat
+import tempfile
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -40,3 +41,39 @@ def check_output(option: str, path: Path, inputs: Sequence[Path] = (), study: Pa
             own = root / name
             if where == own or where.is_relative_to(own):
                 raise ArmcliError(f"{option} {path}: is the study's own {name}; write it elsewhere")
+
+
+def check_writable(folder: Path) -> None:
+    """Refuse to start a person's session whose files cannot be written (a read-only or full disk), naming
+    the folder; the probe goes in the nearest folder that exists (nothing is created for a session that is
+    then refused) and asks for room for a session's first write, not only for a name."""
+    folder = Path(folder)
+    while not folder.exists() and folder.parent != folder:
+        folder = folder.parent
+    try:
+        with tempfile.NamedTemporaryFile(dir=folder, prefix=".armcli-write-check.", suffix=".tmp") as probe:
+            probe.write(b"\0" * 65536)
+            probe.flush()
+            os.fsync(probe.fileno())
+    except OSError as exc:
+        raise ArmcliError(f"{folder}: cannot be written ({exc.strerror or exc}); nothing was run") from None
+
+
+def unfiled_place(base: Path, name: str) -> Path:
+    """Where a person's session that cannot go where it was asked is kept whole: ``base/unfiled/<name>-<UTC
+    time>`` (``base`` None: the user's temporary folder's ``armcli``), never a name already used."""
+    from datetime import UTC, datetime
+
+    stamp = datetime.now(UTC).strftime("%Y%m%dT%H%M%SZ")
+    first = Path(base) / "unfiled" / f"{name}-{stamp}"
+    place, n = first, 1
+    while place.exists() or place.with_name(place.name + ".jsonl").exists():
+        n += 1
+        place = first.with_name(f"{first.name}-{n}")
+    return place
+
+
+def temporary_base() -> Path:
+    """The user's temporary folder's ``armcli``: the last place a session is kept when nothing else can be
+    written."""
+    return Path(tempfile.gettempdir()) / "armcli"

@@ -157,6 +157,30 @@ class SessionRun:
         events, camera, times = parts[-1]
         write_recording(path, self.header(), events, camera, earlier=parts[:-1], input_times=times)
 
+    def write_or_keep(self, path: Path, what: str = "recording") -> None:
+        """Write the recording to ``path``; when that fails (a full or read-only disk during a person's
+        session), keep it whole in the user's temporary folder instead and raise an error naming both."""
+        try:
+            self.write_recording(path)
+        except OSError as exc:
+            raise ArmcliError(
+                f"{path}: cannot write the {what} ({exc.strerror or exc}); {self.keep_unfiled()}"
+            ) from None
+
+    def keep_unfiled(self) -> str:
+        """Keep the recording whole in the user's temporary folder (the last place left when the one asked
+        for cannot be written); returns the sentence that says where, or that even that failed."""
+        from armcli.formats.outputs import temporary_base, unfiled_place
+
+        config = self.plan.config
+        place = unfiled_place(temporary_base(), f"{config.participant}-{config.interface}-task{config.rules.task}")
+        kept = place.with_name(place.name + ".jsonl")
+        try:
+            self.write_recording(kept)
+        except OSError as exc:
+            return f"nor could it be kept in {kept} ({exc.strerror or exc}): the session is lost"
+        return f"the session is kept whole in {kept} (replay it with armcli session --recording)"
+
 
 def _resolve(value, loader, kind: type):
     """An arm, world or settings object as given, or read from its file (None: the shipped one)."""

@@ -46,10 +46,15 @@ def study_lock(folder: str | os.PathLike, command: str, wait_s: float = 0.0) -> 
                     ) from None
                 time.sleep(RETRY_S)
         since = datetime.now(UTC).strftime("%Y-%m-%dT%H:%M:%SZ")
-        handle.seek(0)
-        handle.truncate()
-        handle.write(f"pid {os.getpid()} (armcli {command}), since {since}\n")
-        handle.flush()
+        try:
+            handle.seek(0)
+            handle.truncate()
+            handle.write(f"pid {os.getpid()} (armcli {command}), since {since}\n")
+            handle.flush()
+        except OSError as exc:  # a full or read-only disk: nothing may be written into the study now
+            raise StudyError(
+                f"{folder}: cannot write the study's lock ({exc.strerror or exc}); nothing was written"
+            ) from None
         yield
     finally:
         handle.close()

@@ -87,19 +87,12 @@ def _pool_key(stamp: Path) -> str | None:
     return key if isinstance(key, str) else None
 
 
-def pool_cohorts(
-    spec, folder: Path, *, sizes, replicates, alpha, seed, primary, workers, engine, scheduler, say, progress
-):
-    """Pool mode: simulate (or reuse) a pool of POOL_FACTOR x the largest N participants, then draw every
-    cohort from it. Returns the power table and the assumptions to state."""
-    import numpy as np
-
-    from armcli.analysis.power import explain, power_table
+def _simulated_pool(spec, folder: Path, size: int, *, workers, engine, scheduler, say, progress):
+    """The pool of ``size`` scripted participants in ``folder/power/pool``, simulated where missing (all of
+    it again when the study, population, arm or world changed), stamped with what it was made from."""
+    from armcli.formats.atomic import atomic_write
     from armcli.study import run_study
-    from armcli.study.table import load_study_trials
 
-    cycle = spec.cycle()
-    size = math.ceil(POOL_FACTOR * max(sizes) / cycle) * cycle
     pool_folder = folder / "power" / "pool"
     key = pool_key(spec, size)
     stamp = pool_folder / "pool.json"
@@ -129,10 +122,26 @@ def pool_cohorts(
         progress=lambda done, total: progress("pool sessions", done, total),
     )
     say(f"pool: {size} simulated participants, {len(ran)} session(s) run now, the rest reused")
-    from armcli.formats.atomic import atomic_write
-
     with atomic_write(stamp) as handle:  # a half-written stamp would make the next run unable to read it
         handle.write(json.dumps({"key": key, "participants": size}) + "\n")
+    return pool
+
+
+def pool_cohorts(
+    spec, folder: Path, *, sizes, replicates, alpha, seed, primary, workers, engine, scheduler, say, progress
+):
+    """Pool mode: simulate (or reuse) a pool of POOL_FACTOR x the largest N participants, then draw every
+    cohort from it. Returns the power table and the assumptions to state."""
+    import numpy as np
+
+    from armcli.analysis.power import explain, power_table
+    from armcli.study.table import load_study_trials
+
+    size = math.ceil(POOL_FACTOR * max(sizes) / spec.cycle()) * spec.cycle()
+    pool = _simulated_pool(
+        spec, folder, size, workers=workers, engine=engine, scheduler=scheduler, say=say, progress=progress
+    )
+    pool_folder = pool.folder
     data = load_study_trials(pool)
     from armcli.analysis.analyse import Columns, prepare_table
 

@@ -9,15 +9,13 @@ segment (who made which trials, with which device, when), so it replays alone to
 from __future__ import annotations
 
 import dataclasses
-import os
-import tempfile
 from collections.abc import Callable
 from dataclasses import dataclass
-from datetime import UTC
 from pathlib import Path
 from typing import Any
 
 from armcli.errors import ArmcliError
+from armcli.formats.outputs import check_writable, temporary_base, unfiled_place
 from armcli.study.build import LIVE_DEVICES, SessionPlan, SessionRun, build_session, continue_run, plan_replay
 
 #: ``source="scripted"``: a scripted participant takes the person's place (a rehearsal with no recording).
@@ -162,7 +160,7 @@ def record_participant(
     earlier, rows = _earlier(spec, target, condition) if resume and state == PARTIAL else (None, [])
     abandoned = _abandoned(target) if redo and state == PARTIAL else _kept(target) if earlier else ()
     first_trial = len(rows) + 1
-    _check_writable(target.parent)  # before anyone starts: a session that cannot be filed is not run
+    check_writable(target.parent)  # before anyone starts: a session that cannot be filed is not run
     before = _fingerprint(target)
     run, lost, interrupted, audio = _run_condition(spec, participant, condition, source, first_trial, live, say)
     if run is None:  # stopped in the practice block: there is nothing to file
@@ -183,7 +181,7 @@ def record_participant(
         try:
             _file(target, whole, condition, partial, keep_beside=earlier is not None, abandoned=abandoned, audio=audio)
         except OSError as exc:  # the disk filled or went read-only during the session: keep it elsewhere
-            kept = _unfiled_folder(Path(tempfile.gettempdir()) / "armcli", participant, condition)
+            kept = _unfiled_folder(temporary_base(), participant, condition)
             _file(kept, whole, condition, partial, keep_beside=False, audio=audio)
             raise ArmcliError(
                 f"{target}: cannot be written ({exc.strerror or exc}); the session is kept whole in {kept}"
@@ -196,20 +194,6 @@ def record_participant(
     return filed + (f"; questionnaires: {asked_about}" if asked_about else ""), interrupted
 
 
-def _check_writable(folder: Path) -> None:
-    """Refuse to start a session whose folder cannot be written (a read-only or full disk), naming it; the
-    probe goes in the nearest folder that exists (nothing is created for a session that is then refused)."""
-    while not folder.exists() and folder.parent != folder:
-        folder = folder.parent
-    try:
-        with tempfile.NamedTemporaryFile(dir=folder, prefix=".armcli-write-check.", suffix=".tmp") as probe:
-            probe.write(b"\0" * 65536)  # room for a session's first write, not only for a name
-            probe.flush()
-            os.fsync(probe.fileno())
-    except OSError as exc:
-        raise ArmcliError(f"{folder}: cannot be written ({exc.strerror or exc}); nothing was run") from None
-
-
 def _fingerprint(target: Path) -> bytes | None:
     """What a session folder's session.json holds (None: no session there): what filing checks has not
     changed since the session started."""
@@ -219,18 +203,9 @@ def _fingerprint(target: Path) -> bytes | None:
         return None
 
 
-def _unfiled_folder(study: Path, participant: str, condition: Condition) -> Path:
-    """Where a session that cannot go into its folder is kept whole: ``<study>/unfiled/``, a name that says
-    whose it is and when, never one already used."""
-    from datetime import datetime
-
-    stamp = datetime.now(UTC).strftime("%Y%m%dT%H%M%SZ")
-    base = study / "unfiled" / f"{participant}-{condition.interface}-task{condition.task}-{stamp}"
-    folder, n = base, 1
-    while folder.exists():
-        n += 1
-        folder = base.with_name(f"{base.name}-{n}")
-    return folder
+def _unfiled_folder(base: Path, participant: str, condition: Condition) -> Path:
+    """Where a session that cannot go into its folder is kept whole, a name that says whose it is and when."""
+    return unfiled_place(base, f"{participant}-{condition.interface}-task{condition.task}")
 
 
 def _questionnaires(spec, participant: str, condition: Condition, ask) -> str:

@@ -13,6 +13,7 @@ Examples
 from __future__ import annotations
 
 import math
+import os
 from pathlib import Path
 
 from armcli.errors import ArmcliError
@@ -69,7 +70,7 @@ def write_replay_outputs(
 ) -> list[str]:
     """Replay ``recording`` once and write what was asked (each file atomically); returns a line per file."""
     from armcli.analysis import figures
-    from armcli.formats.atomic import atomic_write
+    from armcli.formats.atomic import atomic_write, naming
 
     if html is None and png is None and animation is None:
         raise ArmcliError("name what to write: --html, --png, --gif or --mp4")
@@ -113,12 +114,17 @@ def write_replay_outputs(
         staging = animation.with_name(f".{animation.name}.part{suffix}")
         try:
             figures.replay_animation(data, staging, fps, trial)
+            os.replace(staging, animation)  # whole or not at all
         except RuntimeError as exc:
             raise ArmcliError(str(exc)) from None
-        except BaseException:
-            staging.unlink(missing_ok=True)
+        except BaseException as exc:
+            try:
+                staging.unlink(missing_ok=True)
+            except OSError:
+                pass
+            if isinstance(exc, OSError):
+                raise naming(exc, animation, staging) from None
             raise
-        staging.replace(animation)  # whole or not at all
         lines.append(f"{animation}: {count} frames at {fps:g} Hz")
     return lines
 

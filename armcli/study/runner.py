@@ -150,14 +150,20 @@ def simulate(inputs: SessionInputs) -> dict[str, bytes]:
     worker, local or on a cluster, sends back to be written with :func:`store`."""
     job = inputs.job
     run = run_plan(inputs.plan)
-    with tempfile.TemporaryDirectory(prefix="armcli-session-") as scratch:
-        folder = Path(scratch)
-        if job.keep_events:
-            write_session(folder, run, compress=True)
-        else:
-            (folder / "trials.csv").write_text(trials_csv_text(run.trials), encoding="utf-8")
-        write_session_meta(folder, run.session_meta(job.order))
-        return {path.name: path.read_bytes() for path in sorted(folder.iterdir())}
+    try:
+        with tempfile.TemporaryDirectory(prefix="armcli-session-") as scratch:
+            folder = Path(scratch)
+            if job.keep_events:
+                write_session(folder, run, compress=True)
+            else:
+                (folder / "trials.csv").write_text(trials_csv_text(run.trials), encoding="utf-8")
+            write_session_meta(folder, run.session_meta(job.order))
+            return {path.name: path.read_bytes() for path in sorted(folder.iterdir())}
+    except OSError as exc:  # the files are made in the temporary folder first: it is full or read-only
+        raise ArmcliError(
+            f"{job.folder}: cannot make the session's files in the temporary folder {tempfile.gettempdir()} "
+            f"({exc.strerror or exc})"
+        ) from None
 
 
 def simulate_trials(inputs: SessionInputs) -> str:

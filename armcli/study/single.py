@@ -12,6 +12,7 @@ from typing import Any
 
 from armcli.errors import ArmcliError
 from armcli.formats.names import check_name
+from armcli.formats.outputs import check_writable
 from armcli.formats.recording import recording_header, write_recording
 from armcli.formats.toml_files import load_arm, load_world
 from armcli.formats.trials import write_session
@@ -120,25 +121,41 @@ def render_session_json(result) -> str:
     return json.dumps(rows, indent=2)
 
 
-def finish_session(run: SessionRun, out: Path | None, save_recording: Path | None) -> None:
+def finish_session(run: SessionRun, out: Path | None, save_recording: Path | None, live: bool = False) -> None:
     """Write what was asked for, each file atomically: the recording first (it is the data: the trials can
     be made again from it), then the ``--out`` folder. A failure to write is a named error that says what
-    was kept; a path that cannot work is refused before anything is written."""
-    if out is not None and out.exists() and not out.is_dir():
-        raise ArmcliError(f"{out}: exists and is not a folder")
-    if save_recording is not None and save_recording.is_dir():
-        raise ArmcliError(f"{save_recording}: is a folder; --save-recording needs a file name")
+    was kept; a person's session (``live``) that cannot be written where asked is kept whole in the user's
+    temporary folder. A path that cannot work is refused before anything is written."""
+    check_session_outputs(out, save_recording)
     if save_recording is not None:
-        try:
-            run.write_recording(save_recording)
-        except OSError as exc:
-            raise ArmcliError(f"{save_recording}: cannot write the recording: {exc.strerror or exc}") from None
+        if live:
+            run.write_or_keep(save_recording)
+        else:
+            try:
+                run.write_recording(save_recording)
+            except OSError as exc:
+                raise ArmcliError(f"{save_recording}: cannot write the recording: {exc.strerror or exc}") from None
     if out is not None:
         try:
             write_session(out, run)
         except OSError as exc:
-            kept = f" (the recording is in {save_recording})" if save_recording is not None else ""
+            if save_recording is not None:
+                kept = f" (the recording is in {save_recording})"
+            else:
+                kept = f"; {run.keep_unfiled()}" if live else ""
             raise ArmcliError(f"{out}: cannot write the session: {exc.strerror or exc}{kept}") from None
+
+
+def check_session_outputs(out: Path | None, save_recording: Path | None, live: bool = False) -> None:
+    """Refuse an output that cannot work (``--out`` a file, ``--save-recording`` a folder); for a person's
+    session (``live``) also a folder that cannot be written, before anyone starts."""
+    if out is not None and out.exists() and not out.is_dir():
+        raise ArmcliError(f"{out}: exists and is not a folder")
+    if save_recording is not None and save_recording.is_dir():
+        raise ArmcliError(f"{save_recording}: is a folder; --save-recording needs a file name")
+    if live:
+        for path in {p.parent for p in (out, save_recording) if p is not None}:
+            check_writable(path)
 
 
 def import_hand_recording(

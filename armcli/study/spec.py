@@ -172,8 +172,13 @@ def load_study(folder: str | os.PathLike) -> StudySpec:
     path = folder / "study.toml"
     if not path.exists():
         raise StudyError(f"{path}: file not found (a study folder needs a study.toml)")
-    data = read_toml(path)
-    fields = Fields(data, str(path), error=StudyError)
+    return study_from_mapping(read_toml(path), folder, str(path))
+
+
+def study_from_mapping(data: dict, folder: Path, source: str) -> StudySpec:
+    """A study.toml's parsed ``data`` validated as a study in ``folder`` (its relative paths resolved
+    there); errors name ``source`` and the field."""
+    fields = Fields(data, source, error=StudyError)
     fields.only(_STUDY_KEYS)
     if data.get("format_version") != STUDY_FORMAT_VERSION:
         raise fields.fail(

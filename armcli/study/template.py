@@ -5,12 +5,12 @@ from __future__ import annotations
 
 import json
 import os
-import tempfile
+import tomllib
 from pathlib import Path
 
-from armcli.errors import ArmcliError, StudyError
+from armcli.errors import StudyError
 from armcli.formats.atomic import atomic_folder, atomic_write
-from armcli.study.spec import load_study
+from armcli.study.spec import study_from_mapping
 
 STUDY_TEMPLATE = """# armcli study file, format version 1. Every key is optional unless marked; the values shown are the
 # shipped defaults. `armcli study next`, `study status`, `study record` (people) or `study run` (scripted
@@ -92,7 +92,7 @@ def init_study(
     seed: int = 2026,
 ) -> list[Path]:
     """Write a new study folder (it may exist but must not hold a study.toml); returns the files written.
-    The study.toml written is read back with :func:`load_study`, so a bad option is refused before any
+    The study.toml written is checked as :func:`load_study` would read it, so a bad option is refused before any
     file is left behind."""
     folder = Path(folder)
     if (folder / "study.toml").exists():
@@ -109,12 +109,8 @@ def init_study(
         "seed": seed,
     }
     text = STUDY_TEMPLATE.format(**values)
-    with tempfile.TemporaryDirectory() as probe:  # checked before anything is written where the user asked
-        (Path(probe) / "study.toml").write_text(text, encoding="utf-8")
-        try:
-            load_study(probe)
-        except ArmcliError as exc:  # named as the user's file, not the probe's (deleted as the error is read)
-            raise StudyError(str(exc).replace(str(Path(probe) / "study.toml"), str(folder / "study.toml"))) from None
+    # checked, as the user's file, before anything is written where the user asked
+    study_from_mapping(tomllib.loads(text), folder, str(folder / "study.toml"))
     readme = README_TEMPLATE.format(
         name=name,
         participants=participants,

@@ -60,9 +60,9 @@ def test_the_mixed_model_matches_the_design(pilot_report):
 
 def test_slopes_fall_back_with_their_reason():
     """Two participants cannot inform a 2 x 2 covariance of intercepts and slopes (their two effects span one
-    direction), so the fit is singular whatever the optimiser's path. With three, this data's optimum is
-    interior but flat (statsmodels finds slopes too), and whether the search ends near the boundary depends
-    on the machine's arithmetic."""
+    direction), so slopes are not even attempted, and the model says why. (With three, this data's optimum
+    is interior but flat, and whether the search ends near the boundary depends on the machine's
+    arithmetic.)"""
     rows = [
         {"p": f"P{p}", "c": c, "t": 1, "k": k, "y": 3.0 + 0.1 * k + (c == "b") * 0.5 + 0.01 * p, "ok": True}
         for p in range(2)
@@ -70,7 +70,10 @@ def test_slopes_fall_back_with_their_reason():
         for k in range(1, 4)
     ]
     model = mixed.mixed_model(pd.DataFrame(rows), dv="y", subject="p", condition="c", task="t", trial="k", success="ok")
-    assert model["random"].startswith("a random intercept per participant (c slopes not estimable: ")
+    assert model["random"] == (
+        "a random intercept per participant (c slopes not attempted: 2 random effects need more than that many "
+        "participants and at most 8; 2 here)"
+    )
 
 
 def pilot_trials():

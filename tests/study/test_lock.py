@@ -11,6 +11,7 @@ import tempfile
 import pytest
 from helpers import rehearsal
 from helpers import study_for_people as lab
+from injection import failing
 
 from armcli.cli.app import invoke
 from armcli.errors import StudyError
@@ -106,13 +107,8 @@ def test_a_folder_that_cannot_be_written_runs_nothing(tmp_path, monkeypatch, cap
     ran = []
     monkeypatch.setattr(record_module, "_run_condition", lambda *a, **k: ran.append(1))
 
-    class ReadOnly:
-        @staticmethod
-        def NamedTemporaryFile(*args, **kwargs):  # noqa: N802  (tempfile's name)
-            raise OSError(errno.EROFS, "Read-only file system")
-
-    monkeypatch.setattr(record_module, "tempfile", ReadOnly)
-    assert invoke(["study", "record", str(folder), "--participant", "P01", "--input", str(path)]) == 2
+    with failing("write", 1, errno.EROFS):  # the probe's write: the disk went read-only
+        assert invoke(["study", "record", str(folder), "--participant", "P01", "--input", str(path)]) == 2
     err = capsys.readouterr().err
     assert "cannot be written (Read-only file system); nothing was run" in err and not ran
 

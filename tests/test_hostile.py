@@ -419,6 +419,17 @@ def cases() -> list[Case]:
     }
     for name, (text, message) in rec_variants.items():
         add(Case(f"recording-{name}", ["session", "--recording", "{d}/r.jsonl"], 2, message, {"r.jsonl": text}))
+    # replay reads a header as session --recording does (it drew these participants into its page)
+    for who in ("../../x", "P\x1b[2J", "x" * 300, "", "__DATA__ <img src=x onerror=alert(1)>"):
+        add(
+            Case(
+                f"replay-header-participant-{who[:12]!r}",
+                ["replay", "{d}/r.jsonl", "--html", "{d}/page.html"],
+                2,
+                "header: participant",
+                {"r.jsonl": recording(head=header(participant=who))},
+            )
+        )
     joy = [
         ({"t": 0.1, "type": "joy_axis", "axis": "x", "value": 1.5}, "must be in [-1, 1]"),
         ({"t": 0.1, "type": "joy_axis", "axis": "x", "value": -7}, "must be in [-1, 1]"),

@@ -475,9 +475,10 @@ def replay_still(data: dict, at_s: float) -> bytes:
     return out.getvalue()
 
 
-def replay_animation(data: dict, path, fps: float, trial: int | None = None) -> int:
+def replay_animation(data: dict, path, fps: float, trial: int | None = None, progress=None) -> int:
     """The frames (of one ``trial``, or all) as an animated GIF (Pillow) or MP4 (ffmpeg), by the path's
-    suffix; returns the frame count. Raises RuntimeError naming what is missing when no writer can."""
+    suffix; returns the frame count. ``progress(done, total)``, when given, is called after each frame
+    (about 0.1-0.4 s each). Raises RuntimeError naming what is missing when no writer can."""
     from matplotlib import animation
 
     plt = _pyplot()
@@ -491,9 +492,11 @@ def replay_animation(data: dict, path, fps: float, trial: int | None = None) -> 
     writer = animation.PillowWriter(fps=rate) if suffix == "gif" else animation.FFMpegWriter(fps=rate)
     fig, *axes = _replay_axes(plt)
     with writer.saving(fig, str(path), dpi=80):
-        for i in chosen:
+        for done, i in enumerate(chosen, start=1):
             _draw_replay(axes, data, i)
             writer.grab_frame()
+            if progress is not None:
+                progress(done, len(chosen))
     plt.close(fig)
     return len(chosen)
 

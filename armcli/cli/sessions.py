@@ -356,16 +356,23 @@ def replay(
         for option, path, suffix in (("--gif", gif, ".gif"), ("--mp4", mp4, ".mp4")):
             if path is not None and path.suffix.lower() != suffix:  # x.webm as --gif asked for ffmpeg
                 raise fail(f"{option} {path}: the file's name must end in {suffix}")
-        lines = write_replay_outputs(
-            recording_of(source, participant, interface, task),
-            fps=fps,
-            html=html_out,
-            png=png,
-            at_s=at,
-            animation=gif or mp4,
-            trial=trial,
-            settings=settings,
-        )
+        import contextlib
+
+        from armcli.cli.render import TrialProgress
+
+        animated = gif is not None or mp4 is not None  # an animation's frames take 0.1-0.4 s each: a bar
+        with TrialProgress("drawing the animation", 0) if animated else contextlib.nullcontext() as bar:
+            lines = write_replay_outputs(
+                recording_of(source, participant, interface, task),
+                fps=fps,
+                html=html_out,
+                png=png,
+                at_s=at,
+                animation=gif or mp4,
+                trial=trial,
+                settings=settings,
+                progress=bar.update if bar is not None else None,
+            )
     for line in lines:
         typer.echo(line)
 

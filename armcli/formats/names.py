@@ -32,7 +32,8 @@ def is_name(value: object) -> bool:
 def check_name(value: object, kind: str, where: str = "") -> str:
     """``value`` if it may be a name, else an ArmcliError naming ``kind`` (and ``where``, a file or field)."""
     if not is_name(value):
-        raise ArmcliError(f"{where}{kind} {value!r}: {_RULE}")
+        shown = repr(value) if len(repr(value)) <= 80 else f"{repr(value)[:60]}... ({len(str(value)):,} characters)"
+        raise ArmcliError(f"{where}{kind} {shown}: {_RULE}")
     return str(value)
 
 

@@ -17,6 +17,7 @@ from typing import Any
 from armcli.errors import ArmcliError, RecordingError
 from armcli.events import EVENT_TYPES
 from armcli.formats.atomic import atomic_write
+from armcli.formats.names import check_name
 from armcli.formats.session_meta import Segment
 from armcli.formats.toml_files import arm_to_mapping, check_type, settings_from_mapping, settings_to_mapping
 from armcli.formats.world import layout_to_mapping
@@ -239,14 +240,22 @@ INTERFACE_EVENTS = {
 NAMED_KEYS = {"up", "down", "left", "right", "page_up", "page_down"}
 
 
+#: How much of a recording is read at a time.
+READ_CHUNK_BYTES = 2**20
+
+
 def _read_capped(path: Path) -> bytes:
     """The file's bytes (decompressed when it ends in .gz), refusing more than :data:`MAX_RECORDING_BYTES`."""
     opener = gzip.open if path.suffix == ".gz" else open
+    chunks, size = [], 0
     with opener(path, "rb") as handle:
-        data = handle.read(MAX_RECORDING_BYTES + 1)
-    if len(data) > MAX_RECORDING_BYTES:
-        raise RecordingError(f"{path}: more than {MAX_RECORDING_BYTES // 2**20} MB of recording (the limit)")
-    return data
+        # In pieces: read(n) would allocate its whole n-byte buffer at once, 256 MB for a 3 kB file.
+        while chunk := handle.read(READ_CHUNK_BYTES):
+            size += len(chunk)
+            if size > MAX_RECORDING_BYTES:
+                raise RecordingError(f"{path}: more than {MAX_RECORDING_BYTES // 2**20} MB of recording (the limit)")
+            chunks.append(chunk)
+    return b"".join(chunks)
 
 
 def _out_of_range(kind: str, data: dict) -> str | None:
@@ -370,6 +379,8 @@ def check_header(header: dict, path: Path | str, interface: str | None = None) -
     if len(practice) != 2 or not all(check_type(n, int) and n >= 0 for n in practice):
         raise RecordingError(f"{path}:1: header field 'practice': must be [study, interface], whole numbers >= 0")
     try:  # the same bounds as a session that is run, so that a replay cannot run away
+        # a name, as --participant must be: it names folders, pages and tables (`../..`, an escape sequence)
+        check_name(header["participant"], "participant")
         segments = [Segment.from_mapping(s, f"{path}:1: header") for s in header["segments"]]
         _check_segments(segments, header["trials"])
         for index in range(len(segments)):
@@ -460,11 +471,17 @@ def _input_times(path: Path, number: int, data: dict) -> tuple[float, float] | N
     return happened, arrived
 
 
+def _shown(value: object) -> str:
+    """A value from a file as an error shows it: its repr, cut to 80 characters."""
+    text = repr(value)
+    return text if len(text) <= 80 else f"{text[:60]}... ({len(text):,} characters)"
+
+
 def _event(path: Path, number: int, data: dict, allowed: set, interface: str, last_t: float):
     """One event line checked; the event (None for a logged camera pose)."""
     kind = data.get("type")
-    if kind not in _EVENT_FIELDS:
-        raise RecordingError(f"{path}:{number}: unknown event type {kind!r}")
+    if not isinstance(kind, str) or kind not in _EVENT_FIELDS:  # a list or an object is not hashable
+        raise RecordingError(f"{path}:{number}: unknown event type {_shown(kind)}")
     stamp = data.get("t")
     t = float(stamp) if isinstance(stamp, (int, float)) and check_type(stamp, float) else -1.0
     if t < 0:

@@ -67,8 +67,10 @@ def write_replay_outputs(
     animation: Path | None = None,
     trial: int | None = None,
     settings: Path | None = None,
+    progress=None,
 ) -> list[str]:
-    """Replay ``recording`` once and write what was asked (each file atomically); returns a line per file."""
+    """Replay ``recording`` once and write what was asked (each file atomically); returns a line per file.
+    ``progress(done, total)``: called after each frame of an animation."""
     from armcli.analysis import figures
     from armcli.formats.atomic import atomic_write, naming
 
@@ -113,7 +115,7 @@ def write_replay_outputs(
         suffix = animation.suffix
         staging = animation.with_name(f".{animation.name}.part{suffix}")
         try:
-            figures.replay_animation(data, staging, fps, trial)
+            figures.replay_animation(data, staging, fps, trial, progress)
             os.replace(staging, animation)  # whole or not at all
         except RuntimeError as exc:
             raise ArmcliError(str(exc)) from None

@@ -48,13 +48,13 @@ def build_report(
     # The worker starts at once: it loads matplotlib while this process imports pandas and reads the data.
     early = FigureWorker()
     try:
-        names = _CsvColumns(subject, condition, task, time, success, trial)
+        names = CsvColumns(subject, condition, task, time, success, trial)
         return _analyse_and_write(source, target, early, names, primary, replays, while_drawing)
     finally:  # a worker not handed on (an error in the data, say) is let go
         early.close()
 
 
-class _CsvColumns(NamedTuple):
+class CsvColumns(NamedTuple):
     """The columns a trials CSV is read by (``armcli report``'s options; a study has its own)."""
 
     subject: str
@@ -69,7 +69,7 @@ def _analyse_and_write(
     source: Path,
     target: Path,
     early: FigureWorker,
-    names: _CsvColumns,
+    names: CsvColumns,
     primary: str | None,
     replays: bool,
     while_drawing: Callable[[Analysis, Path], None] | None,
@@ -178,12 +178,12 @@ def _study_analyses(source: Path, target: Path, spec, data, early: FigureWorker,
     return analyses
 
 
-def _csv_report(source: Path, target: Path, early: FigureWorker, names: _CsvColumns, primary, while_drawing):
-    """A trials CSV's report: its columns named by ``names``."""
+def read_trials_table(source: Path, names: CsvColumns):
+    """A trials CSV read and checked as ``report`` reads it: (the prepared table, its columns, whether it
+    had no task column). Raises ArmcliError naming the file (and the row and column) for a bad one."""
     import pandas as pd
 
-    from armcli.analysis.analyse import Columns, analyse, prepare_table
-    from armcli.analysis.documents import write_report
+    from armcli.analysis.analyse import Columns, prepare_table
 
     subject, condition, task, time, success, trial = names
     try:
@@ -201,8 +201,16 @@ def _csv_report(source: Path, target: Path, early: FigureWorker, names: _CsvColu
     cols = Columns.plain(
         subject=subject, condition=condition, task=task, time=time, success=success_col, trial=trial_col
     )
-    table = prepare_table(frame, cols, str(source))
-    del frame  # the prepared table is all that is needed: a large CSV is not held twice
+    # the prepared table is all that is kept: a large CSV is not held twice
+    return prepare_table(frame, cols, str(source)), cols, one_task
+
+
+def _csv_report(source: Path, target: Path, early: FigureWorker, names: CsvColumns, primary, while_drawing):
+    """A trials CSV's report: its columns named by ``names``."""
+    from armcli.analysis.analyse import analyse
+    from armcli.analysis.documents import write_report
+
+    table, cols, one_task = read_trials_table(source, names)
     if len(table) > TRIM_AFTER_TRIALS:
         from armcli.study.processes import release_freed_memory
 

@@ -13,6 +13,7 @@ from __future__ import annotations
 import dataclasses
 import functools
 import multiprocessing
+import os
 import shutil
 import tempfile
 import uuid
@@ -21,7 +22,7 @@ from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 
-from armcli.errors import ArmcliError
+from armcli.errors import ArmcliError, StudyError
 from armcli.formats.atomic import atomic_folder
 from armcli.formats.session_meta import SESSION_META
 from armcli.formats.toml_files import load_arm, load_interface_settings, load_world
@@ -286,6 +287,15 @@ def _map_jobs(function, jobs, engine, workers, scheduler) -> Iterator[tuple[Sess
         pool.join()
 
 
+def _identity(folder: Path) -> tuple[int, int] | None:
+    """The folder's device and inode (None: gone): what says it is still the folder a run started in."""
+    try:
+        found = os.stat(folder)
+    except OSError:
+        return None
+    return found.st_dev, found.st_ino
+
+
 def run_study(
     spec: StudySpec,
     workers: int = 1,
@@ -306,7 +316,13 @@ def run_study(
         if not keep_events:
             jobs = [dataclasses.replace(job, keep_events=False) for job in jobs]
         done: list[str] = []
+        home = _identity(spec.folder)
         for job, files in _map_jobs(simulate, jobs, engine, workers, scheduler):
+            if _identity(spec.folder) != home:  # moved: storing by its old path would start a second study there
+                raise StudyError(
+                    f"{spec.folder}: the study folder was moved or replaced during the run; {len(done)} session(s) "
+                    "were filed in it first, and nothing more is written here: run armcli study run where it is now"
+                )
             done.append(store(job, files))  # type: ignore[arg-type]
             if progress:
                 progress(len(done), len(jobs))

@@ -59,8 +59,7 @@ def prepare_session(
             option_prefix="--",
             audio_anywhere=audio_anywhere,
         )
-        check_name(plan.config.participant, "participant", f"{recording}:1: header: ")
-        return plan
+        return plan  # its header's participant is a name: the recording's reader checked it
     given = {k: v for k, v in options.items() if v is not None}
     source = "human" if live else "scripted"
     from armcli.formats.population import load_population

@@ -145,6 +145,16 @@ def test_each_frame_puts_the_arm_where_forward_kinematics_does():
             assert np.abs(points[2:] - np.array(f["arm"])).max() < 3.0, interface  # mrad angles: < 3 mm
 
 
+def test_an_animation_reports_its_progress_frame_by_frame(tmp_path):
+    from armcli.study.replay import write_replay_outputs
+
+    seen = []
+    recording = SESSION / "events.jsonl.gz"
+    write_replay_outputs(recording, fps=1.0, animation=tmp_path / "t1.gif", trial=1, progress=lambda *a: seen.append(a))
+    frames = sum(1 for f in frames_of(fps=1.0)["frames"] if f["trial"] == 1)
+    assert seen == [(done, frames) for done in range(1, frames + 1)] and frames > 2
+
+
 def test_stills_and_animations(tmp_path, capsys):
     from PIL import Image
 
@@ -217,3 +227,23 @@ def test_a_title_holding_a_placeholder_stays_text():
     assert page.count('"packed"') == 1 and page.count("export class Scene {}") == 1
     with pytest.raises(ValueError, match="</script"):
         replay_html(data, "t", ("", "const s = '</script>';"))
+
+
+@pytest.mark.parametrize("who", ["../..", "P\x1b[31m", "x" * 300, "", "a/b"])
+def test_replay_refuses_the_header_participants_a_session_refuses(who, tmp_path, capsys):
+    """A header's participant names the page, the report's tables and the folders: replay reads it by the
+    rule session --recording does (it drew `../..` and an escape sequence into the page's title)."""
+    import json
+
+    from helpers import rehearsal
+
+    lines = rehearsal(tmp_path, "keyboard", 1, 1, seed=2).read_text().splitlines()
+    header = json.loads(lines[0]) | {"participant": who}
+    bad = tmp_path / "bad.jsonl"
+    bad.write_text("\n".join([json.dumps(header), *lines[1:]]) + "\n")
+    for args in (["session", "--recording", str(bad)], ["replay", str(bad), "--html", str(tmp_path / "p.html")]):
+        assert invoke(args) == 2
+        err = capsys.readouterr().err.strip()
+        assert err.startswith(f"Error: {bad}:1: header: participant ") and "a name is 1-64" in err, err
+        assert len(err) < 400 and "\x1b" not in err
+    assert not (tmp_path / "p.html").exists()

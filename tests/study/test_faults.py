@@ -222,3 +222,24 @@ def test_power_never_deletes_through_a_link_and_survives_a_damaged_stamp(tmp_pat
     (folder / "power" / "pool" / "pool.json").write_text("{not json")  # damaged: simulated again, no traceback
     assert invoke(args) == 0
     assert "simulating the pool again" in capsys.readouterr().err
+
+
+def test_a_study_moved_during_its_run_is_not_split_in_two(tmp_path):
+    """Moved after its first session: the run stops, names the folder, and writes nothing at the old path
+    (it used to recreate it and file the rest there: 14 of 58 sessions in one place, 44 in the other)."""
+    folder = tmp_path / "study"
+    folder.mkdir()
+    (folder / "study.toml").write_text(SMALL)
+    moved = tmp_path / "moved"
+
+    def move_after_the_first(done, total):
+        if done == 1:
+            folder.rename(moved)
+
+    with pytest.raises(StudyError, match=r"moved or replaced during the run; 1 session\(s\) were filed in it first"):
+        run_study(load_study(folder), progress=move_after_the_first)
+    assert not folder.exists()
+    spec = load_study(moved)
+    assert len(plan_runs(spec)) == len(list(spec.sessions())) - 1  # the rest, to run where it is now
+    run_study(spec)
+    assert plan_runs(spec) == []

@@ -245,3 +245,30 @@ def test_a_study_with_people_end_to_end_in_a_terminal(tmp_path):
     assert invoke(["report", str(folder), "--out", str(tmp_path / "report")]) == 0
     summary = (tmp_path / "report" / "questionnaire_summary.csv").read_text()
     assert f"SUS,keyboard,1,{sus_score(sus)}" in summary and f"raw NASA-TLX,keyboard,1,{raw_tlx(tlx)}" in summary
+
+
+def test_ctrl_c_during_the_practice_block_stops_and_files_nothing(tmp_path, monkeypatch, capsys):
+    """Ctrl-C (or Esc Esc) in the practice trials ends the session there: the timed block is not started
+    and nothing is filed (it used to start the timed trials)."""
+    import armcli.cli.live
+    from armcli.study.build import SessionRun
+    from armcli.study.record import LiveRun
+
+    folder = lab(tmp_path, trials=2)
+    text = (folder / "study.toml").read_text()
+    (folder / "study.toml").write_text(text.replace("practice_trials = 0", "practice_trials = 2"))
+    assert load_study(folder).practice_trials == 2
+    blocks = []
+
+    def runner(microphone=False):
+        def run(plan, practice):
+            blocks.append("practice" if practice else "timed")
+            return LiveRun(SessionRun(plan, [], []), False, True, None)  # Ctrl-C before a trial ended
+
+        return run
+
+    monkeypatch.setattr(armcli.cli.live, "live_runner", runner)
+    assert invoke(["study", "record", str(folder), "--participant", "P01"]) == 130
+    out = capsys.readouterr().out
+    assert "stopped during the practice block; nothing filed" in out
+    assert blocks == ["practice"] and not list((folder / "sessions").glob("P01/*"))

@@ -77,9 +77,10 @@ lint: $(VENV)/.installed-test
 	$(BIN)/ruff format --check .
 	$(BIN)/mypy
 
-## test: set up with the test extras, lint, then run the whole suite (doctests included)
+## test: set up with the test extras, lint, then run the whole suite (doctests included); the 20 slowest
+## tests are listed at the end (CONTRIBUTING.md: a test over 5 s says why in its docstring)
 test: lint
-	$(BIN)/python -m pytest -q
+	$(BIN)/python -m pytest -q --durations=20
 
 ## test-fast: the suite without the tests marked slow (under a minute)
 test-fast: $(VENV)/.installed-test

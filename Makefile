@@ -77,10 +77,13 @@ lint: $(VENV)/.installed-test
 	$(BIN)/ruff format --check .
 	$(BIN)/mypy
 
-## test: set up with the test extras, lint, then run the whole suite (doctests included); the 20 slowest
-## tests are listed at the end (CONTRIBUTING.md: a test over 5 s says why in its docstring)
+## test: set up with the test extras, lint, then run the whole suite (doctests included): the tests that need
+## no browser on both cores (pytest-xdist), then the browser tests alone (they keep to the wall clock, and
+## beside a busy suite one lost its input); each part lists its slowest tests (CONTRIBUTING.md: a test over
+## 5 s says why in its docstring)
 test: lint
-	$(BIN)/python -m pytest -q --durations=20
+	$(BIN)/python -m pytest -q -n 2 -m "not browser" --durations=20
+	$(BIN)/python -m pytest -q -m browser --durations=10
 
 ## test-fast: the suite without the tests marked slow (under a minute)
 test-fast: $(VENV)/.installed-test

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import shutil
 from contextlib import contextmanager
 from pathlib import Path
 
@@ -35,19 +36,29 @@ CHROMIUM_FLAGS = [
 WEBGL_FLAGS = ["--use-gl=angle", "--use-angle=swiftshader", "--enable-unsafe-swiftshader"]
 
 
+#: Whether the running test is marked ``browser`` (set by conftest before each test): make test runs those alone,
+#: after the rest on both cores, since they keep to the wall clock and a busy core makes them late.
+RUNNING_BROWSER_TEST = False
+
+
+def launch_chromium(playwright, flags: list[str]):
+    """Debian's chromium, headless, with ``flags``; refused in a test that is not marked ``browser``."""
+    if not RUNNING_BROWSER_TEST:
+        raise AssertionError("a test that drives chromium must be marked browser (pytest.mark.browser)")
+    return playwright.chromium.launch(executable_path=shutil.which("chromium"), args=flags)
+
+
 @contextmanager
 def offline_page(path, viewport=(1280, 900), webgl: bool = False):
     """A local file in Debian's chromium, headless, every other request aborted: yields (page, console
     errors, the URLs requested). The callers skip when chromium or playwright is missing."""
-    import shutil
-
     from playwright.sync_api import sync_playwright
 
     errors: list[str] = []
     requests: list[str] = []
     with sync_playwright() as p:
         flags = CHROMIUM_FLAGS + (WEBGL_FLAGS if webgl else [])
-        browser = p.chromium.launch(executable_path=shutil.which("chromium"), args=flags)
+        browser = launch_chromium(p, flags)
         page = browser.new_page(viewport={"width": viewport[0], "height": viewport[1]})
         page.on("console", lambda m: errors.append(m.text) if m.type == "error" else None)
         page.on("pageerror", lambda e: errors.append(str(e)))

@@ -13,6 +13,7 @@ from armcli.cli.app import invoke
 CHROMIUM = shutil.which("chromium")
 pytestmark = [
     pytest.mark.slow,
+    pytest.mark.browser,
     pytest.mark.skipif(CHROMIUM is None, reason="Debian's chromium is not installed (make test installs it)"),
 ]
 pytest.importorskip("playwright.sync_api", reason="playwright (a test extra) is not installed")

@@ -152,6 +152,7 @@ def test_the_suite_fails_a_test_that_is_not_calibrated():
     assert permuted["rate"] <= 0.065
 
 
+@pytest.mark.slow
 def test_armcli_calibrate_writes_its_table_and_refuses_bad_input(tmp_path, capsys):
     import shutil
 

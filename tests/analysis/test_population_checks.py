@@ -134,6 +134,7 @@ def test_order_line_passes_when_later_positions_are_measurably_faster():
     assert confounded.passed is False and confounded.value.startswith("not estimable")
 
 
+@pytest.mark.slow
 def test_population_check_runs_a_fresh_study_and_prints_its_verdicts(tmp_path, capsys):
     keep = tmp_path / "check"
     code = invoke(["population", "check", "--participants", "6", "--seed", "3", "--keep", str(keep)])

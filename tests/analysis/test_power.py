@@ -53,6 +53,7 @@ def test_cohorts_must_be_multiples_of_the_orders():
         power_table(cells, groups, sizes=[4], replicates=10, rng=np.random.default_rng(0))
 
 
+@pytest.mark.slow
 def test_the_pool_is_reused_and_simulated_again_when_the_population_changes(tmp_path, capsys):
     from armcli.study.template import init_study
 
@@ -152,6 +153,7 @@ def test_success_rate_effects_use_the_reports_permutation_test():
     assert not success_of(every)  # 100% on both: nothing to compare, so no difference found
 
 
+@pytest.mark.slow
 def test_the_success_rate_test_holds_its_type_one_error():
     hits = [success_of(success_pool({"a": 0.8, "b": 0.8}, seed=s), seed=s) for s in range(300)]
     low, high = (0.05 - 0.035, 0.05 + 0.035)  # about three Monte Carlo standard errors at 300 draws
@@ -196,6 +198,7 @@ def reference_effects(cells: pd.DataFrame, success: pd.DataFrame, primary: str, 
     return out
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("primary", ["rm_anova", "friedman"])
 def test_the_array_path_gives_the_reports_answers(primary):
     from armcli.analysis.power import array_effects, cohort_arrays

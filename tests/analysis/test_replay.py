@@ -82,6 +82,7 @@ def colours(png: bytes) -> int:
 
 
 @pytest.mark.slow
+@pytest.mark.browser
 @pytest.mark.skipif(CHROMIUM is None, reason="Debian's chromium is not installed (make test installs it)")
 def test_the_viewer_in_chromium_draws_and_plays(tmp_path):
     pytest.importorskip("playwright.sync_api", reason="playwright (a test extra) is not installed")
@@ -155,6 +156,7 @@ def test_an_animation_reports_its_progress_frame_by_frame(tmp_path):
     assert seen == [(done, frames) for done in range(1, frames + 1)] and frames > 2
 
 
+@pytest.mark.slow
 def test_stills_and_animations(tmp_path, capsys):
     from PIL import Image
 
@@ -188,6 +190,7 @@ def test_replay_in_the_terminal(tmp_path, capsys):
     assert invoke(["replay", str(session), "--terminal", "--speed", "0"]) == 2
 
 
+@pytest.mark.slow
 def test_the_report_links_a_replay_page_per_session_and_draws_the_trajectories(tmp_path):
     from armcli.study.template import init_study
 

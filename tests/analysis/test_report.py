@@ -228,6 +228,7 @@ def test_report_md_is_plain_text_with_only_the_datas_markup_escaped(tmp_path):
     assert "success rates were all 100%" in text and "ranged from 100% to 100%" not in text
 
 
+@pytest.mark.slow
 def test_timeouts_put_the_censored_ranking_first_and_say_when_the_means_disagree(tmp_path):
     """Half the joystick's trials time out, and those that finish are quick: its successful-only geometric
     mean ranks it fastest, the Kaplan-Meier median slowest. The task's findings lead with the censored

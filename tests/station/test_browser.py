@@ -15,7 +15,7 @@ import time
 from contextlib import contextmanager
 
 import pytest
-from helpers import CHROMIUM_FLAGS, ROOT, WEBGL_FLAGS
+from helpers import CHROMIUM_FLAGS, ROOT, WEBGL_FLAGS, launch_chromium
 
 pytest.importorskip("aiohttp", reason="the station extra is not installed")
 pytest.importorskip("playwright", reason="playwright is not installed")
@@ -26,7 +26,7 @@ from armcli.formats.trials import trials_csv_text  # noqa: E402
 from armcli.station.server import Station  # noqa: E402
 from armcli.study.build import build_session, plan_replay, run_plan  # noqa: E402
 
-pytestmark = pytest.mark.slow
+pytestmark = [pytest.mark.slow, pytest.mark.browser]
 
 #: Chromium for the station: WebGL through SwiftShader, and every host name but 127.0.0.1 unresolvable.
 FLAGS = [f for f in CHROMIUM_FLAGS if not f.startswith("--host-resolver-rules")] + [
@@ -46,7 +46,7 @@ def station_page(station: Station, init_script: str | None = None, flags: tuple 
     errors: list[str] = []
     outside: list[str] = []
     with sync_playwright() as p:
-        browser = p.chromium.launch(executable_path=shutil.which("chromium"), args=FLAGS + list(flags))
+        browser = launch_chromium(p, FLAGS + list(flags))
         # small: software rendering is slow; the page's CSP forbids eval, which playwright's checks use
         size = (800, 480) if os.environ.get("ARMCLI_UPDATE_GOLDEN") else (320, 240)  # the docs' picture is larger
         context = browser.new_context(viewport={"width": size[0], "height": size[1]}, bypass_csp=True)

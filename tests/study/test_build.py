@@ -136,6 +136,7 @@ def test_a_continued_live_plus_scripted_session_replays_alone(tmp_path, capsys):
     assert list(table["source"]) == ["human", "scripted", "scripted"]
 
 
+@pytest.mark.slow
 def test_a_session_with_a_population_override_replays_alone(tmp_path):
     text = "[participants]\n"
     folder = lab(tmp_path, trials=2, simulated=True)

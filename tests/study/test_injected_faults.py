@@ -184,7 +184,13 @@ def _check(workspace: Path, before: dict, clean: dict, code: int, err: str, what
     assert not STAGING.search(errors[0]), f"{what}: the error names a staging file: {errors[0]}"
 
 
-@pytest.mark.parametrize("command", sorted(COMMANDS))
+#: The commands whose every-fault run takes more than about 5 s (make test-fast leaves them out).
+SLOW_COMMANDS = {"calibrate", "replay --gif", "report", "power"}
+
+
+@pytest.mark.parametrize(
+    "command", [pytest.param(c, marks=pytest.mark.slow) if c in SLOW_COMMANDS else c for c in sorted(COMMANDS)]
+)
 def test_a_command_survives_every_injected_fault(command, template, tmp_path, capsys, monkeypatch):
     _stand_ins(command, monkeypatch)
     _run(command, _workspace(template, tmp_path, "warm-up"))  # what a process does once (caches)

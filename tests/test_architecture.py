@@ -208,6 +208,9 @@ LONG_FUNCTIONS = {
     # The tick loop: every name it calls is bound once before the loop, and a call per tick more costs
     # measurable session speed (issue: sessions near the physics engine's own speed).
     "sim.session.run_session": "the tick loop, bound for speed",
+    # The analytic solver's common case, its helpers written out with the same arithmetic (a session runs it
+    # every tick the ball moves); tests/kinematics/test_fast_solve.py holds it to them bit for bit.
+    "kinematics.analytic._fast_solve": "the solver's common case, inlined for speed",
     # One mixed-model fit read top to bottom: the REML fit, its fallback ladder and the diagnostics.
     "analysis.mixed.mixed_model": "one model fit and its fallback ladder",
     # The analysis's one pass over the table in the order the report reads it.

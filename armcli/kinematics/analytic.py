@@ -335,10 +335,22 @@ def _world_result(model: _Model, yaw: float, planar, target, evaluations: int, o
     return IKResult((yaw, q1, q2, q3), end, error, evaluations, error <= options.tolerance_m, "analytic")
 
 
+#: The last fast solve's pose and the planar point its pitches reach, (model, angles, r, h): a control loop
+#: warm-starts each solve from the last one's pose, whose planar end the warm pitch needs again. One tuple,
+#: replaced whole, so that a thread never reads half of another's.
+_LAST_FAST: tuple = (None, None, 0.0, 0.0)
+
+
 def _fast_solve(model: _Model, x: float, y: float, z: float, start, cold: bool, tolerance: float):
     """The first thing :func:`_solve_analytic` tries, written out in one piece because it is the common
     case: the first plane, the start's branch, the pitch nearest the start's. Returns an IKResult or None.
+
+    The helpers it stands for (:func:`_pitch_window`, :func:`_warm_pitch`, :func:`_feasible_pose`,
+    :func:`~armcli.kinematics.forward.planar_end`, :func:`~armcli.kinematics.forward.world_point`) are
+    inlined with the very same arithmetic, so it agrees with them to the last bit (a session runs it every
+    tick the ball moves; tests/kinematics compare the two on random targets and starts).
     """
+    global _LAST_FAST
     rho = math.hypot(x, z)
     if rho < 1e-12:
         return None
@@ -353,30 +365,75 @@ def _fast_solve(model: _Model, x: float, y: float, z: float, start, cold: bool, 
         return None
     ph = y - model.base
     branch = 1 if start[2] >= 0.0 else -1
-    window = _pitch_window(model, pr, ph, branch)
-    if window is None:
+    # _pitch_window
+    span = model.wrist_sq_range[branch]
+    if span is None:
         return None
-    theta, inner, outer = window
+    l1, l2, l3 = model.lengths
+    distance = math.hypot(pr, ph)
+    if distance < 1e-12:
+        if not span[0] <= l3 * l3 <= span[1]:
+            return None
+        theta, inner, outer = 0.0, 0.0, math.pi
+    else:
+        denom = 2.0 * l3 * distance
+        c_min = (distance * distance + l3 * l3 - span[1]) / denom
+        c_max = (distance * distance + l3 * l3 - span[0]) / denom
+        if c_min > 1.0 or c_max < -1.0 or c_min > c_max:
+            return None
+        theta = math.atan2(ph, pr)
+        inner, outer = math.acos(min(c_max, 1.0)), math.acos(max(c_min, -1.0))
     q1w, q2w, q3w = start[1], start[2], start[3]
-    phi = q1w + q2w + q3w
+    a2 = q1w + q2w
+    phi = a2 + q3w
     if not cold:
-        # _warm_pitch written out, reusing the window's direction to the target.
-        erw, ehw = planar_end(model.lengths, q1w, q2w, q3w)
+        # _warm_pitch, reusing the window's direction to the target and, when the start is the last solve's
+        # pose, the planar point it reaches.
+        last_model, last_angles, erw, ehw = _LAST_FAST
+        if last_angles is not start or last_model is not model:
+            a3 = phi
+            erw = l1 * math.cos(q1w) + l2 * math.cos(a2) + l3 * math.cos(a3)
+            ehw = l1 * math.sin(q1w) + l2 * math.sin(a2) + l3 * math.sin(a3)
         if erw * erw + ehw * ehw >= 1e-18 and pr * pr + ph * ph >= 1e-18:
-            phi += _wrap_pi(theta - math.atan2(ehw, erw))
-    delta = _wrap_pi(phi - theta)
+            phi += (theta - math.atan2(ehw, erw) + math.pi) % TWO_PI - math.pi
+    delta = (phi - theta + math.pi) % TWO_PI - math.pi
     size = abs(delta)
     if size < inner:
         phi = theta + math.copysign(inner, delta)
     elif size > outer:
         phi = theta + math.copysign(outer, delta)
-    q = _feasible_pose(model, pr, ph, phi, branch, y >= 0.0)
-    if q is None:
+    # _feasible_pose (and _planar_pose in it)
+    wx = pr - l3 * math.cos(phi)
+    wy = ph - l3 * math.sin(phi)
+    c2 = (wx * wx + wy * wy - l1 * l1 - l2 * l2) / (2.0 * l1 * l2)
+    if c2 > 1.0:
+        c2 = 1.0
+    elif c2 < -1.0:
+        c2 = -1.0
+    s2 = branch * math.sqrt(1.0 - c2 * c2)
+    lo1, hi1, lo2, hi2, lo3, hi3 = model.pitch_bounds
+    q2 = _wrap_window(math.atan2(s2, c2), lo2)
+    q1 = _wrap_window(math.atan2(wy, wx) - math.atan2(l2 * s2, l1 + l2 * c2), lo1)
+    q3 = _wrap_window(phi - q1 - q2, lo3)
+    eps = LIMIT_ROUNDING_RAD
+    if not (lo1 - eps <= q1 <= hi1 + eps and lo2 - eps <= q2 <= hi2 + eps and lo3 - eps <= q3 <= hi3 + eps):
         return None
-    q1, q2, q3 = q
-    er, eh = planar_end(model.lengths, q1, q2, q3)
-    end = world_point(yaw, er, eh + model.base)
+    q1, q2, q3 = min(max(q1, lo1), hi1), min(max(q2, lo2), hi2), min(max(q3, lo3), hi3)
+    s1 = math.sin(q1)
+    a2 = q1 + q2
+    s12 = math.sin(a2)
+    if y >= 0.0:
+        elbow_y = model.base + l1 * s1
+        if elbow_y < 0.0 or elbow_y + l2 * s12 < 0.0:
+            return None
+    # planar_end and world_point
+    a3 = a2 + q3
+    er = l1 * math.cos(q1) + l2 * math.cos(a2) + l3 * math.cos(a3)
+    eh = l1 * s1 + l2 * s12 + l3 * math.sin(a3)
+    end = (er * math.cos(yaw), eh + model.base, -er * math.sin(yaw))
     error = math.dist(end, (x, y, z))
     if error > tolerance:
         return None
-    return IKResult((yaw, q1, q2, q3), end, error, 1, True, "analytic")
+    angles = (yaw, q1, q2, q3)
+    _LAST_FAST = (model, angles, er, eh)
+    return IKResult(angles, end, error, 1, True, "analytic")

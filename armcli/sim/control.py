@@ -43,6 +43,9 @@ class ArmController:
         """Back to the home pose, the ball on the end effector."""
         self.pose = tuple(self.arm.home_rad)
         self.goal = self.pose
+        #: Where the goal pose puts the end effector when the solver said so (its forward kinematics to the
+        #: last bit; tests/sim/test_tasks_control.py checks that), else None: the arm often reaches its goal in a tick.
+        self.goal_end: tuple[float, float, float] | None = None
         self.ball = forward_tuple(self.arm, self.pose)
         self.end_effector = self.ball
 
@@ -59,6 +62,7 @@ class ArmController:
                 min(max(q + rate * dt, lo), hi)
                 for q, rate, (lo, hi) in zip(self.pose, command.joint_rates_rad_s, self.limits)
             )
+            self.goal_end = None
         self._move_joints()
         return ok
 
@@ -72,6 +76,7 @@ class ArmController:
             return False
         self.ball = target
         self.goal = result.angles_rad
+        self.goal_end = result.position_m
         return True
 
     def _move_joints(self) -> None:
@@ -85,7 +90,10 @@ class ArmController:
             pose[2] + min(max(goal[2] - pose[2], -m2), m2),
             pose[3] + min(max(goal[3] - pose[3], -m3), m3),
         )
-        end = forward_tuple(self.arm, new)
+        # Equal angles that are not zero are the same bits (a +0.0 yaw and the goal's -0.0 are equal, but put the
+        # end effector's z at 0.0 and -0.0, which a trial table writes differently).
+        goal_end = self.goal_end
+        end = goal_end if goal_end is not None and new == goal and 0.0 not in new else forward_tuple(self.arm, new)
         if self.kind == "fk" and end[1] < self.floor_y:
             self.goal = pose  # the floor stops the end effector
             return

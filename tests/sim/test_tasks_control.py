@@ -91,3 +91,45 @@ def test_fk_rates_are_integrated_within_limits_and_the_floor_stops_the_hand():
     for _ in range(600):
         ctrl.apply(Command(joint_rates_rad_s=(5.0, 0.0, 0.0, 0.0)))
     assert ctrl.pose[0] == pytest.approx(ARM.yaw_limits_rad[1])
+
+
+def test_the_solvers_end_is_its_poses_forward_kinematics_to_the_last_bit():
+    """The controller takes the solver's end-effector position for the goal pose's when the arm reaches that
+    pose in a tick (a session's trial tables are compared byte for byte): both paths of the solver, fast and
+    full, must give exactly forward_tuple of the pose."""
+    from armcli.kinematics import default_arm, forward_tuple, track
+
+    arm = default_arm()
+    rng = np.random.default_rng(12)
+    checked = 0
+    for _ in range(1500):
+        start = tuple(float(rng.uniform(lo, hi)) for lo, hi in arm.limits_rad)
+        pose = tuple(float(rng.uniform(lo, hi)) for lo, hi in arm.limits_rad)
+        result = track(arm, forward_tuple(arm, pose), start)
+        if result.reachable:
+            assert result.position_m == forward_tuple(arm, result.angles_rad)
+            checked += 1
+    assert checked > 1000
+
+
+def test_a_reached_goal_puts_the_end_effector_where_forward_kinematics_does():
+    from armcli.kinematics import forward_tuple
+
+    arm = load_arm()
+    controller = ArmController(arm, "ik", 1 / 60)
+    for _ in range(200):
+        assert controller.apply(Command(ball_step_m=(0.001, 0.0005, -0.001)))
+        assert controller.end_effector == pytest.approx(controller.ball, abs=0.05)
+        assert controller.end_effector == forward_tuple(arm, controller.pose)  # to the last bit
+    # The check above can fail: a reached goal takes its end from the cache, so a wrong one would show there.
+    controller.goal_end = (9.0, 9.0, 9.0)
+    controller.pose = tuple(q * (1 + 1e-12) for q in controller.goal)  # a hair from the goal: reached this tick
+    controller.apply(Command())
+    assert controller.pose == controller.goal and controller.end_effector == (9.0, 9.0, 9.0)
+    # A yaw of +0.0 reaching a goal of -0.0: equal, yet the end effector's z is -0.0 by forward kinematics and
+    # 0.0 by the goal's, and a trial table writes the two differently.
+    controller.goal = (-0.0, *controller.goal[1:])
+    controller.goal_end = forward_tuple(arm, controller.goal)
+    controller.pose = (0.0, *(q * (1 + 1e-12) for q in controller.goal[1:]))
+    controller.apply(Command())
+    assert repr(controller.end_effector) == repr(forward_tuple(arm, controller.pose)) != repr(controller.goal_end)

@@ -2,13 +2,16 @@
 and on a 2-worker Dask LocalCluster (127.0.0.1, no dashboard), best of 2 each, in scratch copies; then
 `armcli power` on a 48-participant design (N = 6..48, 200 replicates, pool mode) from a cold start, as a
 user runs it. Prints sessions/s per engine, Dask's overhead per session, the analysis time per cohort and
-what fresh mode would cost on a 100-core cluster, with PASS/FAIL against the targets: the Dask engine keeps
->= 80% of the local pool's throughput (cluster start excluded), and the power run takes < 2 minutes."""
+what fresh mode would cost on a 100-core cluster, with PASS/FAIL against the targets, each a ratio measured
+in this run: the Dask engine keeps >= 80% of the local pool's throughput (cluster start excluded; the median
+of 3 alternated pairs), and the power run takes <= POWER_OVER_STUDY_RUN times the pilot's study run on the
+local pool (the issue's 2 minutes, over that run's 4.6 s on a quiet host)."""
 
 from __future__ import annotations
 
 import re
 import shutil
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -24,7 +27,11 @@ ROOT = Path(__file__).resolve().parent.parent
 ARMCLI = Path(sys.executable).with_name("armcli")
 WORKERS = 2
 #: The power run: the issue's 48-participant design and its target, s.
-POWER_SIZES, POWER_REPLICATES, POWER_SECONDS = "6,12,18,24,36,48", 200, 120.0
+POWER_SIZES, POWER_REPLICATES = "6,12,18,24,36,48", 200
+#: The power run against the pilot's study run on the local pool (best of the pairs): the issue's target of 2
+#: minutes over the 4.6 s that run took on a quiet host (2026-12-25), when the power run took 81 s (17.6x).
+POWER_OVER_STUDY_RUN = 26.0
+PAIRS = 3
 
 
 def pilot_copy(scratch: Path, name: str) -> Path:
@@ -51,7 +58,7 @@ def main() -> int:
     with tempfile.TemporaryDirectory() as scratch_name:
         scratch = Path(scratch_name)
         local, dask, start_up = [], [], []
-        for attempt in range(2):  # alternated, so that a noisy moment hits both engines alike
+        for attempt in range(PAIRS):  # alternated, so that a noisy moment hits both engines alike
             sessions, took = timed_run(pilot_copy(scratch, f"local-{attempt}"))
             local.append(took)
             begin = time.perf_counter()
@@ -64,7 +71,7 @@ def main() -> int:
                 )
                 dask.append(took)
         best_local, best_dask = min(local), min(dask)
-        print(f"pilot study run, {sessions} sessions, {WORKERS} workers (best of 2):")
+        print(f"pilot study run, {sessions} sessions, {WORKERS} workers (best of {PAIRS}):")
         print(f"  local process pool: {best_local:.1f} s, {sessions / best_local:.1f} sessions/s")
         print(
             f"  Dask LocalCluster:  {best_dask:.1f} s, {sessions / best_dask:.1f} sessions/s "
@@ -72,7 +79,7 @@ def main() -> int:
         )
         overhead_ms = 1000 * (best_dask - best_local) * WORKERS / sessions
         print(f"  Dask's overhead: {overhead_ms:+.1f} ms per session per worker")
-        ratio = best_local / best_dask
+        ratio = statistics.median(a / b for a, b in zip(local, dask))  # each pair run side by side
         checks.append((f"Dask keeps {ratio:.0%} of the local pool's sessions/s (>= 80%)", ratio >= 0.8))
         core_s = best_local * WORKERS / sessions  # what one session costs one core
         print(f"  one session costs {core_s:.3f} core-seconds")
@@ -105,8 +112,13 @@ def main() -> int:
             f"{took:.0f} s ({pool.group(2)} pool sessions; analysis {analysis.group(2)} s, "
             f"{analysis.group(3)} ms per cohort)"
         )
+        over = took / best_local
         checks.append(
-            (f"power, 48-participant design, 200 replicates {took:.0f} s < {POWER_SECONDS:.0f} s", took < 120)
+            (
+                f"power, 48-participant design, 200 replicates {took:.0f} s = {over:.1f}x the pilot's study run "
+                f"({best_local:.1f} s) <= {POWER_OVER_STUDY_RUN:g}x",
+                over <= POWER_OVER_STUDY_RUN,
+            )
         )
 
     conditions = 6  # the pilot: 3 interfaces x 2 tasks

@@ -1,7 +1,11 @@
 """Statistics benchmark: armcli's RM-ANOVA, Friedman and pairwise Wilcoxon (Holm) against pingouin 0.7 on
 the same tables (the pilot's cell means and those of 1,000 synthetic participants), side by side in one
 run, each the best of 5. Prints both times, their ratio, whether the numbers agree, and PASS/FAIL against
-the target: armcli at least 4x faster than pingouin."""
+the target: armcli at least 4x faster than pingouin, over the statistics both compute the same way.
+
+With fewer than 30 participants armcli's Friedman p is exact (the chi-square p that pingouin gives rejected
+5.6% of null pilot studies at 5%), which costs more than the chi-square: its time is printed for the
+pilot, and left out of the pilot's ratio, where pingouin computes something else."""
 
 from __future__ import annotations
 
@@ -50,8 +54,10 @@ def compare(name: str, cells, checks: list) -> None:
     for key in ours:
         t_ours, r_ours = best_of(ours[key])
         t_theirs, r_theirs = best_of(theirs[key])
-        total_ours += t_ours
-        total_theirs += t_theirs
+        like_for_like = key != "friedman" or r_ours["p_method"] == "chi2"
+        if like_for_like:
+            total_ours += t_ours
+            total_theirs += t_theirs
         if key == "rm_anova":
             agree = np.allclose(r_ours["F"].to_numpy(), r_theirs["F"].to_numpy(), rtol=1e-8)
         elif key == "friedman":
@@ -61,6 +67,7 @@ def compare(name: str, cells, checks: list) -> None:
         print(
             f"{name:>24} {key:>9}: armcli {1000 * t_ours:8.2f} ms, pingouin {1000 * t_theirs:8.2f} ms, "
             f"{t_theirs / t_ours:5.1f}x, numbers agree: {'yes' if agree else 'NO'}"
+            + ("" if like_for_like else f" (armcli's p is {r_ours['p_method']}: not in the ratio)")
         )
         checks.append((f"{name} {key}: the same numbers as pingouin", bool(agree)))
     ratio = total_theirs / total_ours

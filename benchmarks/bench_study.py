@@ -204,9 +204,14 @@ def main() -> int:
         )
         huge = Path(scratch) / "huge.csv"
         write_synthetic_csv(HUGE, huge)
-        read = fresh_process(f"import pandas; pandas.read_csv({str(huge)!r})", runs=1)
-        print(f"reading its CSV with pandas in a fresh process: {read:.1f} s")
+        # The baseline brackets the report (best of 2 before and best of 2 after, averaged): the host's load
+        # changes over the report's minute, and a baseline taken only before it flipped this line (25x, 33x).
+        reading = f"import pandas; pandas.read_csv({str(huge)!r})"
+        before = fresh_process(reading, runs=2)
         took, peak = cli_report(huge, Path(scratch) / "huge-report")
+        after = fresh_process(reading, runs=2)
+        read = (before + after) / 2
+        print(f"reading its CSV with pandas in a fresh process: {before:.1f} s before the report, {after:.1f} s after")
         own = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024**2
         if own >= peak:  # (see cli_report) the child's figure could then be this process's, not its own
             print(f"warning: this benchmark's own peak ({own:.2f} GB) bounds the report's measured peak")

@@ -489,6 +489,10 @@ class PageSource:
         self.actions: list[str] = []
         self.input_times: list[tuple[float, float]] = []  # in step with the events delivered
         self.late_inputs = 0
+        #: Messages that carried no input armcli could use (an unknown type, a value no device gives, a page
+        #: not heard from yet), and why the first was refused: counted, never silent.
+        self.ignored_messages = 0
+        self.first_ignored: str | None = None
 
     def wants_observation(self, t: float) -> bool:
         return False
@@ -550,8 +554,11 @@ class PageSource:
                     events = self._heard(message["pcm"], happened_t)
                 else:
                     events = self.reader.events(message, max(happened_t, self.last_t))  # in order
-            except (ProtocolError, ValueError):
-                continue  # not an input armcli knows: ignored, as a terminal ignores an unknown key
+            except (ProtocolError, ValueError) as why:
+                # Not an input armcli knows: ignored, as a terminal ignores an unknown key, and counted.
+                self.ignored_messages += 1
+                self.first_ignored = self.first_ignored or f"{message_type(message)}: {why}"[:200]
+                continue
             for event in events:
                 self.last_t = event.t
                 self.pending.append((event, happened_t, arrived_t))
@@ -655,6 +662,9 @@ class PagePacer:
         out: dict[str, Any] = {"ticks": self.ticks, "late_ticks": self.late_ticks, "round_trips": len(trips)}
         speed, times = self.station.speed, self.source.input_times
         out.update(inputs=len(times), late_inputs=self.source.late_inputs, input_lag_ms=self.station.input_lag_s * 1e3)
+        out["ignored_messages"] = self.source.ignored_messages
+        if self.source.first_ignored is not None:
+            out["first_ignored"] = self.source.first_ignored
         if times:  # each input's way from the page to armcli, wall-clock ms
             delays = [(arrived - happened) / speed * 1e3 for happened, arrived in times]
             out["input_delay_ms_p50"] = round(float(np.percentile(delays, 50)), 3)

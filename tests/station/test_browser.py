@@ -216,6 +216,8 @@ def session_in_browser(
             thread.join(120)
             wait_title(page, "Done")
     assert errors == [] and outside == []
+    timing = out["value"].run.segments[-1].timing
+    assert timing["ignored_messages"] == 0, timing.get("first_ignored")  # no input was refused
     return scripted, out["value"].run
 
 

@@ -120,7 +120,10 @@ def test_an_input_never_happens_after_it_arrived_nor_without_a_known_clock():
     station.page_clock.offset_s = None  # a new page, not heard from yet: its inputs cannot be placed
     station.inbox.put((100.3, {"type": "keyup", "key": "w", "page_ms": 300.0}))
     station.inbox.put((100.3, {"type": "keyup", "key": "w", "page_ms": float("nan")}))
+    assert source.ignored_messages == 0
     assert source.events_until(19 / 60) == []
+    assert source.ignored_messages == 2  # neither is lost silently: counted, with why the first was refused
+    assert source.first_ignored == "keyup: the page's clock is not known before its first message"
 
 
 def test_the_speed_is_bounded():

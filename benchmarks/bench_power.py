@@ -1,5 +1,5 @@
 """Engines and power benchmark, side by side in one run: the pilot's `study run` on the local process pool
-and on a 2-worker Dask LocalCluster (127.0.0.1, no dashboard), best of 2 each, in scratch copies; then
+and on a 2-worker Dask LocalCluster (127.0.0.1, no dashboard), 3 alternated pairs, in scratch copies; then
 `armcli power` on a 48-participant design (N = 6..48, 200 replicates, pool mode) from a cold start, as a
 user runs it. Prints sessions/s per engine, Dask's overhead per session, the analysis time per cohort and
 what fresh mode would cost on a 100-core cluster, with PASS/FAIL against the targets, each a ratio measured

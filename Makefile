@@ -6,7 +6,7 @@ BIN := $(VENV)/bin
 PIP := $(BIN)/python -m pip --disable-pip-version-check --quiet
 DEPS := pyproject.toml constraints.txt
 
-.PHONY: demo test test-fast lint bench golden docs station-three speech-model speech-voices clean
+.PHONY: demo test test-fast lint bench golden docs station-three station-hands speech-model speech-voices clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -30,6 +30,9 @@ $(VENV)/.installed-test: $(VENV)/.installed
 	@# piper's joe, in an environment of its own (piper-tts is GPL-3.0), and Kokoro's English speakers.
 	@$(MAKE) --no-print-directory speech-voices >/dev/null 2>&1 || \
 		echo "note: could not make piper's environment (.venv-piper) or fetch Kokoro's English voices; the tests that need them will be skipped"
+	@# MediaPipe Hands for the station's webcam (its browser test loads it offline).
+	@$(MAKE) --no-print-directory station-hands >/dev/null 2>&1 || \
+		echo "note: could not fetch MediaPipe Hands (.station-hands); the webcam's browser test will be skipped"
 	touch $@
 
 ## speech-voices: piper's joe voice in an environment of its own (.venv-piper: piper-tts is GPL-3.0), and
@@ -117,9 +120,26 @@ station-three:
 	cp .three.tmp/package/LICENSE armcli/station/static/three-LICENSE.txt
 	rm -rf .three.tmp
 
+## station-hands: MediaPipe Hands for the station's webcam (--webcam), from the npm package @mediapipe/hands
+## (Apache-2.0; npm's own configuration picks the source), the tarball's SHA-256 checked; unpacked into
+## .station-hands/ (about 20 MB, kept outside git), where armcli checks each file's SHA-256 again
+MEDIAPIPE_HANDS = @mediapipe/hands@0.4.1675469240
+MEDIAPIPE_HANDS_SHA256 = bdd5be939c60cbd72a49f4b6141407683cf2a67263598e1a44757d70b3dfcb8a
+station-hands: .station-hands/.installed
+
+.station-hands/.installed:
+	rm -rf .station-hands.tmp && mkdir -p .station-hands.tmp
+	cd .station-hands.tmp && npm pack --silent $(MEDIAPIPE_HANDS) >/dev/null && mv mediapipe-hands-*.tgz hands.tgz
+	echo "$(MEDIAPIPE_HANDS_SHA256)  .station-hands.tmp/hands.tgz" | sha256sum -c --quiet
+	tar -xzf .station-hands.tmp/hands.tgz -C .station-hands.tmp --strip-components=1
+	chmod -R u+rw .station-hands.tmp
+	rm .station-hands.tmp/hands.tgz
+	rm -rf .station-hands && mv .station-hands.tmp .station-hands
+	touch $@
+
 ## golden: rewrite the golden files of exact-output tests (deliberately)
 golden: $(VENV)/.installed-test
 	ARMCLI_UPDATE_GOLDEN=1 $(BIN)/python -m pytest -q tests/cli/test_render.py tests/cli/test_cli.py
 
 clean:
-	rm -rf $(VENV) .venv-piper .kokoro-voices build *.egg-info
+	rm -rf $(VENV) .venv-piper .kokoro-voices .station-hands build *.egg-info

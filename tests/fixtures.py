@@ -167,3 +167,38 @@ def write_depth_recording(
     sensor.stop()
     sensor.close()
     del recorder
+
+
+# ------------------------------------------------------------------------------------------------------
+# Webcam frames: a model hand seen by a pinhole camera, as MediaPipe Hands reports it
+# ------------------------------------------------------------------------------------------------------
+
+#: A grown-up's wrist-to-middle-knuckle length, m (the model hand's unit).
+PALM_LENGTH_M = 0.09
+OPEN_HAND = ([0.05] * 4, 0.1, 0.5)
+THUMBS_UP_HAND = ([1.1] * 4, 0.1, 0.5)
+
+
+def webcam_frame(
+    position_m,
+    rotation: np.ndarray | None = None,
+    aspect: float = 4 / 3,
+    fov_deg: float = 65.0,
+    pose=OPEN_HAND,
+) -> tuple[list, list]:
+    """(image landmarks, world landmarks) of a model hand whose palm centre is at ``position_m`` in the depth
+    interface's camera frame (x toward the operator's right, y up, z from the camera, m): the image's
+    normalised to its width and height (x across, y down), the world's in metres about the hand's centre,
+    as MediaPipe Hands gives them. ``pose`` is ``synthetic_hand``'s finger flex, thumb flex and spread."""
+    from armcli.vision.webcam import PALM, focal_length
+
+    hand = synthetic_hand(*pose, rotation=rotation) * PALM_LENGTH_M  # y down, as a camera's image
+    x, y, z = position_m
+    palm = hand[list(PALM)].mean(axis=0)
+    points = hand - palm + np.array([-x, -y, z])  # the camera's frame: the operator's right is its left
+    f = focal_length(fov_deg)
+    across = 0.5 + f * points[:, 0] / points[:, 2]
+    down = (0.5 / aspect + f * points[:, 1] / points[:, 2]) * aspect
+    image = np.column_stack([across, down, points[:, 2] - z])
+    world = hand - hand.mean(axis=0)
+    return image.tolist(), world.tolist()

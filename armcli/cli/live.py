@@ -184,17 +184,17 @@ def play_in_terminal(recording: Path, speed: float, settings: Path | None = None
     return f"{recording}: {len(run.trials)} trial(s) replayed, {done} succeeded, at {speed:g}x"
 
 
-def run_in_browser(plan: SessionPlan, port: int = 0, input_lag_ms: float = DEFAULT_INPUT_LAG_MS) -> LiveOutcome:
+def run_in_browser(
+    plan: SessionPlan, port: int = 0, input_lag_ms: float = DEFAULT_INPUT_LAG_MS, webcam: bool = False
+) -> LiveOutcome:
     """A live session on the participant's station (a page served on 127.0.0.1): the address is printed for
-    the experimenter, with a one-line status while the session runs."""
+    the experimenter, with a one-line status while the session runs; with ``webcam``, the depth interface's
+    hand from the page's webcam."""
     import sys
 
-    from armcli.station.server import Station, announce, status_printer
+    from armcli.station.server import announce
 
-    with (
-        Station(port=port, status=status_printer(sys.stderr), input_lag_ms=input_lag_ms) as station,
-        _stopped_by(station),
-    ):
+    with _station(port, input_lag_ms, webcam=webcam) as station, _stopped_by(station):
         announce(station, lambda line: print(line, file=sys.stderr, flush=True))
         outcome = station.run_block(plan, "timed")
         print(file=sys.stderr)
@@ -203,6 +203,25 @@ def run_in_browser(plan: SessionPlan, port: int = 0, input_lag_ms: float = DEFAU
         raise ArmcliError(f"{why} before the session started")
     lost_at = outcome.run.simulated_s if outcome.lost else None
     return LiveOutcome(outcome.run, lost_at, None, outcome.stopped)
+
+
+def _station(port: int, input_lag_ms: float, microphone: bool = False, webcam: bool = False):
+    """The station for a live session, its status on this terminal (MediaPipe Hands' files checked first
+    when the webcam gives the hand)."""
+    import sys
+
+    from armcli.station.bundle import hands_folder
+    from armcli.station.server import Station, status_printer
+
+    hands = hands_folder() if webcam else None
+    return Station(
+        port=port,
+        status=status_printer(sys.stderr),
+        microphone=microphone,
+        input_lag_ms=input_lag_ms,
+        webcam=webcam,
+        hands=hands,
+    )
 
 
 @contextlib.contextmanager
@@ -222,12 +241,17 @@ def _stopped_by(station):
 
 
 def run_prepared(
-    plan: SessionPlan, live: bool, browser: bool = False, port: int = 0, input_lag_ms: float = DEFAULT_INPUT_LAG_MS
+    plan: SessionPlan,
+    live: bool,
+    browser: bool = False,
+    port: int = 0,
+    input_lag_ms: float = DEFAULT_INPUT_LAG_MS,
+    webcam: bool = False,
 ):
     """Run a prepared plan: live in this terminal or on the browser station (returns the run and the live
     outcome), or with a progress bar (the run and None)."""
     if live and browser:
-        outcome = run_in_browser(plan, port, input_lag_ms)
+        outcome = run_in_browser(plan, port, input_lag_ms, webcam)
         return outcome.run, outcome
     if live:
         from armcli.cli.live import run_live
@@ -242,7 +266,13 @@ def run_prepared(
 
 
 @contextlib.contextmanager
-def station_runner(browser: bool, port: int = 0, input_lag_ms: float = DEFAULT_INPUT_LAG_MS, microphone: bool = False):
+def station_runner(
+    browser: bool,
+    port: int = 0,
+    input_lag_ms: float = DEFAULT_INPUT_LAG_MS,
+    microphone: bool = False,
+    webcam: bool = False,
+):
     """With ``browser``, the station for ``study record``: (its live runner, its questionnaires), the page
     served while the context lasts and its address printed; otherwise (None, None)."""
     if not browser:
@@ -250,10 +280,9 @@ def station_runner(browser: bool, port: int = 0, input_lag_ms: float = DEFAULT_I
         return
     import sys
 
-    from armcli.station.server import Station, announce, live_runner, status_printer
+    from armcli.station.server import announce, live_runner
 
-    station = Station(port=port, status=status_printer(sys.stderr), microphone=microphone, input_lag_ms=input_lag_ms)
-    with station, _stopped_by(station):
+    with _station(port, input_lag_ms, microphone=microphone, webcam=webcam) as station, _stopped_by(station):
         announce(station, lambda line: print(line, file=sys.stderr, flush=True))
         yield live_runner(station), station.ask
         print(file=sys.stderr)

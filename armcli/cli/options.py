@@ -122,3 +122,25 @@ def user_errors() -> Iterator[None]:
         yield
     except ArmcliError as exc:
         raise fail(str(exc)) from None
+
+
+# The station's options of `armcli session --live` (kept here: the session module is at its length).
+SessionBrowserOption = Annotated[
+    bool,
+    typer.Option(
+        "--browser",
+        help="With --live: the participant's station, a page served on 127.0.0.1 (3D view, exact key and "
+        "gamepad timing); its address is printed. Without it the live view is this terminal's.",
+    ),
+]
+SessionWebcamOption = Annotated[
+    bool,
+    typer.Option(
+        "--webcam",
+        help="With --browser, depth interface: the hand from the page's webcam through MediaPipe Hands "
+        "(make station-hands), the grid fitted to the participant's reach by a calibration first.",
+    ),
+]
+SessionPortOption = Annotated[
+    int, typer.Option("--port", help="With --browser: the port on 127.0.0.1 (0: any free one).")
+]

@@ -16,6 +16,9 @@ from armcli.cli.options import (
     JsonOption,
     ParticipantOption,
     SeedOption,
+    SessionBrowserOption,
+    SessionPortOption,
+    SessionWebcamOption,
     TaskOption,
     TimeLimitOption,
     TrialsOption,
@@ -120,17 +123,6 @@ SessionLiveOption = Annotated[
         "the session.",
     ),
 ]
-SessionBrowserOption = Annotated[
-    bool,
-    typer.Option(
-        "--browser",
-        help="With --live: the participant's station, a page served on 127.0.0.1 (3D view, exact key and "
-        "gamepad timing); its address is printed. Without it the live view is this terminal's.",
-    ),
-]
-SessionPortOption = Annotated[
-    int, typer.Option("--port", help="With --browser: the port on 127.0.0.1 (0: any free one).")
-]
 SessionSpeechAudioOption = Annotated[
     bool,
     typer.Option(
@@ -169,6 +161,7 @@ def session(
     browser: SessionBrowserOption = False,
     port: SessionPortOption = 0,
     input_lag_ms: InputLagOption = DEFAULT_INPUT_LAG_MS,
+    webcam: SessionWebcamOption = False,
     speech_audio: SessionSpeechAudioOption = False,
     audio_anywhere: SessionAudioAnywhereOption = False,
 ) -> None:
@@ -197,8 +190,10 @@ def session(
         )
         if browser and not live:
             raise ArmcliError("--browser is the live view of --live")
+        if webcam and not (browser and interface == "depth"):
+            raise ArmcliError("--webcam is for --live --browser --interface depth (the station's hand)")
         check_session_outputs(out, save_recording, live)  # before a person starts: can the session be kept?
-        run, outcome = run_prepared(plan, live, browser, port, input_lag_ms)
+        run, outcome = run_prepared(plan, live, browser, port, input_lag_ms, webcam)
         finish_session(run, out, save_recording, live)
     if outcome is not None and (outcome.lost_at is not None or outcome.interrupted):
         saved = [str(p) for p in (out, save_recording) if p is not None]

@@ -155,6 +155,14 @@ def study_record(
     ] = False,
     port: Annotated[int, typer.Option("--port", help="With --browser: the port on 127.0.0.1 (0: any).")] = 0,
     input_lag_ms: InputLagOption = DEFAULT_INPUT_LAG_MS,
+    webcam: Annotated[
+        bool,
+        typer.Option(
+            "--webcam",
+            help="With --browser: the depth interface's hand from the page's webcam through MediaPipe Hands "
+            "(make station-hands), the grid fitted to the participant's reach by a calibration first.",
+        ),
+    ] = False,
 ) -> None:
     """Run the participant's next condition live (practice trials first if study.toml asks) with the study's
     arm, world, settings, seed and time limit, and file it into sessions/ (a session stopped early is kept,
@@ -164,7 +172,15 @@ def study_record(
 
     if browser and source is not None:
         raise fail("--browser is for a live session; --input rehearses one without a device")
-    with user_errors(), station_runner(browser, port, input_lag_ms, microphone=mic) as (on_station, ask):
+    if webcam and not browser:
+        raise fail("--webcam gives the depth interface's hand on the station: add --browser")
+    with (
+        user_errors(),
+        station_runner(browser, port, input_lag_ms, microphone=mic, webcam=webcam) as (
+            on_station,
+            ask,
+        ),
+    ):
         summary, interrupted = record_participant(
             folder,
             participant,

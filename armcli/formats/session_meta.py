@@ -56,6 +56,10 @@ class Segment:
     timing : dict or None
         A station segment's timing: ticks run late (more than one tick behind the wall clock), the
         page's input-to-state round trip (median and 99th percentile, ms) and its frames per second.
+    reach_calibration : dict or None
+        A depth segment whose input box was calibrated from the participant's reach (the station's webcam):
+        ``x_range_m``, ``y_range_m``, ``z_range_m`` (the box the recording's settings hold), the
+        ``frames`` it was made from and its ``seconds``. The study's own box is then not the one used.
     """
 
     source: str
@@ -68,6 +72,7 @@ class Segment:
     speech_listener: dict | None = None
     microphone_audio: str | None = None
     timing: dict | None = None
+    reach_calibration: dict | None = None
 
     def __post_init__(self) -> None:
         if self.source not in SOURCES:
@@ -97,6 +102,7 @@ class Segment:
             speech_listener=fields.table("speech_listener", None, optional=True),
             microphone_audio=fields.text("microphone_audio", None, optional=True, longest=1000),
             timing=fields.table("timing", None, optional=True),
+            reach_calibration=fields.table("reach_calibration", None, optional=True),
             **optional,
         )
 

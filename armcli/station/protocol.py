@@ -3,7 +3,10 @@
 The page sends one JSON object per input: a key's ``keydown``/``keyup`` (its ``key`` as the browser names
 it; auto-repeats are dropped by the page), a gamepad's state (``axes`` and ``buttons``, as the Gamepad API
 gives them), a hand position (``hand``: x, y, z in the camera frame, m), a hand's gesture (``gesture``:
-one of :data:`~armcli.vision.gestures.GESTURES`), or a screen action (``space``, ``escape``). Each input
+one of :data:`~armcli.vision.gestures.GESTURES`), a webcam frame's hand (``hand_frame``: MediaPipe Hands'
+21 landmarks in the image and in metres, and the image's aspect; armcli makes the hand's position and its
+landmarks for the gesture classifier of them, :mod:`armcli.vision.webcam`), or a screen action (``space``,
+``escape``). Each input
 carries ``page_ms``: when it happened on the page's own clock (the event's ``timeStamp``, the gamepad's
 ``timestamp``, a camera frame's capture time; ``performance.now()`` time, ms). :class:`PageClock` turns
 that into the server's clock, from the messages' arrival times alone, so a key held for 0.4 s is held for
@@ -31,7 +34,7 @@ import math
 from typing import Any
 
 from armcli.errors import ArmcliError
-from armcli.events import Gesture, HandSample, JoyAxis, JoyButton, KeyDown, KeyUp
+from armcli.events import Gesture, HandLandmarks, HandSample, JoyAxis, JoyButton, KeyDown, KeyUp
 
 #: Browser key names (``KeyboardEvent.key``) of the named keys armcli's interfaces use.
 BROWSER_KEYS = {
@@ -92,6 +95,50 @@ def page_ms(message: dict) -> float:
     if isinstance(stamp, bool) or not isinstance(stamp, (int, float)) or not math.isfinite(stamp):
         raise ProtocolError(f"an input needs a finite page_ms, got {stamp!r}")
     return float(stamp)
+
+
+def _landmarks(value: Any, what: str) -> list[tuple[float, float, float]]:
+    """21 (x, y, z) landmarks of a hand_frame message, each a finite number within 10 (ProtocolError if not)."""
+    if not (isinstance(value, list) and len(value) == 21):
+        raise ProtocolError(f"a hand frame's {what} landmarks are 21 points")
+    points = []
+    for point in value:
+        if not (
+            isinstance(point, list)
+            and len(point) == 3
+            and all(isinstance(v, (int, float)) and not isinstance(v, bool) and abs(v) <= 10 for v in point)
+        ):
+            raise ProtocolError(f"a hand frame's {what} landmarks are 21 points of 3 finite numbers within 10")
+        points.append((float(point[0]), float(point[1]), float(point[2])))
+    return points
+
+
+def hand_frame_events(message: dict, t: float) -> list:
+    """A webcam frame's hand (``image`` and ``world`` landmarks, the image's ``aspect``): the hand's
+    position (:func:`armcli.vision.webcam.hand_position`) and its world landmarks for the gesture
+    classifier, both at ``t``. ProtocolError for a frame no camera gives.
+
+    Examples
+    --------
+    >>> world = [[0.01 * (i % 5) - 0.02, 0.01 * (i // 5) - 0.02, 0.0] for i in range(21)]
+    >>> image = [[0.6 + 1.2 * x, 0.4 + 1.6 * y, 0.0] for x, y, _ in world]
+    >>> hand, landmarks = hand_frame_events({"image": image, "world": world, "aspect": 4 / 3}, 2.0)
+    >>> [round(v, 3) for v in hand[1:]], landmarks.type  # right of the image's centre: the operator's left
+    ([-0.081, 0.068, 0.654], 'hand_landmarks')
+    """
+    from armcli.vision.webcam import hand_position  # here: it loads numpy, which the CLI loads late
+
+    aspect = message.get("aspect")
+    if isinstance(aspect, bool) or not isinstance(aspect, (int, float)) or not 0.2 <= aspect <= 5.0:
+        raise ProtocolError(f"a hand frame needs the image's aspect (width / height, 0.2-5), got {aspect!r}")
+    image, world = _landmarks(message.get("image"), "image"), _landmarks(message.get("world"), "world")
+    try:
+        x, y, z = hand_position(image, world, float(aspect))
+    except ValueError as why:
+        raise ProtocolError(f"a hand frame with no usable hand: {why}") from None
+    if not all(math.isfinite(v) and abs(v) <= 10 for v in (x, y, z)):
+        raise ProtocolError("a hand frame that puts the hand more than 10 m from the camera")
+    return [HandSample(t, x, y, z), HandLandmarks(t, tuple(world))]
 
 
 class PageClock:
@@ -158,6 +205,8 @@ class PageInput:
             if message.get("name") not in GESTURES:
                 raise ProtocolError(f"a gesture is one of {', '.join(GESTURES)}")
             return [Gesture(t, message["name"])]
+        if kind == "hand_frame":
+            return hand_frame_events(message, t)
         raise ProtocolError(f"unknown message type {kind!r}")
 
     def _gamepad(self, message: dict, t: float) -> list:

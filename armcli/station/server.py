@@ -28,7 +28,7 @@ import numpy as np
 from armcli.errors import ArmcliError, DeviceError
 from armcli.kinematics import joint_positions
 from armcli.speech.audio import SAMPLE_RATE_HZ
-from armcli.station.bundle import BUNDLE, STATIC
+from armcli.station.bundle import BUNDLE, HANDS_FILES, STATIC, hands_content_type
 from armcli.station.protocol import (
     ACTIONS,
     DEFAULT_INPUT_LAG_MS,
@@ -37,12 +37,15 @@ from armcli.station.protocol import (
     PageInput,
     ProtocolError,
     audio_message,
+    hand_frame_events,
     message_type,
     page_ms,
 )
 
 #: How often the page is sent the state, Hz (a screen's rate; the simulation ticks at its own).
 STATE_HZ = 60.0
+#: How long the participant reaches about for the webcam's calibration, s.
+REACH_SECONDS = 10.0
 INSTALL_HINT = "the browser station needs the station extra: pip install 'armcli[station]'"
 
 
@@ -71,6 +74,16 @@ class Station:
         applied at the very tick it happened at, a later one at the tick being computed (counted in the
         timing as a late input). It delays what the page shows by as much. The default covers loopback with
         a page that renders in software; a lab whose timing shows late inputs raises it.
+    microphone : bool
+        The depth interface's spoken commands from the page's microphone.
+    webcam : bool
+        The depth interface's hand from the page's webcam (MediaPipe Hands in the page, or a hand source a
+        test or a lab's own tracker gives it as ``window.armcliHandSource``): before the first depth block
+        the participant calibrates the input box by reaching about for ``reach_seconds``
+        (:meth:`calibrate_reach`), and the block's settings take that box.
+    hands : pathlib.Path, optional
+        The folder of MediaPipe Hands' files the page loads (:func:`armcli.station.bundle.hands_folder`);
+        without it the page needs a hand source of its own.
     """
 
     def __init__(
@@ -80,6 +93,9 @@ class Station:
         status: Callable[[str], None] | None = None,
         input_lag_ms: float = DEFAULT_INPUT_LAG_MS,
         microphone: bool = False,
+        webcam: bool = False,
+        hands=None,
+        reach_seconds: float = REACH_SECONDS,
     ) -> None:
         if not 0.1 <= speed <= 20.0:
             raise ArmcliError(f"the station's speed must be from 0.1 to 20, got {speed!r}")
@@ -90,6 +106,10 @@ class Station:
         #: The depth interface's spoken commands from the page's microphone (the recogniser runs here).
         self.microphone = microphone
         self.microphone_problem: str | None = None
+        self.webcam, self.hands, self.reach_seconds = webcam, hands, float(reach_seconds)
+        self.webcam_problem: str | None = None
+        #: The input box from the participant's reach (:meth:`calibrate_reach`), once made.
+        self.reach: dict | None = None
         self.token = secrets.token_urlsafe(18)
         self.inbox: queue.Queue = queue.Queue()
         self.connected = threading.Event()
@@ -157,6 +177,7 @@ class Station:
         app = web.Application()
         app.router.add_get("/{token}/", self._page)
         app.router.add_get("/{token}/static/{name}", self._static)
+        app.router.add_get("/{token}/static/hands/{name}", self._hands_file)
         app.router.add_get("/{token}/ws", self._websocket)
         app.router.add_get("/{token}/observe/", self._page)
         app.router.add_get("/{token}/observe/static/{name}", self._static)
@@ -214,6 +235,17 @@ class Station:
         if name not in BUNDLE:
             return self._refuse(web, 404, f"not a file of the station: {name[:80]!r}")
         return web.Response(body=(STATIC / name).read_bytes(), content_type=BUNDLE[name], headers=_NO_STORE)
+
+    async def _hands_file(self, request):
+        """One of MediaPipe Hands' files (only those :data:`HANDS_FILES` names, from the checked folder)."""
+        web, _ = _aiohttp()
+        name = request.match_info["name"]
+        if not self._token_ok(request):
+            return self._refuse(web, 404, "wrong token")
+        if self.hands is None or name not in HANDS_FILES:
+            return self._refuse(web, 404, f"not a file of the station: hands/{name[:80]!r}")
+        body = (self.hands / name).read_bytes()
+        return web.Response(body=body, content_type=hands_content_type(name), headers=_NO_STORE)
 
     def _socket_refused(self, web, request):
         """Why a WebSocket is refused (a response), or None: the token, then the page's own origin."""
@@ -299,7 +331,15 @@ class Station:
 
         self.wait_for_page()
         listening = self.microphone and plan.config.interface == "depth"
-        self.send({**_scene(plan, block), "speed": self.speed, "microphone": listening})
+        webcam = self.webcam and plan.config.interface == "depth"
+        if webcam:
+            if self.reach is None:
+                self.reach = self.calibrate_reach()
+            if self.reach is None:
+                return BlockOutcome(None, interrupted=True, lost=True, stopped=self.stopping.is_set())
+            plan = _with_reach(plan, self.reach)
+        scene = {**_scene(plan, block), "speed": self.speed, "microphone": listening, "webcam": webcam}
+        self.send({**scene, "hands": self.hands is not None})
         if say_first == "space" and not self._wait_for("space"):
             return BlockOutcome(None, interrupted=True, lost=True, stopped=self.stopping.is_set())
         self.trial_ticks = {}
@@ -308,7 +348,9 @@ class Station:
         run = run_plan(plan, live=source, observer=pacer)
         run.parts[-1] = dataclasses.replace(run.parts[-1], input_times=source.input_times)
         self.send({"type": "microphone_off"})
-        run.segments[-1] = dataclasses.replace(run.segments[-1], timing=pacer.timing())
+        run.segments[-1] = dataclasses.replace(
+            run.segments[-1], timing=pacer.timing(), reach_calibration=self.reach if webcam else None
+        )
         self.send(
             {
                 "type": "block_done",
@@ -326,6 +368,57 @@ class Station:
             audio=source.audio() if listening else None,
             audio_start_t=source.audio_start_t,
         )
+
+    def calibrate_reach(self) -> dict | None:
+        """The webcam's input box from the participant's own reach: the page shows the camera's picture and
+        asks for Space, then for :attr:`reach_seconds` the participant moves the hand through all the space
+        they can comfortably reach; the box is :func:`armcli.vision.webcam.reach_box` of the hand's
+        positions. A calibration that cannot give a box says why on the page and asks again. Returns the
+        box (``x_range_m``, ``y_range_m``, ``z_range_m``, ``frames``, ``seconds``), or None if the page went
+        away or a signal stopped armcli; a DeviceError if the page could not open a camera."""
+        from armcli.vision.webcam import CalibrationError, reach_box
+
+        self.wait_for_page()
+        wall_s = self.reach_seconds / self.speed
+        self.send({"type": "calibration", "seconds": wall_s, "hands": self.hands is not None})
+        while True:
+            if not self._wait_for("space"):
+                return None
+            self.send({"type": "calibrating", "seconds": wall_s})
+            positions = self._hand_positions_for(wall_s)
+            if positions is None:
+                return None
+            try:
+                box = reach_box(positions)
+            except CalibrationError as why:
+                self.send({"type": "calibration_problem", "why": str(why)})
+                continue
+            self.send({"type": "calibration_done"})
+            ranges = {name: list(span) for name, span in zip(("x_range_m", "y_range_m", "z_range_m"), box)}
+            return {**ranges, "frames": len(positions), "seconds": self.reach_seconds}
+
+    def _hand_positions_for(self, wall_s: float) -> list | None:
+        """The hand's positions in the webcam frames that arrive in the next ``wall_s`` s (None if the page
+        went away or armcli was stopped; a DeviceError if the page could not open its camera)."""
+        end = time.monotonic() + wall_s
+        positions: list = []
+        while (left := end - time.monotonic()) > 0:
+            try:
+                _, message = self.inbox.get(timeout=left)
+            except queue.Empty:
+                break
+            kind = message_type(message)
+            if kind in ("gone", "stopped"):
+                return None
+            if kind == "webcam_failed":
+                raise DeviceError(f"the participant's page could not open a webcam: {str(message.get('why'))[:200]}")
+            if kind == "hand_frame":
+                try:
+                    hand = hand_frame_events(message, 0.0)[0]
+                except ProtocolError:
+                    continue  # a frame no camera gives: not part of the reach
+                positions.append((hand.x, hand.y, hand.z))
+        return positions
 
     def ask(self, items: list, interface: str) -> dict:
         """Ask questionnaire ``items`` (:func:`armcli.study.questionnaire.asked`) on the page: NASA-TLX as
@@ -403,6 +496,12 @@ class BlockOutcome:
     audio: Any = None
     #: When the microphone's first chunk began, simulated s (the audio before it is silence, not heard).
     audio_start_t: float | None = None
+
+
+def _with_reach(plan, reach: dict):
+    """The plan with the depth interface's input box made from the participant's reach."""
+    box = {name: tuple(reach[name]) for name in ("x_range_m", "y_range_m", "z_range_m")}
+    return dataclasses.replace(plan, settings=dataclasses.replace(plan.settings, **box))
 
 
 def _listener():
@@ -513,6 +612,8 @@ class PageSource:
                 self.measured.append(message)
             elif kind == "microphone_failed":  # the page could not open it: the experimenter must know
                 self.station.microphone_problem = str(message.get("why", ""))[:200]
+            elif kind == "webcam_failed":
+                self.station.webcam_problem = str(message.get("why", ""))[:200]
             else:
                 self.unread.append((arrived, message))
 
@@ -659,6 +760,7 @@ class PagePacer:
         trips = [m["ms"] for m in self.source.measured if m.get("what") == "round_trip" and _finite(m.get("ms"))]
         wire = [m["ms"] for m in self.source.measured if m.get("what") == "transport" and _finite(m.get("ms"))]
         rates = [m["fps"] for m in self.source.measured if m.get("what") == "frames" and _finite(m.get("fps"))]
+        camera = [m for m in self.source.measured if m.get("what") == "webcam" and _finite(m.get("fps"))]
         out: dict[str, Any] = {"ticks": self.ticks, "late_ticks": self.late_ticks, "round_trips": len(trips)}
         speed, times = self.station.speed, self.source.input_times
         out.update(inputs=len(times), late_inputs=self.source.late_inputs, input_lag_ms=self.station.input_lag_s * 1e3)
@@ -677,6 +779,10 @@ class PagePacer:
             out["transport_ms_p99"] = round(float(np.percentile(wire, 99)), 3)
         if rates:
             out["frames_per_s"] = round(float(np.median(rates)), 1)
+        if camera:  # the webcam's frames through MediaPipe each second, and the share with a hand found
+            out["webcam_frames_per_s"] = round(float(np.median([m["fps"] for m in camera])), 1)
+            seen = sum(min(m["fps"], m["hands"]) for m in camera if _finite(m.get("hands")))
+            out["webcam_hand_share"] = round(seen / max(1, sum(m["fps"] for m in camera)), 3)
         return out
 
     def _state(self, t: float, trial: int, controller, world) -> dict:
@@ -701,9 +807,10 @@ class PagePacer:
             state["echo"] = self.source.pings.pop(0)
         if self.station.status is not None:
             config = self.plan.config
-            problem = self.station.microphone_problem
+            problem, camera_problem = self.station.microphone_problem, self.station.webcam_problem
             self.station.status(
                 (f"NO MICROPHONE ({problem})  " if problem else "")
+                + (f"NO WEBCAM ({camera_problem})  " if camera_problem else "")
                 + f"{config.participant}  {config.interface} task {config.rules.task}  {self.block}  "
                 f"trial {trial}/{config.final_trial}  {t - self.trial_start:5.1f} s"
             )

@@ -268,6 +268,24 @@ def _agree(path, what: str, given: dict | None, recorded: dict) -> None:
         raise ArmcliError(f"{path}: recorded with {what} {difference}")
 
 
+#: The depth settings a reach calibration sets (:mod:`armcli.vision.webcam`).
+REACH_FIELDS = ("x_range_m", "y_range_m", "z_range_m")
+
+
+def _reach_calibrated(path, header: dict) -> bool:
+    """Whether a recording's input box came from the participant's reach (a segment says so); its settings
+    must then hold that very box (a RecordingError if not)."""
+    calibrations = [s["reach_calibration"] for s in header.get("segments") or [] if s.get("reach_calibration")]
+    for calibration in calibrations:
+        for name in REACH_FIELDS:
+            if list(calibration.get(name) or []) != list(header["settings"].get(name) or []):
+                raise RecordingError(
+                    f"{path}:1: the header's settings {name} {header['settings'].get(name)} is not the box its "
+                    f"reach calibration made, {calibration.get(name)}"
+                )
+    return bool(calibrations)
+
+
 def plan_replay(
     path: str | os.PathLike,
     *,
@@ -302,11 +320,16 @@ def plan_replay(
         layout_to_mapping(recorded_world),
     )
     kept = header_settings(header, str(path))
+    calibrated = kept is not None and _reach_calibrated(path, header)
     if kept is None:  # a version-1 recording: the caller's settings, else the shipped ones
         kept = _settings(header["interface"], settings)
     elif settings is not None:
-        given = _settings(header["interface"], settings)
-        _agree(path, "settings", settings_to_mapping(header["interface"], given), header["settings"])
+        given = settings_to_mapping(header["interface"], _settings(header["interface"], settings))
+        recorded = header["settings"]
+        if calibrated:  # the participant's own box, not the study's: the rest must agree
+            given = {k: v for k, v in given.items() if k not in REACH_FIELDS}
+            recorded = {k: v for k, v in recorded.items() if k not in REACH_FIELDS}
+        _agree(path, "settings", given, recorded)
     recorded_options = {
         "task": header["task"],
         "trials": header["trials"],

@@ -14,6 +14,7 @@ import threading
 import time
 from contextlib import contextmanager
 
+import numpy as np
 import pytest
 from helpers import CHROMIUM_FLAGS, ROOT, WEBGL_FLAGS, launch_chromium
 
@@ -200,17 +201,22 @@ def session_in_browser(
     task: int = 2,
     speed=SPEED,
     time_limit_s: float = 60.0,
+    before=None,
+    **station_options,
 ):
     """A scripted participant's session (task 2 unless told) run headless, then its events sent to the station's page at
     their times by ``act`` (or, a callable of the page, what gives ``act``); returns (the headless run, the
-    browser run)."""
+    browser run). ``before(page)`` is called once the page is open, before the block's screen (the
+    webcam's calibration); ``station_options`` go to the Station."""
     given = dict(task=task, trials=trials, seed=seed, participant="P02", time_limit_s=time_limit_s)
     scripted = run_plan(build_session(interface, **given))
     human = build_session(interface, **given, source="human")
-    with Station(speed=speed, input_lag_ms=150.0) as station:  # slack for a loaded machine
+    with Station(speed=speed, input_lag_ms=150.0, **station_options) as station:  # slack for a loaded machine
         thread, out = in_thread(lambda: station.run_block(human, "timed"))
         with station_page(station, init_script) as (page, errors, outside):
             act = act(page) if act is stamped_keys else act
+            if before is not None:
+                before(page)
             start(station, page)
             drive(station, page, scripted, human.config.dt_s, act, quiet)
             thread.join(120)
@@ -328,6 +334,97 @@ def test_a_depth_session_through_injected_hand_positions(tmp_path):
     assert_same_trials(run.trials, scripted.trials)
     assert replays_alone(run, tmp_path)
     assert {e.type for e in run.parts[0].events} == {"hand", "gesture"}
+
+
+#: A hand source for the page's webcam (webcam.js takes window.armcliHandSource before MediaPipe): the test
+#: gives each frame's landmarks, as MediaPipe Hands reports them, through window.armcliWebcamFrame.
+HAND_SOURCE = """
+window.armcliHandSource = { frames: 0, hands: 0,
+  start(onFrame) {
+    window.armcliWebcamFrame = (...frame) => { this.frames += 1; this.hands += 1; onFrame(...frame); };
+    return Promise.resolve();
+  },
+  stop() {} };
+"""
+
+
+def webcam_calls(frames) -> str:
+    """The page calls giving webcam frames: (image, world, page_ms) each, the image 4:3."""
+    import json
+
+    calls = (f"armcliWebcamFrame({json.dumps(i)}, {json.dumps(w)}, {4 / 3!r}, {stamp!r})" for i, w, stamp in frames)
+    return "; ".join(calls)
+
+
+def test_a_depth_session_through_the_webcam_after_the_reach_calibration(tmp_path):
+    """The webcam path: the participant calibrates the box by reaching to the corners of the study's own box
+    (so the cells are the study's), then a scripted depth participant's hand positions go to the page as a
+    webcam's frames of a model hand there, and each thumbs-up/down as five frames of that hand showing it:
+    armcli makes the hand's position and gesture of the landmarks. The same successes, each trial within
+    0.1 s; the recording keeps the calibrated box and replays to its trials."""
+    from fixtures import THUMBS_UP_HAND, _rotation, webcam_frame
+
+    from armcli.interfaces.depth import DepthSettings
+
+    box = DepthSettings()
+    corners = [(x, y, z) for x in box.x_range_m for y in box.y_range_m for z in box.z_range_m]
+    down = _rotation(np.array([0.0, 0.0, 1.0]), math.pi)  # the thumbs-up hand turned over: thumbs down
+    last = [(0.0, 0.0, 0.75)]
+
+    def calibrate(page) -> None:
+        wait_title(page, "Reach calibration")
+        page.keyboard.press("Space")
+        wait_title(page, "Reaching")
+        page.evaluate(webcam_calls([(*webcam_frame(c), 1.0) for c in corners * 5]))
+
+    def act(page, batch):
+        frames = []
+        for e, stamp in batch:
+            if e.type == "hand":
+                last[0] = (e.x, e.y, e.z)
+                frames.append((*webcam_frame(last[0]), stamp))
+            else:
+                turn = None if e.name == "thumbs_up" else down
+                frames += [(*webcam_frame(last[0], turn, pose=THUMBS_UP_HAND), stamp)] * 5
+        page.evaluate(webcam_calls(frames))
+
+    scripted, run = session_in_browser(
+        "depth", 3, 5, act, HAND_SOURCE, before=calibrate, webcam=True, reach_seconds=2.0
+    )
+    assert_same_trials(run.trials, scripted.trials)
+    assert replays_alone(run, tmp_path)
+    assert {e.type for e in run.parts[0].events} == {"hand", "hand_landmarks"}
+    reach = run.segments[-1].reach_calibration
+    assert reach["frames"] == 40 and np.allclose(reach["z_range_m"], box.z_range_m, atol=1e-9)
+    assert run.segments[-1].timing["webcam_hand_share"] == 1.0
+
+
+def test_mediapipe_hands_runs_in_the_page_offline(tmp_path):
+    """The real webcam path: MediaPipe Hands' files from the folder ``make station-hands`` fills, served by
+    the station (every other request aborted), run on Chromium's fake camera, whose picture holds no hand:
+    frames are read and none has a hand, so the calibration says so and asks again."""
+    from armcli.errors import DeviceError
+    from armcli.station.bundle import hands_folder
+
+    try:
+        hands = hands_folder()
+    except DeviceError as why:
+        pytest.skip(f"MediaPipe Hands is not fetched ({why}); make test fetches it when it can")
+    fake = ("--use-fake-ui-for-media-stream", "--use-fake-device-for-media-stream")
+    with Station(webcam=True, hands=hands, reach_seconds=8.0) as station:
+        thread, out = in_thread(station.calibrate_reach)
+        with station_page(station, flags=fake) as (page, errors, outside):
+            wait_title(page, "Reach calibration")
+            page.keyboard.press("Space")
+            retry = "document.getElementById('message').textContent.includes('try again')"
+            page.wait_for_function(retry, timeout=60000)
+            message = page.text_content("#message")
+            frames = page.evaluate("armcliStation.webcam.source.frames")
+            page.close()
+            thread.join(30)
+    assert "the camera saw your hand in 0 frames" in message
+    assert frames >= 2, frames  # MediaPipe ran on the camera's frames (about 1 s each in software)
+    assert out["value"] is None and errors == [] and outside == []
 
 
 def _lab(tmp_path, practice: int):

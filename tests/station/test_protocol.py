@@ -83,3 +83,43 @@ def test_an_audio_chunk_is_a_time_then_16_bit_samples():
     for bad in (b"", one, one + b"\x01", struct.pack("<d", float("nan")) + b"\0\0"):
         with pytest.raises(ProtocolError):
             audio_message(bad)
+
+
+def _frame(where=(0.1, 0.05, 0.7), **changes) -> dict:
+    from fixtures import webcam_frame
+
+    image, world = webcam_frame(where)
+    return {"type": "hand_frame", "image": image, "world": world, "aspect": 4 / 3, "page_ms": 10.0, **changes}
+
+
+def test_a_webcam_frame_gives_the_hand_and_its_landmarks():
+    from armcli.events import HandLandmarks, HandSample
+    from armcli.interfaces import make_interface
+    from armcli.interfaces.depth import DepthSettings
+
+    hand, landmarks = PageInput(DepthSettings()).events(_frame(), 1.5)
+    assert isinstance(hand, HandSample) and isinstance(landmarks, HandLandmarks)
+    assert hand.t == landmarks.t == 1.5
+    assert (hand.x, hand.y, hand.z) == pytest.approx((0.1, 0.05, 0.7), abs=1e-9)
+    depth = make_interface("depth")
+    depth.handle(hand)
+    depth.handle(landmarks)
+    assert depth.cell == (0, 0, 0) and depth.last_gesture == "open_hand"  # the model hand is an open one
+
+
+@pytest.mark.parametrize(
+    "changes",
+    [
+        {"aspect": 0},
+        {"aspect": True},
+        {"aspect": float("nan")},
+        {"image": [[0.5, 0.5, 0.0]] * 20},
+        {"world": [[0.0, 0.0]] * 21},
+        {"image": [[float("inf"), 0.5, 0.0]] * 21},
+        {"world": [[0.0, 0.0, 0.0]] * 21},  # a hand with no size
+        {"image": None},
+    ],
+)
+def test_a_webcam_frame_no_camera_gives_is_refused(changes):
+    with pytest.raises(ProtocolError):
+        PageInput().events(_frame(**changes), 1.0)

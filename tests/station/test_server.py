@@ -12,6 +12,7 @@ pytest.importorskip("aiohttp", reason="the station extra is not installed")
 
 import aiohttp  # noqa: E402
 
+from armcli.errors import DeviceError  # noqa: E402
 from armcli.events import KeyDown, KeyUp  # noqa: E402
 from armcli.station.protocol import PageInput  # noqa: E402
 from armcli.station.server import Station  # noqa: E402
@@ -228,3 +229,118 @@ def test_a_microphone_chunk_is_kept_and_each_accepted_command_becomes_speech():
     assert source.events_until(0.55) == [Speech(0.55, "pick")]  # known at 0.4 + 0.15 = 0.55
     audio = source.audio()
     assert len(audio) == round(0.4 * 16000) + 3200 and not audio[:6400].any() and (audio[6400:] == 7).all()
+
+
+def test_mediapipes_files_are_served_only_when_the_station_has_them(tmp_path):
+    """The hands route serves the pinned package's files from the checked folder, and only those; a station
+    without the folder serves none of them."""
+    folder = tmp_path / "hands"
+    folder.mkdir()
+    (folder / "hands.js").write_text("// stand-in")
+    (folder / "secret.txt").write_text("not MediaPipe's")
+
+    async def probe(station: Station) -> dict:
+        base = station.url + "static/hands/"
+        return {name: await _get(base + name) for name in ("hands.js", "secret.txt", "..%2Fsecret.txt")}
+
+    with Station(hands=folder) as station:
+        assert asyncio.run(probe(station)) == {"hands.js": 200, "secret.txt": 404, "..%2Fsecret.txt": 404}
+    with Station() as station:
+        assert asyncio.run(probe(station)) == {"hands.js": 404, "secret.txt": 404, "..%2Fsecret.txt": 404}
+
+
+def test_the_hands_folder_is_checked_file_by_file(tmp_path, monkeypatch):
+    from armcli.station.bundle import HANDS_FILES, HANDS_VARIABLE, hands_folder
+
+    monkeypatch.setenv(HANDS_VARIABLE, str(tmp_path))
+    with pytest.raises(DeviceError, match="hands.js: missing; .*make station-hands"):
+        hands_folder()
+    for name in HANDS_FILES:
+        (tmp_path / name).write_bytes(b"")
+    with pytest.raises(DeviceError, match="not the file of @mediapipe/hands"):
+        hands_folder()
+
+
+def reach_frame(where) -> dict:
+    from fixtures import webcam_frame
+
+    image, world = webcam_frame(where)
+    return {"type": "hand_frame", "image": image, "world": world, "aspect": 4 / 3, "page_ms": 1.0}
+
+
+CORNERS = [(x, y, z) for x in (-0.2, 0.2) for y in (-0.1, 0.3) for z in (0.5, 0.9)]
+
+
+def calibrating_station() -> tuple[Station, list]:
+    """A station (not serving) whose page is a queue: what it would send is kept in the list."""
+    station = Station(webcam=True, reach_seconds=0.3)
+    sent: list = []
+    station.send = sent.append
+    station.connected.set()
+    return station, sent
+
+
+def test_the_reach_calibration_asks_again_until_it_can_make_a_box():
+    """A hand held still cannot give a box: the page is told why and asked again; the next try's frames
+    give it."""
+    import threading
+    import time
+
+    station, sent = calibrating_station()
+
+    def participant() -> None:
+        station.inbox.put((0.0, {"type": "space"}))
+        for _ in range(40):
+            station.inbox.put((0.0, reach_frame((0.0, 0.1, 0.6))))  # a hand held still
+        while "calibration_problem" not in [m["type"] for m in sent]:
+            time.sleep(0.01)
+        station.inbox.put((0.0, {"type": "space"}))
+        for where in CORNERS * 5:
+            station.inbox.put((0.0, reach_frame(where)))
+
+    threading.Thread(target=participant, daemon=True).start()
+    reach = station.calibrate_reach()
+    kinds = [m["type"] for m in sent]
+    assert kinds == ["calibration", "calibrating", "calibration_problem", "calibrating", "calibration_done"]
+    assert "left and right" in sent[2]["why"]
+    assert reach is not None and reach["frames"] == 40
+
+
+def test_the_reach_calibration_makes_the_box_from_the_frames_after_space():
+    station, sent = calibrating_station()
+    station.inbox.put((0.0, reach_frame((0.0, 0.0, 0.3))))  # before Space: not part of the reach
+    station.inbox.put((0.0, {"type": "space"}))
+    for where in CORNERS * 5:
+        station.inbox.put((0.0, reach_frame(where)))
+    reach = station.calibrate_reach()
+    assert [m["type"] for m in sent] == ["calibration", "calibrating", "calibration_done"]
+    assert reach["frames"] == 40 and reach["seconds"] == 0.3
+    for name, span in zip(("x_range_m", "y_range_m", "z_range_m"), [(-0.2, 0.2), (-0.1, 0.3), (0.5, 0.9)]):
+        assert reach[name] == pytest.approx(span, abs=1e-9)
+    station.inbox.put((0.0, {"type": "gone"}))
+    assert station.calibrate_reach() is None  # the page gone: no box
+    station.inbox.put((0.0, {"type": "space"}))
+    station.inbox.put((0.0, {"type": "webcam_failed", "why": "NotAllowedError: permission denied"}))
+    with pytest.raises(DeviceError, match="could not open a webcam: NotAllowedError"):
+        station.calibrate_reach()
+
+
+def test_the_webcam_option_says_what_it_needs(tmp_path, monkeypatch, capsys):
+    """--webcam is the station's, for the depth interface; without MediaPipe Hands' files it says how to get
+    them before anything is served, in one line."""
+    from armcli.cli.app import invoke
+    from armcli.station.bundle import HANDS_VARIABLE
+
+    assert invoke(["session", "--interface", "depth", "--webcam"]) == 2
+    assert "--webcam is for --live --browser --interface depth" in capsys.readouterr().err
+    assert invoke(["session", "--live", "--browser", "--webcam"]) == 2  # the keyboard has no hand
+    monkeypatch.setenv(HANDS_VARIABLE, str(tmp_path / "nowhere"))
+    capsys.readouterr()
+    assert invoke(["session", "--interface", "depth", "--live", "--browser", "--webcam"]) != 0
+    err = capsys.readouterr().err
+    assert "make station-hands" in err and "Traceback" not in err and len(err.strip().splitlines()) == 1
+    folder = tmp_path / "lab"
+    assert invoke(["study", "init", str(folder), "--participants", "2"]) == 0
+    capsys.readouterr()
+    assert invoke(["study", "record", str(folder), "--participant", "P01", "--webcam"]) == 2
+    assert "add --browser" in capsys.readouterr().err

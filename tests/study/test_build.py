@@ -304,3 +304,30 @@ def test_a_live_sessions_microphone_audio_is_filed_beside_it(tmp_path):
     record_participant(folder, "P01", source="scripted", resume=True)
     assert (session / "microphone-1.wav").exists()
     assert json.loads((session / "session.json").read_text())["segments"][0]["microphone_audio"] == "microphone-1.wav"
+
+
+def test_a_box_calibrated_from_the_participants_reach_replays_with_the_studys_settings(tmp_path):
+    """A depth recording whose segment says its box came from the participant's reach (the station's webcam)
+    replays with the study's settings though its box differs; without that mark the same box is refused,
+    and a mark that is not the header's box is refused too."""
+    from armcli.errors import RecordingError
+    from armcli.interfaces.depth import DepthSettings
+
+    run = run_plan(build_session("depth", trials=2, seed=3))
+    own = {"x_range_m": [-0.21, 0.24], "y_range_m": [-0.1, 0.3], "z_range_m": [0.5, 0.93]}
+    box = {name: tuple(span) for name, span in own.items()}
+    plan = dataclasses.replace(run.plan, settings=dataclasses.replace(run.plan.settings, **box))
+    calibrated = replace(run, plan=plan)
+    marked = [replace(run.segments[0], reach_calibration={**own, "frames": 150, "seconds": 10.0})]
+    replace(calibrated, segments=marked).write_recording(tmp_path / "marked.jsonl")
+    calibrated.write_recording(tmp_path / "unmarked.jsonl")
+    study_settings = DepthSettings()
+    kept = plan_replay(tmp_path / "marked.jsonl", settings=study_settings)
+    assert kept.settings.z_range_m == (0.5, 0.93)  # the participant's box is the one replayed
+    assert kept.replayed[0][0].reach_calibration["frames"] == 150  # and the segment says where it came from
+    with pytest.raises(ArmcliError, match="recorded with settings x_range_m"):
+        plan_replay(tmp_path / "unmarked.jsonl", settings=study_settings)
+    wrong = [replace(marked[0], reach_calibration={**own, "z_range_m": [0.5, 0.9]})]
+    replace(calibrated, segments=wrong).write_recording(tmp_path / "wrong.jsonl")
+    with pytest.raises(RecordingError, match="is not the box its reach calibration made"):
+        plan_replay(tmp_path / "wrong.jsonl")

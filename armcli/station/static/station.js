@@ -4,6 +4,7 @@
 // with the page's clock (page_ms, performance.now() time): an input with when it happened (the event's own
 // timeStamp, the gamepad's timestamp), so that armcli applies it at the tick it happened at.
 import { Scene } from "./scene.js";
+import { Webcam } from "./webcam.js";
 
 const el = id => document.getElementById(id);
 const scene = new Scene(el("view"));
@@ -12,6 +13,8 @@ const socket = new WebSocket(location.href.replace(/^http/, "ws").replace(/\/?(\
 const station = { block: null, interface: null, trials: 0, speed: 1, running: false, paused: false,
   last: null, received: 0, view: [0, 0.5, 2.0], localView: [0.0, 0.5, 2.0], frames: 0, closed: false };
 window.armcliStation = station;  // for tests and the experimenter's console: read-only in spirit
+const webcam = new Webcam(el("camera"), message => send(message));
+station.webcam = webcam;
 
 function send(message) {
   if (!observer && socket.readyState === WebSocket.OPEN) {
@@ -33,6 +36,8 @@ socket.addEventListener("message", event => {
     Object.assign(station, { block: m.block, interface: m.interface, trials: m.trials, speed: m.speed || 1,
       running: false, paused: false, last: null, microphone: Boolean(m.microphone) });
     scene.setScene(m);
+    if (m.webcam && !observer) webcam.start();  // started by the calibration already, unless a test skips it
+    el("camera").classList.remove("shown");
     el("legend").textContent = m.legend.join("\n");
     el("block").textContent = (observer ? "Observing: " : "") + (BLOCK_NAMES[m.block] || m.block);
     el("trial").textContent = "";
@@ -82,10 +87,33 @@ socket.addEventListener("message", event => {
     el("m-prompt").textContent = m.prompt;
     el("m-problem").textContent = m.problem || "";
     el("m-assigned").textContent = m.assigned;
+  } else if (m.type === "calibration") {
+    el("camera").classList.add("shown");  // the participant sees the camera's picture while calibrating
+    if (!observer) webcam.start();
+    screen("Reach calibration", `Hold your hand up in front of the camera. Press Space, then for ${m.seconds} s ` +
+      "move your hand slowly through all the space you can comfortably reach: left and right, up and down, " +
+      "toward the screen and back.");
+  } else if (m.type === "calibrating") {
+    const end = performance.now() + 1000 * m.seconds;
+    const tick = () => {
+      const left = Math.ceil((end - performance.now()) / 1000);
+      if (left > 0 && el("title").textContent === "Reaching") {
+        el("message").textContent = `Keep moving your hand through your whole reach: ${left} s`;
+        setTimeout(tick, 200);
+      }
+    };
+    screen("Reaching", "");
+    tick();
+  } else if (m.type === "calibration_problem") {
+    screen("Reach calibration", `${m.why}. Press Space to try again.`);
+  } else if (m.type === "calibration_done") {
+    el("camera").classList.remove("shown");
+    screen("Calibrated", "Thank you: the grid now fits your reach.");
   } else if (m.type === "microphone_off") {
     stopMicrophone();
   } else if (m.type === "closed") {
     station.closed = true;
+    webcam.stop();
   }
 });
 socket.addEventListener("open", () => {
@@ -278,8 +306,8 @@ setInterval(() => {
   counted = station.frames;
 }, 1000);
 
-// The depth interface's hand positions come from a RealSense on the server, or are given here (the
-// camera frame, m, and when the frame was taken on this page's clock): a webcam adapter or a test calls it.
+// The depth interface's hand positions come from a RealSense on the server, from this page's webcam
+// (webcam.js), or are given here (the camera frame, m, and when the frame was taken on this page's clock).
 station.hand = (x, y, z, stamp) => send({ type: "hand", x, y, z, page_ms: stamp ?? performance.now() });
 station.gesture = (name, stamp) => send({ type: "gesture", name, page_ms: stamp ?? performance.now() });
 

@@ -205,7 +205,7 @@ def run_in_browser(
     return LiveOutcome(outcome.run, lost_at, None, outcome.stopped)
 
 
-def _station(port: int, input_lag_ms: float, microphone: bool = False, webcam: bool = False):
+def _station(port: int, input_lag_ms: float, microphone: bool = False, webcam: bool = False, enroll: bool = False):
     """The station for a live session, its status on this terminal (MediaPipe Hands' files checked first
     when the webcam gives the hand)."""
     import sys
@@ -221,6 +221,7 @@ def _station(port: int, input_lag_ms: float, microphone: bool = False, webcam: b
         input_lag_ms=input_lag_ms,
         webcam=webcam,
         hands=hands,
+        enroll=enroll,
     )
 
 
@@ -272,6 +273,7 @@ def station_runner(
     input_lag_ms: float = DEFAULT_INPUT_LAG_MS,
     microphone: bool = False,
     webcam: bool = False,
+    enroll: bool = False,
 ):
     """With ``browser``, the station for ``study record``: (its live runner, its questionnaires), the page
     served while the context lasts and its address printed; otherwise (None, None)."""
@@ -282,7 +284,10 @@ def station_runner(
 
     from armcli.station.server import announce, live_runner
 
-    with _station(port, input_lag_ms, microphone=microphone, webcam=webcam) as station, _stopped_by(station):
+    with (
+        _station(port, input_lag_ms, microphone=microphone, webcam=webcam, enroll=enroll) as station,
+        _stopped_by(station),
+    ):
         announce(station, lambda line: print(line, file=sys.stderr, flush=True))
         yield live_runner(station), station.ask
         print(file=sys.stderr)

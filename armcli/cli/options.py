@@ -144,3 +144,12 @@ SessionWebcamOption = Annotated[
 SessionPortOption = Annotated[
     int, typer.Option("--port", help="With --browser: the port on 127.0.0.1 (0: any free one).")
 ]
+EnrollOption = Annotated[
+    bool,
+    typer.Option(
+        "--enroll",
+        help="With --browser --mic: the participant first says each command a few times on the page; "
+        "the recogniser adapts to that voice (it hears more commands, and takes more other words for "
+        "commands), and the enrollment audio is filed for armcli speech STUDY.",
+    ),
+]

@@ -43,7 +43,9 @@ def gesture(
 def speech(
     files: Annotated[
         Optional[list[Path]],
-        typer.Argument(help="WAV files (any rate, mono or stereo, 8/16/32-bit PCM).", show_default=False),
+        typer.Argument(
+            help="WAV files (any rate, mono or stereo, 8/16/32-bit PCM), or one study folder.", show_default=False
+        ),
     ] = None,
     mic: Annotated[
         bool, typer.Option("--mic", help="Listen to the microphone until Ctrl-C (needs PortAudio).")
@@ -71,10 +73,15 @@ def speech(
     ] = False,
     as_json: JsonOption = False,
 ) -> None:
-    """Recognise the spoken grip commands ("pick", "pick it up", "drop", "drop it") in WAV files or live."""
+    """Recognise the spoken grip commands ("pick", "pick it up", "drop", "drop it") in WAV files or live; given
+    a study folder, measure the recogniser on its participants' speech enrollments (the prompts each
+    confirmed on the station), the shipped verifier against the one adapted to each voice."""
     from armcli.devices.microphone import listen_for_commands
     from armcli.speech.commands import heard_json, heard_line, recognize_files
 
+    if files and len(files) == 1 and files[0].is_dir():
+        _speech_of_study(files[0], min_confidence, as_json)
+        return
     with user_errors():
         if not (0 < chunk_ms < float("inf")):
             raise ArmcliError(f"--chunk-ms must be a finite number > 0, got {chunk_ms}")
@@ -97,3 +104,16 @@ def speech(
             typer.echo(f"{path}: no speech")
         for h in heard:
             typer.echo(heard_line(str(path), h))
+
+
+def _speech_of_study(folder: Path, min_confidence: float | None, as_json: bool) -> None:
+    """``armcli speech STUDY``: the enrollments' table (or JSON)."""
+    from armcli.analysis.speech_study import speech_lines, speech_of_study
+
+    with user_errors():
+        scores = speech_of_study(folder, min_confidence)
+    if as_json:
+        typer.echo(json.dumps([s.to_mapping() for s in scores]))
+        return
+    for line in speech_lines(scores):
+        typer.echo(line)

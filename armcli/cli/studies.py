@@ -9,8 +9,10 @@ import typer
 
 from armcli.cli.options import (
     EngineOption,
+    EnrollOption,
     InputLagOption,
     SchedulerOption,
+    SessionWebcamOption,
     StudyDir,
     fail,
     study_app,
@@ -155,14 +157,8 @@ def study_record(
     ] = False,
     port: Annotated[int, typer.Option("--port", help="With --browser: the port on 127.0.0.1 (0: any).")] = 0,
     input_lag_ms: InputLagOption = DEFAULT_INPUT_LAG_MS,
-    webcam: Annotated[
-        bool,
-        typer.Option(
-            "--webcam",
-            help="With --browser: the depth interface's hand from the page's webcam through MediaPipe Hands "
-            "(make station-hands), the grid fitted to the participant's reach by a calibration first.",
-        ),
-    ] = False,
+    webcam: SessionWebcamOption = False,
+    enroll: EnrollOption = False,
 ) -> None:
     """Run the participant's next condition live (practice trials first if study.toml asks) with the study's
     arm, world, settings, seed and time limit, and file it into sessions/ (a session stopped early is kept,
@@ -174,9 +170,11 @@ def study_record(
         raise fail("--browser is for a live session; --input rehearses one without a device")
     if webcam and not browser:
         raise fail("--webcam gives the depth interface's hand on the station: add --browser")
+    if enroll and not (browser and mic):
+        raise fail("--enroll is the station's speech enrollment: add --browser --mic")
     with (
         user_errors(),
-        station_runner(browser, port, input_lag_ms, microphone=mic, webcam=webcam) as (
+        station_runner(browser, port, input_lag_ms, microphone=mic, webcam=webcam, enroll=enroll) as (
             on_station,
             ask,
         ),

@@ -60,6 +60,10 @@ class Segment:
         A depth segment whose input box was calibrated from the participant's reach (the station's webcam):
         ``x_range_m``, ``y_range_m``, ``z_range_m`` (the box the recording's settings hold), the
         ``frames`` it was made from and its ``seconds``. The study's own box is then not the one used.
+    speech_enrollment : dict or None
+        A segment whose recogniser was adapted to the participant's voice: ``audio`` (the enrollment
+        screen's WAV, beside the recording), ``prompts`` (each confirmed prompt's ``say``, ``start_s`` and
+        ``end_s`` in that audio), ``adapted`` and the adaptation's ``strength``.
     """
 
     source: str
@@ -73,6 +77,7 @@ class Segment:
     microphone_audio: str | None = None
     timing: dict | None = None
     reach_calibration: dict | None = None
+    speech_enrollment: dict | None = None
 
     def __post_init__(self) -> None:
         if self.source not in SOURCES:
@@ -103,6 +108,7 @@ class Segment:
             microphone_audio=fields.text("microphone_audio", None, optional=True, longest=1000),
             timing=fields.table("timing", None, optional=True),
             reach_calibration=fields.table("reach_calibration", None, optional=True),
+            speech_enrollment=fields.table("speech_enrollment", None, optional=True),
             **optional,
         )
 

@@ -25,6 +25,7 @@ the perceptron was trained on these exact networks. Install with the ``speech`` 
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import importlib.metadata
 import os
@@ -366,6 +367,83 @@ def judge_window(weights: VerifierWeights, embeddings: np.ndarray) -> np.ndarray
     return weights.probabilities(slices).mean(axis=0)
 
 
+# --------------------------------------------------------------------------------------------------------
+# Adapting to one speaker (the station's speech enrollment, :mod:`armcli.speech.enrollment`)
+# --------------------------------------------------------------------------------------------------------
+
+#: The L2 pull toward the shipped output layer (per weight, against the mean cross-entropy). The corpus's
+#: held-out figures above were made with it; 0.3 and 1 gave 144 commands with 79-84 false, 10 gave 137 with
+#: 58 at threshold 0.9.
+ADAPTATION_STRENGTH = 3.0
+#: The slices each enrollment utterance is learnt at, in embeddings (80 ms) from the centred one.
+ADAPTATION_SLICES = tuple(range(-4, 5))
+CLASS_INDEX = {"": 0, "pick": 1, "drop": 2}
+
+
+def hidden_features(weights: VerifierWeights, slices: np.ndarray) -> np.ndarray:
+    """The perceptron's hidden layer (after its ReLU) for slices of embeddings.
+
+    Parameters
+    ----------
+    slices : numpy.ndarray, shape (m, 11, 96)
+
+    Returns
+    -------
+    numpy.ndarray, shape (m, 128)
+    """
+    flat = np.asarray(slices, np.float64).reshape(len(slices), -1)
+    return np.maximum((flat - weights.mean) / weights.scale @ weights.hidden_w + weights.hidden_b, 0.0)
+
+
+def adapt_weights(
+    weights: VerifierWeights, examples: list[tuple[np.ndarray, str]], strength: float = ADAPTATION_STRENGTH
+) -> VerifierWeights:
+    """The verifier's weights with the output layer refitted to one speaker's confirmed utterances.
+
+    Parameters
+    ----------
+    weights : VerifierWeights
+        The shipped weights (the prior's mean).
+    examples : list of (numpy.ndarray shape (21, 96), str)
+        Each utterance's window of embeddings and its class (``pick``, ``drop``, ``""``).
+    strength : float
+        The L2 pull toward the shipped output layer (> 0).
+
+    Returns
+    -------
+    VerifierWeights
+        ``weights`` with new ``out_w`` and ``out_b`` (unchanged when ``examples`` is empty).
+    """
+    from scipy.optimize import minimize
+
+    if not examples:
+        return weights
+    if not strength > 0:
+        raise ValueError(f"the adaptation's strength must be > 0, got {strength!r}")
+    features, classes = [], []
+    for embeddings, label in examples:
+        slices = np.stack([window_slice(embeddings, move) for move in ADAPTATION_SLICES])
+        features.append(hidden_features(weights, slices))
+        classes += [CLASS_INDEX[label]] * len(slices)
+    h, y = np.vstack(features), np.asarray(classes)
+    n, width = h.shape
+    prior = np.concatenate([weights.out_w.ravel(), weights.out_b])
+
+    def loss_and_gradient(theta: np.ndarray) -> tuple[float, np.ndarray]:
+        logits = h @ theta[:-3].reshape(width, 3) + theta[-3:]
+        logits -= logits.max(axis=1, keepdims=True)
+        p = np.exp(logits)
+        p /= p.sum(axis=1, keepdims=True)
+        loss = -np.log(p[np.arange(n), y]).mean() + strength * float(((theta - prior) ** 2).sum())
+        p[np.arange(n), y] -= 1.0
+        p /= n
+        gradient = np.concatenate([(h.T @ p).ravel(), p.sum(axis=0)]) + 2.0 * strength * (theta - prior)
+        return loss, gradient
+
+    fitted = minimize(loss_and_gradient, prior, jac=True, method="L-BFGS-B", options={"maxiter": 500}).x
+    return dataclasses.replace(weights, out_w=fitted[:-3].reshape(width, 3), out_b=fitted[-3:])
+
+
 class CommandVerifier:
     """The embedding network and the perceptron together.
 
@@ -382,4 +460,18 @@ class CommandVerifier:
     def __call__(self, samples: np.ndarray, offset_s: float = 0.0) -> np.ndarray:
         """P(other), P(pick), P(drop) for one utterance (16 kHz int16 samples, quiet before the speech
         included; ``offset_s``: see :func:`speech_window`): shape (3,)."""
-        return judge_window(self.weights, utterance_embeddings(samples, self._embedder, offset_s))
+        return judge_window(self.weights, self.embeddings(samples, offset_s))
+
+    def embeddings(self, samples: np.ndarray, offset_s: float = 0.0) -> np.ndarray:
+        """An utterance's window of embeddings (:func:`utterance_embeddings`): shape (21, 96)."""
+        return utterance_embeddings(samples, self._embedder, offset_s)
+
+    def adapted(self, utterances: list[tuple[np.ndarray, str]], strength: float | None = None) -> CommandVerifier:
+        """This verifier adapted to one speaker's confirmed ``utterances`` ((16 kHz int16 samples, class:
+        ``pick``, ``drop`` or ``""``) each; :func:`armcli.speech.enrollment.adapt_weights`), sharing its
+        embedding network."""
+        examples = [(self.embeddings(samples), label) for samples, label in utterances]
+        fitted = adapt_weights(self.weights, examples, ADAPTATION_STRENGTH if strength is None else strength)
+        other = object.__new__(CommandVerifier)
+        other.weights, other._embedder = fitted, self._embedder
+        return other

@@ -84,6 +84,9 @@ class Station:
     hands : pathlib.Path, optional
         The folder of MediaPipe Hands' files the page loads (:func:`armcli.station.bundle.hands_folder`);
         without it the page needs a hand source of its own.
+    enroll : bool
+        With the microphone: before the first depth block the participant says the enrollment prompts
+        (:meth:`enroll_speech`) and the recogniser's verifier adapts to that voice.
     """
 
     def __init__(
@@ -96,6 +99,7 @@ class Station:
         webcam: bool = False,
         hands=None,
         reach_seconds: float = REACH_SECONDS,
+        enroll: bool = False,
     ) -> None:
         if not 0.1 <= speed <= 20.0:
             raise ArmcliError(f"the station's speed must be from 0.1 to 20, got {speed!r}")
@@ -110,6 +114,10 @@ class Station:
         self.webcam_problem: str | None = None
         #: The input box from the participant's reach (:meth:`calibrate_reach`), once made.
         self.reach: dict | None = None
+        self.enroll = enroll and microphone
+        #: The participant's speech enrollment (:meth:`enroll_speech`), once made, and the verifier adapted to it.
+        self.enrollment: Any = None
+        self._adapted_verifier: Any = None
         self.token = secrets.token_urlsafe(18)
         self.inbox: queue.Queue = queue.Queue()
         self.connected = threading.Event()
@@ -338,12 +346,16 @@ class Station:
             if self.reach is None:
                 return BlockOutcome(None, interrupted=True, lost=True, stopped=self.stopping.is_set())
             plan = _with_reach(plan, self.reach)
+        if listening and self.enroll and self.enrollment is None:
+            self.enrollment = self.enroll_speech()
+            if self.enrollment is None:
+                return BlockOutcome(None, interrupted=True, lost=True, stopped=self.stopping.is_set())
         scene = {**_scene(plan, block), "speed": self.speed, "microphone": listening, "webcam": webcam}
         self.send({**scene, "hands": self.hands is not None})
         if say_first == "space" and not self._wait_for("space"):
             return BlockOutcome(None, interrupted=True, lost=True, stopped=self.stopping.is_set())
         self.trial_ticks = {}
-        source = PageSource(self, PageInput(plan.settings), plan.config.dt_s, _listener() if listening else None)
+        source = PageSource(self, PageInput(plan.settings), plan.config.dt_s, self._listener() if listening else None)
         pacer = PagePacer(self, plan, block, source)
         run = run_plan(plan, live=source, observer=pacer)
         run.parts[-1] = dataclasses.replace(run.parts[-1], input_times=source.input_times)
@@ -367,7 +379,71 @@ class Station:
             stopped=pacer.ended == "signal",
             audio=source.audio() if listening else None,
             audio_start_t=source.audio_start_t,
+            enrollment=self.enrollment if listening else None,
         )
+
+    def _listener(self):
+        """A speech stream of armcli's recogniser (the speech extra; a one-line hint when it is missing), with
+        the verifier adapted to the participant's enrollment when there is one."""
+        from armcli.speech.recognizer import Recognizer
+        from armcli.speech.verifier import CommandVerifier
+
+        if self.enrollment is None:
+            return Recognizer().stream()
+        if self._adapted_verifier is None:
+            from armcli.speech.enrollment import label_of
+
+            utterances = [(u, label_of(p["say"])) for u, p in zip(self.enrollment.samples, self.enrollment.prompts)]
+            self._adapted_verifier = CommandVerifier().adapted(utterances, self.enrollment.strength)
+        return Recognizer(verifier=self._adapted_verifier).stream()
+
+    def enroll_speech(self):
+        """The enrollment screen: the page shows each of :data:`~armcli.speech.enrollment.ENROLLMENT_PROMPTS`
+        in turn and streams its microphone; when the recogniser's endpointer has cut an utterance, the page
+        asks the participant to confirm it (Space) or to say it again (Backspace). Returns the
+        :class:`~armcli.speech.enrollment.Enrollment` (the screen's audio and the confirmed prompts), None if
+        the page went away or armcli was stopped; a DeviceError if the page could not open a microphone."""
+        from armcli.speech.enrollment import ENROLLMENT_PROMPTS, Enrollment
+        from armcli.speech.recognizer import UtteranceCutter
+
+        self.wait_for_page()
+        self.send({"type": "enrollment", "prompts": len(ENROLLMENT_PROMPTS)})
+        if not self._wait_for("space"):
+            return None
+        cutter, chunks = UtteranceCutter(), []
+        enrollment = Enrollment(np.zeros(0, np.int16))
+        heard = None  # the utterance said for the prompt shown, until it is confirmed
+        shown = None
+        while len(enrollment.prompts) < len(ENROLLMENT_PROMPTS):
+            word = ENROLLMENT_PROMPTS[len(enrollment.prompts)]
+            if shown != (word, len(enrollment.prompts), heard is None):
+                shown = (word, len(enrollment.prompts), heard is None)
+                n = len(enrollment.prompts) + 1
+                screen = "say" if heard is None else "heard_you"
+                self.send({"type": screen, "word": word, "n": n, "of": len(ENROLLMENT_PROMPTS)})
+            _, message = self.inbox.get()
+            kind = message_type(message)
+            if kind in ("gone", "stopped"):
+                return None
+            if kind == "microphone_failed":
+                raise DeviceError(
+                    f"the participant's page could not open a microphone: {str(message.get('why'))[:200]}"
+                )
+            if kind == "audio":
+                samples = np.frombuffer(message["pcm"], np.int16)
+                chunks.append(samples)
+                cut = cutter.feed(samples)
+                heard = heard if heard is not None or not cut else cut[0]  # the first utterance after the prompt
+            elif kind == "space" and heard is not None:
+                enrollment.prompts.append({"say": word, "start_s": heard.start_s, "end_s": heard.end_s})
+                enrollment.samples.append(heard.samples)
+                heard = None
+            elif kind == "keydown" and message.get("key") == "Backspace":
+                heard = None  # say it again: the next utterance is the one
+        self.send({"type": "microphone_off"})
+        self.send({"type": "enrollment_done"})
+        enrollment.audio = np.concatenate(chunks) if chunks else enrollment.audio
+        return enrollment
 
     def calibrate_reach(self) -> dict | None:
         """The webcam's input box from the participant's own reach: the page shows the camera's picture and
@@ -496,19 +572,14 @@ class BlockOutcome:
     audio: Any = None
     #: When the microphone's first chunk began, simulated s (the audio before it is silence, not heard).
     audio_start_t: float | None = None
+    #: The participant's speech enrollment, when the block's recogniser was adapted to it.
+    enrollment: Any = None
 
 
 def _with_reach(plan, reach: dict):
     """The plan with the depth interface's input box made from the participant's reach."""
     box = {name: tuple(reach[name]) for name in ("x_range_m", "y_range_m", "z_range_m")}
     return dataclasses.replace(plan, settings=dataclasses.replace(plan.settings, **box))
-
-
-def _listener():
-    """A speech stream of armcli's recogniser (the speech extra; a one-line hint when it is missing)."""
-    from armcli.speech.recognizer import Recognizer
-
-    return Recognizer().stream()
 
 
 def _scene(plan, block: str) -> dict:
@@ -848,7 +919,13 @@ def live_runner(station: Station):
             raise DeviceError(f"the participant's page closed before the {'practice' if practice else 'timed'} block")
         # Esc Esc ends a block as it does in the terminal: the trials so far are kept (partial), no Ctrl-C; a
         # signal to armcli (a closed terminal, Ctrl-C) keeps them too, and stops the command as Ctrl-C does.
-        return LiveRun(outcome.run, lost=outcome.lost, interrupted=outcome.stopped, audio=outcome.audio)
+        return LiveRun(
+            outcome.run,
+            lost=outcome.lost,
+            interrupted=outcome.stopped,
+            audio=outcome.audio,
+            enrollment=outcome.enrollment,
+        )
 
     return run
 

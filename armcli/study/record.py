@@ -25,12 +25,15 @@ SCRIPTED = "scripted"
 @dataclass
 class LiveRun:
     """How a live segment ended: its run, whether its device went away, whether Ctrl-C ended it, and the
-    microphone's audio (16 kHz int16 samples from the segment's start) when one was listening."""
+    microphone's audio (16 kHz int16 samples from the segment's start) when one was listening, and the
+    participant's speech enrollment (:class:`armcli.speech.enrollment.Enrollment`) when its recogniser was
+    adapted to one."""
 
     run: SessionRun
     lost: bool
     interrupted: bool
     audio: Any = None
+    enrollment: Any = None
 
 
 #: ``live(plan, practice)`` runs a plan on the live device (the CLI's terminal or station) and returns a
@@ -162,7 +165,8 @@ def record_participant(
     first_trial = len(rows) + 1
     check_writable(target.parent)  # before anyone starts: a session that cannot be filed is not run
     before = _fingerprint(target)
-    run, lost, interrupted, audio = _run_condition(spec, participant, condition, source, first_trial, live, say)
+    run, lost, interrupted, *spoken = _run_condition(spec, participant, condition, source, first_trial, live, say)
+    heard = dict(zip(("audio", "enrollment"), spoken))  # the microphone's audio and the speech enrollment
     if run is None:  # stopped in the practice block: there is nothing to file
         what = f"{participant}, {condition.interface} task {condition.task}"
         return f"{what}: stopped during the practice block; nothing filed", interrupted
@@ -173,16 +177,16 @@ def record_participant(
     with study_lock(spec.folder, f"study record {participant}", wait_s=60.0):
         if _fingerprint(target) != before:  # another command filed this session while this one ran
             kept = _unfiled_folder(spec.folder, participant, condition)
-            _file(kept, whole, condition, partial, keep_beside=False, audio=audio)
+            _file(kept, whole, condition, partial, keep_beside=False, **heard)
             raise ArmcliError(
                 f"{target}: another armcli command filed this session while this one ran; this session is kept "
                 f"whole in {kept} (not in the study: compare the two and move one in by hand)"
             )
         try:
-            _file(target, whole, condition, partial, keep_beside=earlier is not None, abandoned=abandoned, audio=audio)
+            _file(target, whole, condition, partial, keep_beside=earlier is not None, abandoned=abandoned, **heard)
         except OSError as exc:  # the disk filled or went read-only during the session: keep it elsewhere
             kept = _unfiled_folder(temporary_base(), participant, condition)
-            _file(kept, whole, condition, partial, keep_beside=False, audio=audio)
+            _file(kept, whole, condition, partial, keep_beside=False, **heard)
             raise ArmcliError(
                 f"{target}: cannot be written ({exc.strerror or exc}); the session is kept whole in {kept}"
             ) from None
@@ -226,7 +230,8 @@ def _questionnaires(spec, participant: str, condition: Condition, ask) -> str:
 
 
 def _run_condition(spec, participant, condition: Condition, source, first_trial: int, live, say):
-    """The new segment: (run, device lost, interrupted, the microphone's audio or None)."""
+    """The new segment: (run, device lost, interrupted, the microphone's audio or None, the speech enrollment
+    or None)."""
     from armcli.study.build import run_plan
     from armcli.study.spec import participant_params, session_seed
 
@@ -245,9 +250,9 @@ def _run_condition(spec, participant, condition: Condition, source, first_trial:
     if source is not None and str(source) == SCRIPTED:
         params = participant_params(spec, participant)
         plan = build_session(condition.interface, **common, params=params)
-        return run_plan(plan), False, False, None
+        return run_plan(plan), False, False, None, None
     if source is not None:
-        return _rehearse(spec, participant, condition, Path(source), first_trial, common), False, False, None
+        return _rehearse(spec, participant, condition, Path(source), first_trial, common), False, False, None, None
     if live is None:
         raise ArmcliError("a live session needs a live device")
     plan = build_session(condition.interface, **common, source="human", device=LIVE_DEVICES[condition.interface])
@@ -260,9 +265,9 @@ def _run_condition(spec, participant, condition: Condition, source, first_trial:
         )
         warm_up = live(practice, True)
         if warm_up.interrupted or warm_up.lost or len(warm_up.run.trials) < spec.practice_trials:
-            return None, warm_up.lost, warm_up.interrupted, None  # Esc Esc in practice ends it, as in the timed block
+            return None, warm_up.lost, warm_up.interrupted, None, None  # Esc Esc in practice ends it, as timed
     outcome = live(plan, False)
-    return outcome.run, outcome.lost, outcome.interrupted, outcome.audio
+    return outcome.run, outcome.lost, outcome.interrupted, outcome.audio, outcome.enrollment
 
 
 def _rehearse(spec, participant, condition: Condition, source: Path, first_trial: int, common: dict) -> SessionRun:
@@ -342,6 +347,7 @@ def _file(
     keep_beside: bool,
     abandoned: tuple = (),
     audio=None,
+    enrollment=None,
 ) -> None:
     """Write the session's folder whole: its recording (every segment), trials.csv, the new segment's
     microphone audio (``microphone-N.wav``, N its segment, named in the segment), session.json last. A
@@ -365,6 +371,12 @@ def _file(
             name = f"microphone-{len(run.segments)}.wav"
             write_wav(staging / name, audio)  # for listening again and for measuring the recogniser on people
             run.segments[-1] = dataclasses.replace(run.segments[-1], microphone_audio=name)
+        if enrollment is not None:
+            from armcli.speech.audio import write_wav
+
+            name = f"enrollment-{len(run.segments)}.wav"
+            write_wav(staging / name, enrollment.audio)  # the confirmed prompts: the recogniser measured on people
+            run.segments[-1] = dataclasses.replace(run.segments[-1], speech_enrollment=enrollment.record(name))
         run.write_recording(staging / "events.jsonl.gz")
         # The earlier segments' rows are those of their trials.csv: their replay was checked to give them.
         (staging / "trials.csv").write_text(trials_csv_text(run.trials), encoding="utf-8")

@@ -388,14 +388,15 @@ def test_a_depth_session_through_the_webcam_after_the_reach_calibration(tmp_path
                 frames += [(*webcam_frame(last[0], turn, pose=THUMBS_UP_HAND), stamp)] * 5
         page.evaluate(webcam_calls(frames))
 
+    # 8 simulated s of reaching are 2 s of wall clock at 4x: time for the 40 frames to arrive on a busy machine
     scripted, run = session_in_browser(
-        "depth", 3, 5, act, HAND_SOURCE, before=calibrate, webcam=True, reach_seconds=2.0
+        "depth", 3, 5, act, HAND_SOURCE, before=calibrate, webcam=True, reach_seconds=8.0
     )
+    reach = run.segments[-1].reach_calibration
+    assert reach["frames"] == 40 and np.allclose(reach["z_range_m"], box.z_range_m, atol=1e-9)
     assert_same_trials(run.trials, scripted.trials)
     assert replays_alone(run, tmp_path)
     assert {e.type for e in run.parts[0].events} == {"hand", "hand_landmarks"}
-    reach = run.segments[-1].reach_calibration
-    assert reach["frames"] == 40 and np.allclose(reach["z_range_m"], box.z_range_m, atol=1e-9)
     assert run.segments[-1].timing["webcam_hand_share"] == 1.0
 
 
@@ -606,6 +607,47 @@ def test_spoken_commands_from_the_pages_microphone(tmp_path):
     assert errors == [] and outside == [] and replays_alone(outcome.run, tmp_path)
     write_wav(tmp_path / "kept.wav", audio)
     assert len(read_wav(tmp_path / "kept.wav")) == len(audio)
+
+
+def test_the_speech_enrollment_on_the_page(tmp_path):
+    """``--enroll``: the page asks for each prompt in turn and streams its microphone (Chromium's fake
+    capture plays a WAV of the nine prompts, 3 s apart); each is confirmed with Space once the page says it
+    was heard. The enrollment keeps the nine, in order, and the depth block after it hears through the
+    verifier adapted to them."""
+    pytest.importorskip("pocketsphinx", reason="the speech extra is not installed")
+    if shutil.which("espeak-ng") is None:
+        pytest.skip("espeak-ng is not installed (make test installs it)")
+    from armcli.speech.audio import SAMPLE_RATE_HZ, write_wav
+    from armcli.speech.enrollment import ENROLLMENT_PROMPTS
+    from armcli.speech.synth import Voice, synthesize
+
+    quiet = np.zeros(int(1.5 * SAMPLE_RATE_HZ), np.int16)
+    parts = [quiet]
+    for word in ENROLLMENT_PROMPTS:
+        spoken = synthesize(word, Voice("espeak", "en-us")).astype(np.int16)
+        parts += [spoken, np.zeros(3 * SAMPLE_RATE_HZ - len(spoken), np.int16)]
+    clip = tmp_path / "prompts.wav"
+    write_wav(clip, np.concatenate(parts))
+    fake = ("--use-fake-ui-for-media-stream", "--use-fake-device-for-media-stream",
+            f"--use-file-for-fake-audio-capture={clip}%noloop")  # fmt: skip
+    human = build_session("depth", trials=1, seed=5, time_limit_s=2.0, source="human")
+    with Station(microphone=True, enroll=True) as station:
+        thread, out = in_thread(lambda: station.run_block(human, "timed"))
+        with station_page(station, flags=fake) as (page, errors, outside):
+            wait_title(page, "Your voice")
+            page.keyboard.press("Space")
+            for word in ENROLLMENT_PROMPTS:
+                wait_title(page, f"Say: {word}")
+                heard = "document.getElementById('message').textContent.includes('heard')"
+                page.wait_for_function(heard, timeout=20000)
+                page.keyboard.press("Space")
+            start(station, page)
+            thread.join(30)
+    outcome = out["value"]
+    assert [p["say"] for p in outcome.enrollment.prompts] == list(ENROLLMENT_PROMPTS)
+    starts = [p["start_s"] for p in outcome.enrollment.prompts]
+    assert all(2.9 < b - a < 3.1 for a, b in zip(starts, starts[1:])), starts  # each its own word, 3 s apart
+    assert station._adapted_verifier is not None and errors == [] and outside == []
 
 
 def item(key: list) -> str:

@@ -109,6 +109,18 @@ socket.addEventListener("message", event => {
   } else if (m.type === "calibration_done") {
     el("camera").classList.remove("shown");
     screen("Calibrated", "Thank you: the grid now fits your reach.");
+  } else if (m.type === "enrollment") {
+    station.microphone = true;  // Space starts it
+    screen("Your voice", `armcli will learn how you say the commands: ${m.prompts} words, one at a time. ` +
+      "Press Space, then say each word shown once, clearly, as you would to the arm.");
+  } else if (m.type === "say") {
+    screen(`Say: ${m.word}`, `Word ${m.n} of ${m.of}.`);
+  } else if (m.type === "heard_you") {
+    screen(`Say: ${m.word}`, `Word ${m.n} of ${m.of}: heard. Press Space if you said "${m.word}", or ` +
+      "Backspace to say it again.");
+  } else if (m.type === "enrollment_done") {
+    station.microphone = false;
+    screen("Thank you", "armcli has learnt your voice.");
   } else if (m.type === "microphone_off") {
     stopMicrophone();
   } else if (m.type === "closed") {

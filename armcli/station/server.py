@@ -350,8 +350,7 @@ class Station:
             self.enrollment = self.enroll_speech()
             if self.enrollment is None:
                 return BlockOutcome(None, interrupted=True, lost=True, stopped=self.stopping.is_set())
-        scene = {**_scene(plan, block), "speed": self.speed, "microphone": listening, "webcam": webcam}
-        self.send({**scene, "hands": self.hands is not None})
+        self.send({**_scene(plan, block), "speed": self.speed, "microphone": listening, "webcam": webcam})
         if say_first == "space" and not self._wait_for("space"):
             return BlockOutcome(None, interrupted=True, lost=True, stopped=self.stopping.is_set())
         self.trial_ticks = {}
@@ -456,7 +455,7 @@ class Station:
 
         self.wait_for_page()
         wall_s = self.reach_seconds / self.speed
-        self.send({"type": "calibration", "seconds": wall_s, "hands": self.hands is not None})
+        self.send({"type": "calibration", "seconds": wall_s})
         while True:
             if not self._wait_for("space"):
                 return None

@@ -866,7 +866,7 @@ def cases() -> list[Case]:
     for name, (data, message) in wav_variants.items():
         add(Case(f"speech-wav-{name}", ["speech", "{d}/a.wav"], 2, message, {"a.wav": data}))
     add(Case("speech-missing", ["speech", "{d}/none.wav"], 2, "file not found"))
-    add(Case("speech-folder", ["speech", "{d}"], 2, "is a folder"))
+    add(Case("speech-folder", ["speech", "{d}"], 2, "a study folder needs a study.toml"))  # a folder is a study
     add(Case("speech-nothing", ["speech"], 2, "give WAV files or --mic"))
     add(Case("speech-both", ["speech", "{d}/a.wav", "--mic"], 2, "give WAV files or --mic", {"a.wav": wav()}))
     for chunk in ("0", "-5", "inf", "nan"):

@@ -113,11 +113,21 @@ def banner(a: Analysis) -> str | None:
     if not simulated:
         return None
     if len(simulated) == len(a.participants):
-        return "Simulated participants: not human data. Every participant here is a scripted operator."
-    return (
-        f"Simulated participants: not human data. {len(simulated)} of {len(a.participants)} participants "
-        f"here are scripted operators ({', '.join(simulated)})."
-    )
+        text = "Simulated participants: not human data. Every participant here is a scripted operator."
+    else:
+        text = (
+            f"Simulated participants: not human data. {len(simulated)} of {len(a.participants)} participants "
+            f"here are scripted operators ({', '.join(simulated)})."
+        )
+    assumptions = a.provenance.get("assumptions") or {}
+    if assumptions:
+        named = ", ".join(f"{name} ({kind})" for name, kind in assumptions.items())
+        text += (
+            f" Their operators rest on {len(assumptions)} parameter(s) of the population table that no "
+            f"measurement fixes: {named}; `armcli population sensitivity` shows how far each moves the "
+            "interface ratios."
+        )
+    return text
 
 
 def provenance_lines(a: Analysis) -> list[str]:

@@ -363,6 +363,7 @@ def print_sensitivity(console: Console, base: dict, rows: list[dict], seed: int,
     table.add_row("(as the table has it)", "", *(f"{base[n]:.2f}" for n in names))
     for row in rows:
         cells = [f"{row['down'][n]:.2f}..{row['up'][n]:.2f}" for n in names]
-        source = "" if row["verified"] is None else ("cited" if row["verified"] else "UNVERIFIED")
+        source = row["confidence"] or ""  # primary, secondary, derived, ASSUMPTION or UNVERIFIED
+        source = source.upper() if source in ("assumption", "unverified") else source
         table.add_row(row["parameter"], source, *cells)
     console.print(table)

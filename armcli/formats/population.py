@@ -11,7 +11,7 @@ from typing import Any
 from armcli.errors import FormatError
 from armcli.formats.fields import Fields
 from armcli.formats.toml_files import package_data, read_toml
-from armcli.sim.participants.population import DISTRIBUTIONS, PARAMETERS, ParameterSpec, Population
+from armcli.sim.participants.population import DERIVED, DISTRIBUTIONS, PARAMETERS, ParameterSpec, Population
 
 #: The population shipped with armcli.
 DEFAULT_POPULATION_PATH = package_data("population.toml")
@@ -52,6 +52,8 @@ def _parameter(name: str, table, source: str) -> ParameterSpec:
         raise FormatError(f"{source}: field '{name}': must be a table")
     fields = Fields(table, source, f"{name}.")
     kind = fields.choice("distribution", DISTRIBUTIONS)
+    if kind in DERIVED and name not in DERIVED[kind]:
+        raise fields.fail("distribution", f"{kind} derives {', '.join(DERIVED[kind])} only")
     keys = DISTRIBUTIONS[kind]
     fields.only(["distribution", "unit", "what", "source", "speed_loading", *keys])
     texts: dict[str, Any] = {key: fields.data.get(key) for key in ("unit", "what", "source")}
@@ -73,6 +75,8 @@ def _arguments(fields: Fields, kind: str, keys: tuple) -> tuple:
         if not low < high:
             raise fields.fail(keys[1], f"uniform needs low < high, got [{low:g}, {high:g}]")
         return low, high
+    if kind == "crossover":
+        return (fields.number(keys[0], low=0.0, high=90.0, low_open=True, high_open=True),)
     if kind == "choice":
         values = fields.data.get(keys[0])
         if not isinstance(values, list) or not values:

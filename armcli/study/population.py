@@ -128,7 +128,7 @@ def run_sensitivity(seed: int, participants: int, workers: int) -> tuple[dict, l
     base = ratios()
     # The same population with the next seed: how much the ratios move by chance alone at this size.
     again = interface_ratios(simulated_trials(seed + 1, participants, workers, tasks=(1,)))
-    rows: list[dict] = [{"parameter": "(none: the next seed)", "verified": None, "down": base, "up": again}]
+    rows: list[dict] = [{"parameter": "(none: the next seed)", "confidence": None, "down": base, "up": again}]
     rows[0]["swing"] = math.inf
     table = load_population()
     for name, spec in table.items():
@@ -147,7 +147,7 @@ def run_sensitivity(seed: int, participants: int, workers: int) -> tuple[dict, l
             shifted[sign] = ratios({**table, name: dataclasses.replace(spec, args=args)})
         swing = max(abs(shifted[1][k] - shifted[-1][k]) for k in base)
         rows.append(
-            {"parameter": name, "verified": spec.verified, "down": shifted[-1], "up": shifted[1], "swing": swing}
+            {"parameter": name, "confidence": spec.confidence, "down": shifted[-1], "up": shifted[1], "swing": swing}
         )
     rows.sort(key=lambda row: -row["swing"])
     return base, rows

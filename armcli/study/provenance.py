@@ -7,16 +7,28 @@ from datetime import UTC
 from pathlib import Path
 
 
-def provenance(source: Path, sources: dict[str, list[str]], study_seed: int | None) -> dict:
+def provenance(
+    source: Path, sources: dict[str, list[str]], study_seed: int | None, population: Path | None = None
+) -> dict:
     """Where a report's (or an export's) data came from, for its first lines: armcli's version, the date
     written (UTC), the study seed, and each participant's sources (``human``, ``recorded``, ``scripted``:
-    simulated, or ``imported CSV``); a participant any of whose trials are scripted is simulated."""
+    simulated, or ``imported CSV``); a participant any of whose trials are scripted is simulated. With
+    simulated participants of a study, also the parameters of its population table (``population``: its
+    file, None for the shipped one) that are assumptions or not yet verified, which its simulated results
+    rest on."""
     from datetime import datetime
 
     from armcli import __version__
 
     simulated = sorted(p for p, kinds in sources.items() if "scripted" in kinds)
+    extra = {}
+    if simulated and study_seed is not None:
+        from armcli.formats.population import load_population
+
+        table = load_population(population)
+        extra["assumptions"] = {name: spec.confidence for name, spec in table.items() if not spec.verified}
     return {
+        **extra,
         "armcli_version": __version__,
         "written_utc": datetime.now(UTC).strftime("%Y-%m-%d %H:%M UTC"),
         "source": str(source),

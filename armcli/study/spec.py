@@ -19,6 +19,7 @@ from armcli.formats.population import load_population
 from armcli.formats.toml_files import read_toml
 from armcli.interfaces import INTERFACES
 from armcli.sim.participants import STREAM_STUDY_PARAMS, ParticipantParams, draw_participant, participant_rng
+from armcli.sim.participants.population import DERIVED
 from armcli.sim.tasks import MAX_TIME_LIMIT_S, MAX_TRIALS, TASKS, TaskRules
 
 STUDY_FORMAT_VERSION = 1
@@ -385,7 +386,8 @@ def participant_params(spec: StudySpec, participant: str) -> ParticipantParams:
     """A participant's parameters: drawn once from the population by the study seed and their id (the same
     person in every session), then the study's population overrides drawn from the same stream."""
     rng = participant_rng(spec.seed, participant, STREAM_STUDY_PARAMS)
-    params = draw_participant(participant, rng, load_population(spec.population_path))
+    population = load_population(spec.population_path)
+    params = draw_participant(participant, rng, population)
     overrides = {}
     for key in sorted(spec.population):
         value = spec.population[key]
@@ -394,7 +396,11 @@ def participant_params(spec: StudySpec, participant: str) -> ParticipantParams:
             overrides[key] = float(rng.uniform(a, b) if kind == "uniform" else rng.lognormal(math.log(a), b))
         else:
             overrides[key] = float(value)
-    return ParticipantParams(**{**params.as_dict(), **overrides})
+    values = {**params.as_dict(), **overrides}
+    for name, row in population.items():  # a derived parameter follows the overrides of what it is made of
+        if row.distribution in DERIVED and name not in overrides:
+            values[name] = row.derived(values)
+    return ParticipantParams(**values)
 
 
 def session_seed(spec: StudySpec, participant: str, interface: str, task: int) -> int:

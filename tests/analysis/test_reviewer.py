@@ -208,14 +208,16 @@ def test_order_is_tested(pilot_report):
 
 def test_provenance_and_the_simulated_banner(pilot_report, tmp_path):
     text = (pilot_report / "report.md").read_text()
-    assert (
-        text.splitlines()[2] == "> **Simulated participants: not human data. Every participant here is a "
-        "scripted operator.**"
+    assert text.splitlines()[2].startswith(
+        "> **Simulated participants: not human data. Every participant here is a scripted operator. Their "
+        "operators rest on 3 parameter(s) of the population table that no measurement fixes: max_keys "
+        "(assumption), interface_share (assumption), hand_jitter_m (unverified);"
     )
     assert "Written by armcli 0.1.0 on " in text and "Study seed 2026." in text
     assert "Simulated participants: not human data" in (pilot_report / "report.html").read_text()
     stats_json = json.loads((pilot_report / "stats.json").read_text())
     assert stats_json["provenance"]["participant_sources"]["P01"] == ["scripted"]
+    assert stats_json["provenance"]["assumptions"]["interface_share"] == "assumption"
     rows = [
         {
             "participant": f"H{p}",
@@ -233,7 +235,7 @@ def test_provenance_and_the_simulated_banner(pilot_report, tmp_path):
     pd.DataFrame(rows).to_csv(path, index=False)
     assert invoke(["report", str(path), "--out", str(tmp_path / "r")]) == 0
     human = (tmp_path / "r" / "report.md").read_text()
-    assert "Simulated participants" not in human and "imported CSV 4" in human
+    assert "Simulated participants" not in human and "imported CSV 4" in human and "no measurement" not in human
 
 
 def test_effect_sizes_agree_with_the_tests_and_carry_bootstrap_cis(pilot_report):

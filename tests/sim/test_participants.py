@@ -275,7 +275,11 @@ def test_the_docs_document_every_parameter():
     readme = (ROOT / "docs" / "simulate.md").read_text()
     for name, spec in POPULATION.items():
         assert f"| `{name}` |" in readme, name
-        assert ("**unverified**" in readme.split(f"| `{name}` |")[1].splitlines()[0]) == (not spec.verified), name
+        source = readme.split(f"| `{name}` |")[1].splitlines()[0].split(" | ")[-1]
+        marked = {"assumption": "**assumption**", "unverified": "**unverified**", "secondary": "secondary:"}
+        marked["derived"] = "derived:"
+        assert source.startswith(marked.get(spec.confidence, "")), (name, spec.confidence, source)
+        assert spec.confidence != "primary" or not source.startswith(tuple(marked.values())), name
 
 
 def test_the_table_writes_and_reads_back_the_same(tmp_path):
@@ -299,3 +303,46 @@ def test_a_study_can_name_its_own_population_table(tmp_path):
     (tmp_path / "people.toml").write_text("format_version = 1\n")
     with pytest.raises(FormatError, match="people.toml: no \\[reaction_s\\] table"):
         load_study(tmp_path)
+
+
+def test_the_joystick_pace_is_the_crossover_rule_of_the_persons_own_delay(tmp_path):
+    """stick_time_s is derived: (reaction + half a look interval) / (pi/2 - 45 degrees) for every drawn
+    participant, so it follows their speed; a study's override of the reaction moves it too, an override of
+    stick_time_s itself stands. The table refuses the rule for another parameter, or a margin outside 0-90."""
+    from armcli.sim.participants.population import crossover_time_s
+    from armcli.study.spec import load_study, participant_params
+
+    for i in range(50):
+        p = draw_participant(f"P{i:02d}", participant_rng(3, f"P{i:02d}", 7), POPULATION)
+        assert p.stick_time_s == pytest.approx((p.reaction_s + p.decision_interval_s / 2) / (math.pi / 4))
+    assert crossover_time_s(0.28, 0.17, 45.0) == pytest.approx(0.4647, abs=1e-4)
+    study = 'format_version = 1\nname = "s"\ninterfaces = ["joystick"]\ntasks = [1]\ntrials = 2\n\n'
+    (tmp_path / "study.toml").write_text(
+        study + "[participants]\ncount = 1\n\n[participants.population]\nreaction_s = 0.5\n"
+    )
+    moved = participant_params(load_study(tmp_path), "P01")
+    assert moved.stick_time_s == pytest.approx(crossover_time_s(0.5, moved.decision_interval_s, 45.0))
+    (tmp_path / "study.toml").write_text(
+        study + "[participants]\ncount = 1\n\n[participants.population]\nreaction_s = 0.5\nstick_time_s = 0.9\n"
+    )
+    assert participant_params(load_study(tmp_path), "P01").stick_time_s == 0.9
+    table = read_toml(DEFAULT_POPULATION_PATH)
+    wrong = {**table, "keystroke_s": {**table["keystroke_s"], "distribution": "crossover", "phase_margin_deg": 45}}
+    wrong["keystroke_s"].pop("median"), wrong["keystroke_s"].pop("sigma")
+    with pytest.raises(FormatError, match="crossover derives stick_time_s only"):
+        population_from_mapping(wrong, "people.toml")
+    flat = {**table, "stick_time_s": {**table["stick_time_s"], "phase_margin_deg": 90}}
+    with pytest.raises(FormatError, match="phase_margin_deg"):
+        population_from_mapping(flat, "people.toml")
+
+
+def test_each_source_says_how_its_number_is_known():
+    """The table's sources are read as primary, secondary, derived, an assumption or unverified; the two
+    assumptions the sources note names are marked so, and nothing is verified that is an assumption."""
+    confidence = {name: spec.confidence for name, spec in POPULATION.items()}
+    assert confidence["max_keys"] == confidence["interface_share"] == "assumption"
+    assert confidence["stick_time_s"] == confidence["position_floor_m"] == "derived"
+    assert confidence["practice_exponent"] == confidence["novice_slowdown"] == "secondary"
+    assert confidence["reaction_s"] == "primary"
+    assert all(spec.verified == (spec.confidence not in ("assumption", "unverified")) for spec in POPULATION.values())
+    assert dataclasses.replace(POPULATION["reaction_s"], source="ASSUMPTION: a guess").confidence == "assumption"

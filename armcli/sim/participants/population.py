@@ -70,7 +70,24 @@ DISTRIBUTIONS = {
     "uniform": ("low", "high"),
     "choice": ("values",),
     "fixed": ("value",),
+    "crossover": ("phase_margin_deg",),
 }
+#: The parameters a distribution may derive from others (it must come after them in :data:`PARAMETERS`).
+DERIVED = {"crossover": ("stick_time_s",)}
+
+
+def crossover_time_s(reaction_s: float, decision_interval_s: float, phase_margin_deg: float) -> float:
+    """The crossover model's closing time of a rate-control loop (McRuer & Jex 1967): an operator closes the
+    loop at the crossover frequency ``omega_c = (pi/2 - phase margin) / tau_e``, so the time in which they
+    mean to close an error is ``1 / omega_c``. Their effective delay ``tau_e`` is their reaction time plus
+    half their look interval (the mean wait for the next look of an intermittent controller).
+
+    Examples
+    --------
+    >>> round(crossover_time_s(0.28, 0.17, 45.0), 3)
+    0.465
+    """
+    return (reaction_s + decision_interval_s / 2.0) / (math.pi / 2.0 - math.radians(phase_margin_deg))
 
 
 @dataclass(frozen=True)
@@ -90,12 +107,24 @@ class ParameterSpec:
 
     @property
     def verified(self) -> bool:
-        """Whether the value is tied to a measurement (its source does not start with UNVERIFIED)."""
-        return not self.source.startswith("UNVERIFIED")
+        """Whether the value is tied to a measurement (its source is neither an ASSUMPTION nor UNVERIFIED)."""
+        return self.confidence not in ("assumption", "unverified")
 
-    def draw(self, rng: np.random.Generator, speed: float):
-        """One person's value; ``speed`` is their general speed factor (a standard normal, positive: slower).
-        Each draw takes one random number, so the stream does not depend on the values."""
+    @property
+    def confidence(self) -> str:
+        """How the value is known, from the source's first word: ``primary`` (read in the study itself),
+        ``secondary`` (as another text quotes it), ``derived`` (arithmetic from cited quantities by a stated
+        rule), ``assumption`` (no number exists: reasoned, its effect shown by the tornado, measurable from
+        people) or ``unverified`` (not yet tied to anything)."""
+        head = self.source.lstrip().split(":", 1)[0].strip().lower()
+        if self.source.startswith("UNVERIFIED"):
+            return "unverified"
+        return head if head in ("secondary", "derived", "assumption") else "primary"
+
+    def draw(self, rng: np.random.Generator, speed: float, drawn: dict | None = None):
+        """One person's value; ``speed`` is their general speed factor (a standard normal, positive: slower);
+        ``drawn``: their parameters drawn so far (what a derived one is made of). Each draw takes one random
+        number, so the stream does not depend on the values."""
         own = float(rng.standard_normal())
         z = self.speed_loading * speed + math.sqrt(1.0 - self.speed_loading**2) * own
         kind, args = self.distribution, self.args
@@ -106,7 +135,14 @@ class ParameterSpec:
         if kind == "choice":
             values = args[0]
             return values[min(int(0.5 * (1.0 + math.erf(z / math.sqrt(2.0))) * len(values)), len(values) - 1)]
+        if kind == "crossover":
+            return self.derived(drawn or {})
         return args[0]
+
+    def derived(self, values: dict) -> float:
+        """A derived parameter's value from the person's others (``crossover``: from their reaction time and
+        look interval)."""
+        return crossover_time_s(values["reaction_s"], values["decision_interval_s"], self.args[0])
 
 
 #: The population table: a spec per parameter, by name.
@@ -117,4 +153,7 @@ def draw_participant(participant: str, rng: np.random.Generator, population: Pop
     """Draw one operator from the population table: first their general speed, then every parameter in
     :data:`PARAMETERS` order."""
     speed = float(rng.standard_normal())
-    return ParticipantParams(participant, **{name: population[name].draw(rng, speed) for name in PARAMETERS})
+    drawn: dict = {}
+    for name in PARAMETERS:
+        drawn[name] = population[name].draw(rng, speed, drawn)
+    return ParticipantParams(participant, **drawn)

@@ -63,14 +63,20 @@ def dask_client(workers: int, scheduler: str | None = None) -> Iterator[object]:
     quiet.setLevel(logging.ERROR)  # a lost worker is retried: the run reports it, not Dask's log
     try:
         if scheduler is None:
-            cluster = LocalCluster(
-                n_workers=workers,
-                threads_per_worker=1,  # a session is one core's work; a process per core sidesteps the GIL
-                processes=True,
-                host="127.0.0.1",
-                dashboard_address=None,
-                silence_logs=logging.ERROR,
-            )
+            import dask
+
+            # Dask's statistical profiler samples every worker thread's stack 100 times a second, which costs
+            # sessions of small Python calls 5-7% (the pilot's study run on 2 workers: 9.1-9.3 s without it,
+            # 9.7-10.0 s with it); nothing reads its profiles with the dashboard off.
+            with dask.config.set({"distributed.worker.profile.enabled": False}):
+                cluster = LocalCluster(
+                    n_workers=workers,
+                    threads_per_worker=1,  # a session is one core's work; a process per core sidesteps the GIL
+                    processes=True,
+                    host="127.0.0.1",
+                    dashboard_address=None,
+                    silence_logs=logging.ERROR,
+                )
             client = Client(cluster)
         else:
             try:

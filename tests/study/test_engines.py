@@ -19,6 +19,7 @@ from armcli.study.spec import load_study
 
 distributed = pytest.importorskip("distributed", reason="the dask extra is not installed")
 dask_distributed = pytest.importorskip("dask.distributed")
+dask = pytest.importorskip("dask")
 
 STUDY = """
 format_version = 1
@@ -109,8 +110,11 @@ def test_the_local_cluster_binds_loopback_only_and_has_no_dashboard(monkeypatch)
     monkeypatch.setattr(dask_distributed, "LocalCluster", spy)
     with dask_engine.dask_client(1) as client:
         addresses = [client.scheduler.address, *client.scheduler_info()["workers"]]
+        profiling = set(client.run(lambda: dask.config.get("distributed.worker.profile.enabled")).values())
     assert seen["host"] == "127.0.0.1" and seen["dashboard_address"] is None
     assert all(address.startswith("tcp://127.0.0.1:") for address in addresses)
+    # The workers do not profile themselves (it slows sessions); the check can fail: Dask's default profiles.
+    assert profiling == {False} and dask.config.get("distributed.worker.profile.enabled") is True
 
 
 def test_the_scheduler_comes_from_the_option_or_the_environment(monkeypatch):

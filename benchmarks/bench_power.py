@@ -52,7 +52,9 @@ def fresh_sessions(sizes: list[int], replicates: int, conditions: int) -> int:
 
 
 def main() -> int:
-    from distributed import LocalCluster
+    from distributed import Client
+
+    from armcli.study.dask_engine import _ready, local_cluster
 
     checks = []
     with tempfile.TemporaryDirectory() as scratch_name:
@@ -62,9 +64,9 @@ def main() -> int:
             sessions, took = timed_run(pilot_copy(scratch, f"local-{attempt}"))
             local.append(took)
             begin = time.perf_counter()
-            with LocalCluster(
-                n_workers=WORKERS, threads_per_worker=1, host="127.0.0.1", dashboard_address=None, silence_logs=40
-            ) as cluster:
+            with local_cluster(WORKERS) as cluster:  # armcli's own: the workers do not profile themselves
+                with Client(cluster) as client:
+                    client.run(_ready)  # the workers import what a session runs, as forked ones inherit it
                 start_up.append(time.perf_counter() - begin)
                 _, took = timed_run(
                     pilot_copy(scratch, f"dask-{attempt}"), engine="dask", scheduler=cluster.scheduler_address
@@ -75,7 +77,7 @@ def main() -> int:
         print(f"  local process pool: {best_local:.1f} s, {sessions / best_local:.1f} sessions/s")
         print(
             f"  Dask LocalCluster:  {best_dask:.1f} s, {sessions / best_dask:.1f} sessions/s "
-            f"(cluster start {min(start_up):.1f} s, not included)"
+            f"(cluster start and the workers' imports {min(start_up):.1f} s, not included)"
         )
         overhead_ms = 1000 * (best_dask - best_local) * WORKERS / sessions
         print(f"  Dask's overhead: {overhead_ms:+.1f} ms per session per worker")

@@ -48,13 +48,41 @@ def _armcli_version() -> str:
     return __version__
 
 
+def _ready() -> str:
+    """On a worker: import what a session runs (armcli's session machinery, numpy, pymunk), so that the first
+    tasks do not pay for it, as a forked local worker does not; returns armcli's version."""
+    import armcli.sim.world  # noqa: F401  (pymunk)
+    import armcli.study.runner  # noqa: F401
+
+    return _armcli_version()
+
+
+def local_cluster(workers: int):
+    """armcli's LocalCluster: ``workers`` single-threaded worker processes on 127.0.0.1 only, no dashboard,
+    and no statistical profiling (Dask samples every worker thread's stack 100 times a second, which cost
+    sessions of small Python calls 5-7%: the pilot's study run on 2 workers took 9.1-9.3 s without it, 9.7-10.0
+    s with it; nothing reads its profiles with the dashboard off)."""
+    import dask
+    from dask.distributed import LocalCluster
+
+    with dask.config.set({"distributed.worker.profile.enabled": False}):
+        return LocalCluster(
+            n_workers=workers,
+            threads_per_worker=1,  # a session is one core's work; a process per core sidesteps the GIL
+            processes=True,
+            host="127.0.0.1",
+            dashboard_address=None,
+            silence_logs=logging.ERROR,
+        )
+
+
 @contextmanager
 def dask_client(workers: int, scheduler: str | None = None) -> Iterator[object]:
     """A connected ``distributed.Client``: to ``scheduler`` if given, else to a new LocalCluster of
     ``workers`` single-threaded worker processes that listens on 127.0.0.1 only, with no dashboard.
     Everything it started is closed on the way out."""
     try:
-        from dask.distributed import Client, LocalCluster
+        from dask.distributed import Client
     except ImportError:
         raise ArmcliError(INSTALL_HINT) from None
     cluster = None
@@ -63,20 +91,7 @@ def dask_client(workers: int, scheduler: str | None = None) -> Iterator[object]:
     quiet.setLevel(logging.ERROR)  # a lost worker is retried: the run reports it, not Dask's log
     try:
         if scheduler is None:
-            import dask
-
-            # Dask's statistical profiler samples every worker thread's stack 100 times a second, which costs
-            # sessions of small Python calls 5-7% (the pilot's study run on 2 workers: 9.1-9.3 s without it,
-            # 9.7-10.0 s with it); nothing reads its profiles with the dashboard off.
-            with dask.config.set({"distributed.worker.profile.enabled": False}):
-                cluster = LocalCluster(
-                    n_workers=workers,
-                    threads_per_worker=1,  # a session is one core's work; a process per core sidesteps the GIL
-                    processes=True,
-                    host="127.0.0.1",
-                    dashboard_address=None,
-                    silence_logs=logging.ERROR,
-                )
+            cluster = local_cluster(workers)
             client = Client(cluster)
         else:
             try:
@@ -92,7 +107,7 @@ def dask_client(workers: int, scheduler: str | None = None) -> Iterator[object]:
                     f"with dask worker {scheduler}"
                 ) from None
         try:
-            versions = set(client.run(_armcli_version).values())
+            versions = set(client.run(_ready).values())
             mine = _armcli_version()
             if versions - {mine}:
                 raise StudyError(

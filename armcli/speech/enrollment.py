@@ -30,8 +30,8 @@ from armcli.speech.verifier import ADAPTATION_STRENGTH, adapt_weights, hidden_fe
 __all__ = ["ENROLLMENT_PROMPTS", "ADAPTATION_STRENGTH", "Enrollment", "adapt_weights", "hidden_features", "label_of"]
 
 #: What the enrollment screen asks the participant to say, in order: each command three times and three
-#: words that are not commands (two of them one phone from a command), so that the adaptation also learns
-#: what this voice's other words sound like.
+#: words that are not commands ("kick" one phone from "pick"; "stop" and "top" with "drop"'s vowel and final
+#: stop), so that the adaptation also learns what this voice's other words sound like.
 ENROLLMENT_PROMPTS = ("pick", "drop", "stop", "pick", "drop", "kick", "pick", "drop", "top")
 
 

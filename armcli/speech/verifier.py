@@ -371,9 +371,9 @@ def judge_window(weights: VerifierWeights, embeddings: np.ndarray) -> np.ndarray
 # Adapting to one speaker (the station's speech enrollment, :mod:`armcli.speech.enrollment`)
 # --------------------------------------------------------------------------------------------------------
 
-#: The L2 pull toward the shipped output layer (per weight, against the mean cross-entropy). The corpus's
-#: held-out figures above were made with it; 0.3 and 1 gave 144 commands with 79-84 false, 10 gave 137 with
-#: 58 at threshold 0.9.
+#: The L2 pull toward the shipped output layer (per weight, against the mean cross-entropy). The held-out
+#: figures in :mod:`armcli.speech.enrollment` were made with it (141 of 164 commands, 68 of 1,312 false); 0.3
+#: and 1 gave 144 commands with 84 and 79 false, and 10 gave 137 with 58 at threshold 0.9.
 ADAPTATION_STRENGTH = 3.0
 #: The slices each enrollment utterance is learnt at, in embeddings (80 ms) from the centred one.
 ADAPTATION_SLICES = tuple(range(-4, 5))
@@ -468,8 +468,7 @@ class CommandVerifier:
 
     def adapted(self, utterances: list[tuple[np.ndarray, str]], strength: float | None = None) -> CommandVerifier:
         """This verifier adapted to one speaker's confirmed ``utterances`` ((16 kHz int16 samples, class:
-        ``pick``, ``drop`` or ``""``) each; :func:`armcli.speech.enrollment.adapt_weights`), sharing its
-        embedding network."""
+        ``pick``, ``drop`` or ``""``) each; :func:`adapt_weights`), sharing its embedding network."""
         examples = [(self.embeddings(samples), label) for samples, label in utterances]
         fitted = adapt_weights(self.weights, examples, ADAPTATION_STRENGTH if strength is None else strength)
         other = object.__new__(CommandVerifier)

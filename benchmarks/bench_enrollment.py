@@ -29,7 +29,7 @@ import numpy as np  # noqa: E402
 from checks import print_checks  # noqa: E402
 
 from armcli.errors import VerifierError  # noqa: E402
-from armcli.speech.corpus import NATURAL_ENGINES, SNRS_DB, Clip, clip_audio, corpus_clips, engines_available  # noqa: E402
+from armcli.speech.corpus import Clip, clip_audio, corpus_clips, engines_available, spoken_clip  # noqa: E402
 from armcli.speech.enrollment import ENROLLMENT_PROMPTS, adapt_weights, label_of  # noqa: E402
 from armcli.speech.recognizer import SpeechSettings, cut_utterances, likelier_command  # noqa: E402
 from armcli.speech.verifier import Embedder, judge_window, read_weights, utterance_embeddings  # noqa: E402
@@ -48,32 +48,10 @@ def embedded(clip: Clip) -> tuple[Clip, list]:
 
 def enrollment_clips(engine: str, voice: str, rng: np.random.Generator) -> list[Clip]:
     """One voice's nine enrollment prompts, drawn as the corpus draws its clips."""
-    clips = []
-    for index, text in enumerate(ENROLLMENT_PROMPTS):
-        natural = engine in NATURAL_ENGINES
-        rate = float(rng.uniform(0.8, 1.2) if natural else rng.uniform(0.75, 1.25))
-        pitch, warp = int(rng.integers(20, 80)), float(rng.uniform(0.9, 1.1))
-        snr = SNRS_DB[int(rng.integers(len(SNRS_DB)))]
-        kind = "command" if label_of(text) else "other"
-        name = f"enrol-{engine}-{voice}-{index}-{text}"
-        seed = int(rng.integers(2**31))
-        clips.append(
-            Clip(
-                name,
-                "held",
-                kind,
-                text,
-                label_of(text),
-                engine,
-                voice,
-                round(rate, 3),
-                pitch,
-                round(warp, 3),
-                snr,
-                seed,
-            )
-        )
-    return clips
+    return [
+        spoken_clip(f"enrol-{engine}-{voice}-{index}-{text}", "held", text, label_of(text), engine, voice, rng)
+        for index, text in enumerate(ENROLLMENT_PROMPTS)
+    ]
 
 
 def group(clip: Clip) -> str:

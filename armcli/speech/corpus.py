@@ -105,36 +105,29 @@ def corpus_voices(engines) -> list[tuple[str, str, str, np.random.Generator]]:
     return voices
 
 
+def spoken_clip(name: str, half: str, text: str, label: str, engine: str, voice: str, rng) -> Clip:
+    """A clip of ``text`` said by a corpus voice, its delivery drawn from ``rng`` as every corpus clip's is:
+    the rate (natural voices keep their own pitch and speak within 20% of their own pace, synthetic ones
+    within 25%), the pitch, the vocal-tract warp, the noise, and the seed of its audio."""
+    natural = engine in NATURAL_ENGINES
+    rate = float(rng.uniform(0.8, 1.2) if natural else rng.uniform(0.75, 1.25))
+    pitch = int(rng.integers(20, 80))
+    warp, snr = float(rng.uniform(0.9, 1.1)), SNRS_DB[int(rng.integers(len(SNRS_DB)))]
+    kind = "command" if label else "other"
+    seed = int(rng.integers(2**31))
+    return Clip(name, half, kind, text, label, engine, voice, round(rate, 3), pitch, round(warp, 3), snr, seed)
+
+
 def corpus_clips(engines=("espeak", "flite")) -> list[Clip]:
     """The corpus's clips, in a fixed order (without their audio)."""
     clips = []
     for engine, voice, half, rng in corpus_voices(engines):
         words = OTHER_WORDS + (HELD_OUT_WORDS if half == "held" else ())
         takes = 4 if engine == "flite" else 3  # each voice says everything several times, differently
-        natural = engine in NATURAL_ENGINES
         for take in range(takes):
             for text in list(COMMAND_PHRASES) + list(words):
-                # natural voices keep their own pitch and speak within 20% of their own pace
-                rate = float(rng.uniform(0.8, 1.2) if natural else rng.uniform(0.75, 1.25))
-                pitch = int(rng.integers(20, 80))
-                warp, snr = float(rng.uniform(0.9, 1.1)), SNRS_DB[int(rng.integers(len(SNRS_DB)))]
-                kind = "command" if text in COMMAND_PHRASES else "other"
-                clips.append(
-                    Clip(
-                        f"{engine}-{voice}-{take}-{text.replace(' ', '_')}",
-                        half,
-                        kind,
-                        text,
-                        COMMAND_PHRASES.get(text, ""),
-                        engine,
-                        voice,
-                        round(rate, 3),
-                        pitch,
-                        round(warp, 3),
-                        snr,
-                        int(rng.integers(2**31)),
-                    )
-                )
+                name = f"{engine}-{voice}-{take}-{text.replace(' ', '_')}"
+                clips.append(spoken_clip(name, half, text, COMMAND_PHRASES.get(text, ""), engine, voice, rng))
         for noise in NOISES:
             for level in NOISE_LEVELS:
                 clips.append(

@@ -52,7 +52,7 @@ def _ready() -> str:
     """On a worker: import what a session runs (armcli's session machinery, numpy, pymunk), so that the first
     tasks do not pay for it, as a forked local worker does not; returns armcli's version."""
     import armcli.sim.world  # noqa: F401  (pymunk)
-    import armcli.study.runner  # noqa: F401
+    import armcli.study.build  # noqa: F401  (the session builder, and what it runs)
 
     return _armcli_version()
 

@@ -124,7 +124,7 @@ def banner(a: Analysis) -> str | None:
         named = ", ".join(f"{name} ({kind})" for name, kind in assumptions.items())
         text += (
             f" Their operators rest on {len(assumptions)} parameter(s) of the population table that no "
-            f"measurement fixes: {named}; `armcli population sensitivity` shows how far each moves the "
+            f"measurement fixes: {named}; armcli population sensitivity shows how far each moves the "
             "interface ratios."
         )
     return text

@@ -6,7 +6,7 @@ by :func:`armcli.formats.trials.write_session`, plus ``session.json``) and ``rep
 
 from __future__ import annotations
 
-import math
+import dataclasses
 import os
 import zlib
 from dataclasses import dataclass, field
@@ -19,7 +19,6 @@ from armcli.formats.population import load_population
 from armcli.formats.toml_files import read_toml
 from armcli.interfaces import INTERFACES
 from armcli.sim.participants import STREAM_STUDY_PARAMS, ParticipantParams, draw_participant, participant_rng
-from armcli.sim.participants.population import DERIVED
 from armcli.sim.tasks import MAX_TIME_LIMIT_S, MAX_TRIALS, TASKS, TaskRules
 
 STUDY_FORMAT_VERSION = 1
@@ -153,9 +152,9 @@ _STUDY_KEYS = {
 }
 
 
-_POPULATION_FIELDS = {
-    f for f in ParticipantParams.__dataclass_fields__ if f not in ("participant", "max_keys", "grip_mode")
-}
+_POPULATION_FIELDS = {f for f in ParticipantParams.__dataclass_fields__ if f != "participant"}
+#: The parameters that take one of a few values, and the values a study may fix them at.
+_CHOICE_OVERRIDES = {"max_keys": (1, 2), "grip_mode": ("speech", "gesture")}
 
 
 def load_study(folder: str | os.PathLike) -> StudySpec:
@@ -364,6 +363,11 @@ def _check_distribution(key: str, value, bad) -> None:
     where = f"participants.population.{key}"
     if key not in _POPULATION_FIELDS:
         raise bad(where, f"unknown parameter (expected one of: {', '.join(sorted(_POPULATION_FIELDS))})")
+    if key in _CHOICE_OVERRIDES:
+        choices = _CHOICE_OVERRIDES[key]
+        if value in choices and type(value) is type(choices[0]):
+            return
+        raise bad(where, f"must be one of {', '.join(map(str, choices))}, got {str(value)[:40]!r}")
     if is_number(value) and value > 0:
         return
     if isinstance(value, dict) and len(value) == 1:
@@ -384,23 +388,26 @@ def _check_distribution(key: str, value, bad) -> None:
 
 def participant_params(spec: StudySpec, participant: str) -> ParticipantParams:
     """A participant's parameters: drawn once from the population by the study seed and their id (the same
-    person in every session), then the study's population overrides drawn from the same stream."""
+    person in every session). The study's population overrides change the table they are drawn from: a
+    distribution keeps the parameter's loading on the person's general speed and takes the person's own
+    random number, so overriding a parameter with the table's own distribution changes nothing, and a value
+    fixes it (a derived parameter follows the overrides of what it is made of)."""
     rng = participant_rng(spec.seed, participant, STREAM_STUDY_PARAMS)
-    population = load_population(spec.population_path)
-    params = draw_participant(participant, rng, population)
-    overrides = {}
+    return draw_participant(participant, rng, overridden_population(spec))
+
+
+def overridden_population(spec: StudySpec) -> dict:
+    """The population table with the study's ``[participants.population]`` overrides in it."""
+    table = dict(load_population(spec.population_path))
     for key in sorted(spec.population):
-        value = spec.population[key]
+        value, row = spec.population[key], table[key]
         if isinstance(value, dict):
             ((kind, (a, b)),) = value.items()
-            overrides[key] = float(rng.uniform(a, b) if kind == "uniform" else rng.lognormal(math.log(a), b))
+            table[key] = dataclasses.replace(row, distribution=kind, args=(float(a), float(b)))
         else:
-            overrides[key] = float(value)
-    values = {**params.as_dict(), **overrides}
-    for name, row in population.items():  # a derived parameter follows the overrides of what it is made of
-        if row.distribution in DERIVED and name not in overrides:
-            values[name] = row.derived(values)
-    return ParticipantParams(**values)
+            fixed = value if key in _CHOICE_OVERRIDES else float(value)
+            table[key] = dataclasses.replace(row, distribution="fixed", args=(fixed,))
+    return table
 
 
 def session_seed(spec: StudySpec, participant: str, interface: str, task: int) -> int:

@@ -346,3 +346,60 @@ def test_each_source_says_how_its_number_is_known():
     assert confidence["reaction_s"] == "primary"
     assert all(spec.verified == (spec.confidence not in ("assumption", "unverified")) for spec in POPULATION.values())
     assert dataclasses.replace(POPULATION["reaction_s"], source="ASSUMPTION: a guess").confidence == "assumption"
+
+
+def _study_with(tmp_path, overrides: str, count: int = 1):
+    from armcli.study.spec import load_study
+
+    study = 'format_version = 1\nname = "s"\ninterfaces = ["keyboard", "depth"]\ntasks = [1]\ntrials = 2\n\n'
+    text = (
+        study
+        + f"[participants]\ncount = {count}\n"
+        + (f"\n[participants.population]\n{overrides}\n" if overrides else "")
+    )
+    (tmp_path / "study.toml").write_text(text)
+    return load_study(tmp_path)
+
+
+def test_an_override_is_a_change_of_the_table_and_keeps_the_speed_correlation(tmp_path):
+    """Overriding a parameter with the table's own distribution changes no one; a wider distribution keeps its
+    correlation with the person's general speed (0.30 before, 0.02 when overrides were drawn apart); every
+    parameter can be overridden, the choices with one of their values."""
+    from armcli.study.spec import participant_params
+
+    def people(overrides: str) -> list:
+        spec = _study_with(tmp_path, overrides, count=300)
+        return [participant_params(spec, p) for p in spec.participants]
+
+    plain = people("")
+    assert people("reaction_s = { lognormal = [0.28, 0.23] }") == plain
+    wide = people("reaction_s = { lognormal = [0.28, 0.4] }")
+    keystroke = np.log([p.keystroke_s for p in wide])
+
+    def correlation(group) -> float:
+        return float(np.corrcoef(np.log([p.reaction_s for p in group]), keystroke)[0, 1])
+
+    assert correlation(wide) == pytest.approx(correlation(plain), abs=0.02) and correlation(wide) > 0.2
+    # The check can fail: a reaction time with no loading on the general speed is not correlated.
+    loose = {**POPULATION, "reaction_s": dataclasses.replace(POPULATION["reaction_s"], speed_loading=0.0)}
+    unloaded = [draw_participant(p.participant, participant_rng(0, p.participant, 7), loose) for p in plain]
+    assert abs(correlation(unloaded)) < 0.15
+    fixed = people('max_keys = 2\ngrip_mode = "gesture"\nhand_jitter_m = 0.002')
+    assert {(p.max_keys, p.grip_mode, p.hand_jitter_m) for p in fixed} == {(2, "gesture", 0.002)}
+    assert [p.reaction_s for p in fixed] == [p.reaction_s for p in plain]  # the others as they were
+
+
+@pytest.mark.parametrize(
+    "override, message",
+    [
+        ("max_keys = 3", "max_keys': must be one of 1, 2"),
+        ("max_keys = 1.5", "max_keys': must be one of 1, 2"),
+        ('grip_mode = "shout"', "grip_mode': must be one of speech, gesture"),
+        ("grip_mode = 1", "grip_mode': must be one of speech, gesture"),
+    ],
+)
+def test_a_choice_override_must_be_one_of_its_values(tmp_path, override, message):
+    from armcli.errors import ArmcliError
+
+    with pytest.raises(ArmcliError, match=message):
+        _study_with(tmp_path, override)

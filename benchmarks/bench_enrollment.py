@@ -60,22 +60,24 @@ def group(clip: Clip) -> str:
     return clip.engine
 
 
-def verdicts(rows, weights_of, threshold: float) -> dict:
-    """Per voice group: [commands, recognised, other words, false commands, noises, false on noise]."""
+def judged(rows, weights_of) -> list:
+    """Each clip with its utterances' (likelier command, its probability, P(other)) under the weights
+    ``weights_of(clip)`` gives: judged once, whatever thresholds are then applied."""
+    return [(clip, [likelier_command(judge_window(weights_of(clip), w)) for w in windows]) for clip, windows in rows]
+
+
+def verdicts(rows, threshold: float) -> dict:
+    """Per voice group of :func:`judged` rows: [commands, recognised, other words, false commands, noises,
+    false on noise] at ``threshold``."""
     settings = SpeechSettings(min_confidence=threshold)
     table: dict = {}
-    for clip, windows in rows:
-        weights = weights_of(clip)
-        said = []
-        for window in windows:
-            candidate, confidence, other = likelier_command(judge_window(weights, window))
-            if settings.accepts(confidence, other):
-                said.append(candidate)
+    for clip, utterances in rows:
+        said = {candidate for candidate, confidence, other in utterances if settings.accepts(confidence, other)}
         for key in (group(clip), "all"):
             cell = table.setdefault(key, [0] * 6)
             if clip.kind == "command":
                 cell[0] += 1
-                cell[1] += said == [clip.label] or (bool(said) and set(said) == {clip.label})
+                cell[1] += said == {clip.label}
             elif clip.kind == "other":
                 cell[2] += 1
                 cell[3] += bool(said)
@@ -85,12 +87,12 @@ def verdicts(rows, weights_of, threshold: float) -> dict:
     return table
 
 
-def matched(rows, weights_of, most_false: int) -> tuple[int, int, float]:
-    """(commands, false commands, threshold): the most commands any threshold gives with at most
-    ``most_false`` false ones."""
+def matched(rows, most_false: int) -> tuple[int, int, float]:
+    """(commands, false commands, threshold): the most commands any threshold gives :func:`judged` rows
+    with at most ``most_false`` false ones."""
     best = (0, 0, 1.0)
     for threshold in np.linspace(0.5, 0.999, 200):
-        cell = verdicts(rows, weights_of, float(threshold))["all"]
+        cell = verdicts(rows, float(threshold))["all"]
         if cell[3] <= most_false and cell[1] > best[0]:
             best = (cell[1], cell[3], float(threshold))
     return best
@@ -125,7 +127,8 @@ def main() -> int:
         return adapted.get((clip.engine, clip.voice), shipped)
 
     default = SpeechSettings().min_confidence
-    base, mine = verdicts(tests, lambda c: shipped, default), verdicts(tests, adapted_of, default)
+    shipped_rows, adapted_rows = judged(tests, lambda c: shipped), judged(tests, adapted_of)
+    base, mine = verdicts(shipped_rows, default), verdicts(adapted_rows, default)
     print(f"\nheld-out voices at the default threshold {default}: shipped | adapted to each voice's 9 prompts")
     print(f"{'voices':10} {'commands':>17} {'false on others':>22} {'on noise':>12}")
     for name in sorted(k for k in base if k != "all") + ["all"]:
@@ -133,7 +136,7 @@ def main() -> int:
         commands = f"{b[1]:>4}/{b[0]:<3} | {m[1]:>3}/{m[0]:<3}"
         print(f"{name:10} {commands} {b[3]:>7}/{b[2]:<4} | {m[3]:>3}/{m[2]:<4} {b[5]:>4} | {m[5]}")
     most_false = base["all"][3]
-    ship_m, adapt_m = matched(tests, lambda c: shipped, most_false), matched(tests, adapted_of, most_false)
+    ship_m, adapt_m = matched(shipped_rows, most_false), matched(adapted_rows, most_false)
     print(f"\nat most {most_false} false commands (the shipped verifier's at {default}), the best threshold of each:")
     print(f"  shipped {ship_m[0]}/{base['all'][0]} commands with {ship_m[1]} false (threshold {ship_m[2]:.3f})")
     print(f"  adapted {adapt_m[0]}/{base['all'][0]} commands with {adapt_m[1]} false (threshold {adapt_m[2]:.3f})")

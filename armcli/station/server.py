@@ -37,7 +37,6 @@ from armcli.station.protocol import (
     PageInput,
     ProtocolError,
     audio_message,
-    hand_frame_events,
     message_type,
     page_ms,
 )
@@ -397,103 +396,16 @@ class Station:
         return Recognizer(verifier=self._adapted_verifier).stream()
 
     def enroll_speech(self):
-        """The enrollment screen: the page shows each of :data:`~armcli.speech.enrollment.ENROLLMENT_PROMPTS`
-        in turn and streams its microphone; when the recogniser's endpointer has cut an utterance, the page
-        asks the participant to confirm it (Space) or to say it again (Backspace). Returns the
-        :class:`~armcli.speech.enrollment.Enrollment` (the screen's audio and the confirmed prompts), None if
-        the page went away or armcli was stopped; a DeviceError if the page could not open a microphone."""
-        from armcli.speech.enrollment import ENROLLMENT_PROMPTS, Enrollment
-        from armcli.speech.recognizer import UtteranceCutter
+        """The speech enrollment screen (:func:`armcli.station.screens.enroll_speech`)."""
+        from armcli.station.screens import enroll_speech
 
-        self.wait_for_page()
-        self.send({"type": "enrollment", "prompts": len(ENROLLMENT_PROMPTS)})
-        if not self._wait_for("space"):
-            return None
-        cutter, chunks = UtteranceCutter(), []
-        enrollment = Enrollment(np.zeros(0, np.int16))
-        heard = None  # the utterance said for the prompt shown, until it is confirmed
-        shown = None
-        while len(enrollment.prompts) < len(ENROLLMENT_PROMPTS):
-            word = ENROLLMENT_PROMPTS[len(enrollment.prompts)]
-            if shown != (word, len(enrollment.prompts), heard is None):
-                shown = (word, len(enrollment.prompts), heard is None)
-                n = len(enrollment.prompts) + 1
-                screen = "say" if heard is None else "heard_you"
-                self.send({"type": screen, "word": word, "n": n, "of": len(ENROLLMENT_PROMPTS)})
-            _, message = self.inbox.get()
-            kind = message_type(message)
-            if kind in ("gone", "stopped"):
-                return None
-            if kind == "microphone_failed":
-                raise DeviceError(
-                    f"the participant's page could not open a microphone: {str(message.get('why'))[:200]}"
-                )
-            if kind == "audio":
-                samples = np.frombuffer(message["pcm"], np.int16)
-                chunks.append(samples)
-                cut = cutter.feed(samples)
-                heard = heard if heard is not None or not cut else cut[0]  # the first utterance after the prompt
-            elif kind == "space" and heard is not None:
-                enrollment.prompts.append({"say": word, "start_s": heard.start_s, "end_s": heard.end_s})
-                enrollment.samples.append(heard.samples)
-                heard = None
-            elif kind == "keydown" and message.get("key") == "Backspace":
-                heard = None  # say it again: the next utterance is the one
-        self.send({"type": "microphone_off"})
-        self.send({"type": "enrollment_done"})
-        enrollment.audio = np.concatenate(chunks) if chunks else enrollment.audio
-        return enrollment
+        return enroll_speech(self)
 
     def calibrate_reach(self) -> dict | None:
-        """The webcam's input box from the participant's own reach: the page shows the camera's picture and
-        asks for Space, then for :attr:`reach_seconds` the participant moves the hand through all the space
-        they can comfortably reach; the box is :func:`armcli.vision.webcam.reach_box` of the hand's
-        positions. A calibration that cannot give a box says why on the page and asks again. Returns the
-        box (``x_range_m``, ``y_range_m``, ``z_range_m``, ``frames``, ``seconds``), or None if the page went
-        away or a signal stopped armcli; a DeviceError if the page could not open a camera."""
-        from armcli.vision.webcam import CalibrationError, reach_box
+        """The webcam's reach calibration (:func:`armcli.station.screens.calibrate_reach`)."""
+        from armcli.station.screens import calibrate_reach
 
-        self.wait_for_page()
-        wall_s = self.reach_seconds / self.speed
-        self.send({"type": "calibration", "seconds": wall_s})
-        while True:
-            if not self._wait_for("space"):
-                return None
-            self.send({"type": "calibrating", "seconds": wall_s})
-            positions = self._hand_positions_for(wall_s)
-            if positions is None:
-                return None
-            try:
-                box = reach_box(positions)
-            except CalibrationError as why:
-                self.send({"type": "calibration_problem", "why": str(why)})
-                continue
-            self.send({"type": "calibration_done"})
-            ranges = {name: list(span) for name, span in zip(("x_range_m", "y_range_m", "z_range_m"), box)}
-            return {**ranges, "frames": len(positions), "seconds": self.reach_seconds}
-
-    def _hand_positions_for(self, wall_s: float) -> list | None:
-        """The hand's positions in the webcam frames that arrive in the next ``wall_s`` s (None if the page
-        went away or armcli was stopped; a DeviceError if the page could not open its camera)."""
-        end = time.monotonic() + wall_s
-        positions: list = []
-        while (left := end - time.monotonic()) > 0:
-            try:
-                _, message = self.inbox.get(timeout=left)
-            except queue.Empty:
-                break
-            kind = message_type(message)
-            if kind in ("gone", "stopped"):
-                return None
-            if kind == "webcam_failed":
-                raise DeviceError(f"the participant's page could not open a webcam: {str(message.get('why'))[:200]}")
-            if kind == "hand_frame":
-                try:
-                    hand = hand_frame_events(message, 0.0)[0]
-                except ProtocolError:
-                    continue  # a frame no camera gives: not part of the reach
-                positions.append((hand.x, hand.y, hand.z))
-        return positions
+        return calibrate_reach(self)
 
     def ask(self, items: list, interface: str) -> dict:
         """Ask questionnaire ``items`` (:func:`armcli.study.questionnaire.asked`) on the page: NASA-TLX as

@@ -41,10 +41,10 @@ def next_message(station, timeout: float | None = None) -> dict | None:
 
 
 def wait_for_space(station) -> None:
-    """Drop the page's messages until it sends Space; PageEnded if the page went away or armcli was stopped
-    first."""
-    if not station._wait_for("space"):
-        raise PageEnded
+    """Drop the page's messages until it sends Space (see :func:`next_message` for how it ends otherwise: a
+    camera that could not be opened before Space is said at once, not dropped)."""
+    while message_type(next_message(station)) != "space":
+        pass
 
 
 def calibrate_reach(station) -> dict | None:

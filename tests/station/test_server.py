@@ -323,6 +323,11 @@ def test_the_reach_calibration_makes_the_box_from_the_frames_after_space():
     station.inbox.put((0.0, {"type": "webcam_failed", "why": "NotAllowedError: permission denied"}))
     with pytest.raises(DeviceError, match="could not open a webcam: NotAllowedError"):
         station.calibrate_reach()
+    # The page opens the camera when the calibration screen shows, so it fails before Space: said at once
+    # (it used to be dropped while waiting for Space, and the calibration asked again for ever).
+    station.inbox.put((0.0, {"type": "webcam_failed", "why": "NotFoundError: no camera"}))
+    with pytest.raises(DeviceError, match="could not open a webcam: NotFoundError"):
+        station.calibrate_reach()
 
 
 def test_the_webcam_option_says_what_it_needs(tmp_path, monkeypatch, capsys):
